@@ -1,2 +1,2 @@
 add_executable(stablerl_bench bench_oracle.cpp)
-target_link_libraries(stablerl_bench PRIVATE stablerl_eval benchmark::benchmark)
+target_link_libraries(stablerl_bench PRIVATE stablerl_bench_kernels benchmark::benchmark)

@@ -16,3 +16,12 @@ target_link_libraries(stablerl_cli_tests PRIVATE stablerl_eval GTest::gtest GTes
 target_compile_definitions(stablerl_cli_tests PRIVATE STABLERL_BIN="$<TARGET_FILE:stablerl>")
 add_dependencies(stablerl_cli_tests stablerl)
 gtest_discover_tests(stablerl_cli_tests DISCOVERY_TIMEOUT 60)
+
+# The installed package works from outside the tree: install, find_package, build, run.
+if(STABLERL_INSTALL)
+  add_test(NAME install.find_package
+           COMMAND ${CMAKE_COMMAND} -DBUILD=${PROJECT_BINARY_DIR} -DSOURCE=${PROJECT_SOURCE_DIR}
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/install-test
+                   -P ${PROJECT_SOURCE_DIR}/cmake/install_test.cmake)
+  set_tests_properties(install.find_package PROPERTIES LABELS "install;slow" TIMEOUT 900)
+endif()

@@ -10,42 +10,33 @@
 #include <thread>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/param_spec.hpp"
 
 namespace stablerl::cli {
 
 std::atomic<bool> g_stop_requested{false};
 
 namespace {
-void on_sigint(int) {
+std::atomic<int> g_signal{SIGINT};
+void on_stop(int sig) {
+  g_signal.store(sig);
   g_stop_requested.store(true);
 }
 }  // namespace
 
-void install_sigint_handler() {
-  std::signal(SIGINT, on_sigint);
+void install_stop_handlers() {
+  std::signal(SIGINT, on_stop);
+  std::signal(SIGTERM, on_stop);
+}
+
+int stop_signal() {
+  return g_signal.load();
 }
 
 std::string command_line(int argc, char** argv) {
   std::string out;
-  for (int i = 0; i < argc; ++i) {
-    std::string arg = argv[i];
-    bool plain = !arg.empty() && arg.find_first_not_of(
-                                     "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
-                                     "0123456789-_.,:/=+@%") == std::string::npos;
-    if (i) out += ' ';
-    if (plain) {
-      out += arg;
-    } else {
-      out += '\'';
-      for (char c : arg) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-      out += '\'';
-    }
-  }
+  for (int i = 0; i < argc; ++i) out += (i ? " " : "") + quote_argument(argv[i]);
   return out;
-}
-
-std::string flag(const std::string& name) {
-  return "--" + name;
 }
 
 void add_set_options(const std::vector<std::string>& set, ParamMap& params) {
@@ -56,6 +47,42 @@ void add_set_options(const std::vector<std::string>& set, ParamMap& params) {
     }
     params[kv.substr(0, eq)] = kv.substr(eq + 1);
   }
+}
+
+ParamMap ParamOptions::given() const {
+  ParamMap out;
+  for (const auto& [name, option] : options) {
+    if (option->count() > 0) out[name] = values.at(name);
+  }
+  return out;
+}
+
+CLI::Option* add_param_option(CLI::App& cmd, const ParamDef& def, const std::string& help,
+                              bool validate, ParamOptions& into) {
+  const std::string name = def.name(), flag = flag_name(name);
+  std::string& value = into.values[name];
+  CLI::Option* opt = nullptr;
+  if (def.type() == ParamType::kBool && validate) {
+    opt = cmd.add_flag_function(
+        flag, [&value](std::int64_t) { value = "true"; }, help);
+  } else {
+    opt = cmd.add_option(flag, value, help);
+    opt->type_name(validate ? def.type_name() : "VALUE");
+    if (validate) {
+      opt->check(CLI::Validator(
+          [def, flag](std::string& text) -> std::string {
+            try {
+              def.parse(text, flag);
+              return "";
+            } catch (const Error& e) {
+              return "got '" + e.value() + "', allowed: " + e.allowed();
+            }
+          },
+          ""));
+    }
+  }
+  into.options[name] = opt;
+  return opt;
 }
 
 struct ProgressBar::Impl {

@@ -4,10 +4,10 @@
 
 #include <iostream>
 
+#include "bench_kernels.hpp"
 #include "cli_common.hpp"
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/error.hpp"
-#include "stablerl/eval/bench_kernels.hpp"
 #include "stablerl/models/registry.hpp"
 
 namespace stablerl::cli {

@@ -10,6 +10,7 @@
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/params.hpp"
 #include "stablerl/models/network.hpp"
+#include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/value_iteration.hpp"
 
@@ -84,9 +85,10 @@ int solve(const SolveArgs& a) {
   add_set_options(a.set, overrides);
   std::int64_t cap = parse_int("--cap", a.cap);
   if (cap < 1) throw Error("--cap", a.cap, "an integer >= 1");
-  auto model = builtin_models().create(a.model, overrides);
-  auto box = model->truncated(cap);
-  if (!box) throw Error("model", a.model, "a model with a truncation (a queueing model)");
+  ComponentSpec spec = parse_component_spec(a.model, "model");
+  for (const auto& [k, v] : overrides) spec.params[k] = v;
+  auto model = builtin_models().create(spec);
+  auto box = truncate(*model, cap);
   ValueIterationSolution sol;
   const std::vector<double> init = box->initial_state();
   if (a.average) {

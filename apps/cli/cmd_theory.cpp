@@ -15,84 +15,107 @@
 namespace stablerl::cli {
 namespace {
 
+// The formulas' inputs; alpha, nu, gap and the grid's zeta, nu_prime, dim are asked for only
+// when the figures that need them are.
+const ParamSchema& theory_schema() {
+  static const ParamSchema schema{
+      ParamDef("gamma", ParamType::kDouble).def(0.9).open_range(0, 1).doc("discount factor"),
+      ParamDef("delta", ParamType::kDouble)
+          .def(0.1)
+          .open_range(0, 1)
+          .doc("accuracy/confidence delta"),
+      ParamDef("actions", ParamType::kInt)
+          .def(std::int64_t{2})
+          .at_least(1)
+          .doc("number of actions |A|"),
+      ParamDef("rmax", ParamType::kDouble)
+          .def(1.0)
+          .range(0, INFINITY, true, true)
+          .doc("reward range R_max"),
+      ParamDef("alpha", ParamType::kDouble)
+          .derived()
+          .range(0, INFINITY, true, true)
+          .doc("Lyapunov drift alpha of the optimal policy"),
+      ParamDef("nu", ParamType::kDouble)
+          .derived()
+          .range(0, INFINITY, true, true)
+          .doc("Lyapunov increment bound nu"),
+      ParamDef("gap", ParamType::kDouble)
+          .derived()
+          .range(0, INFINITY, true, true)
+          .doc("minimum Q gap Delta_min"),
+      ParamDef("oracle", ParamType::kChoice)
+          .choices({"vanilla", "grid"})
+          .def(std::string("vanilla"))
+          .doc("vanilla, or grid for Lemma 2's figures too"),
+      ParamDef("zeta", ParamType::kDouble)
+          .derived()
+          .range(0, INFINITY, true, true)
+          .doc("Lipschitz constant of V* (grid)"),
+      ParamDef("nu_prime", ParamType::kDouble)
+          .derived()
+          .range(0, INFINITY, true, true)
+          .doc("bound on ||s' - s|| per step (grid)"),
+      ParamDef("dim", ParamType::kInt).derived().at_least(1).doc("state dimension d (grid)")};
+  return schema;
+}
+
 struct TheoryArgs {
-  std::string gamma = "0.9", delta = "0.1", actions = "2", rmax = "1";
-  std::string alpha, nu, gap;
-  std::string oracle = "vanilla", zeta, nu_prime, dim;
+  ParamOptions params;
   bool json = false;
 };
 
-int execute(const TheoryArgs& a) {
-  double gamma = parse_double("--gamma", a.gamma);
-  require_in("--gamma", gamma, 0.0, 1.0, true, true);
-  double delta = parse_double("--delta", a.delta);
-  require_in("--delta", delta, 0.0, 1.0, true, true);
-  std::int64_t actions = parse_int("--actions", a.actions);
-  if (actions < 1) throw Error("--actions", a.actions, "an integer >= 1");
-  double rmax = parse_double("--rmax", a.rmax);
-  require_in("--rmax", rmax, 0.0, INFINITY, true, true);
+double required(const Params& p, const char* name, const char* why) {
+  if (!p.has(name)) throw Error(flag_name(name), "", why);
+  return p.real(name);
+}
 
-  std::int64_t h = theory::lemma1_horizon(gamma, delta);
-  double c = theory::lemma1_width(gamma, delta, actions);
-  double log10_samples =
-      theory::vanilla_log10_samples(static_cast<double>(actions), std::ceil(c), h);
-  double v_max = theory::v_max(rmax, gamma);
+int execute(const TheoryArgs& a) {
+  const Params p = theory_schema().resolve(a.params.given(), "theory",
+                                           [](std::string_view n) { return flag_name(n); });
+  const double gamma = p.real("gamma"), delta = p.real("delta"), rmax = p.real("rmax");
+  const std::int64_t actions = p.integer("actions");
+  const theory::Lemma1 l1 = theory::lemma1(gamma, delta, actions, rmax);
   nlohmann::json j{{"gamma", gamma},
                    {"delta", delta},
                    {"actions", actions},
                    {"rmax", rmax},
-                   {"H", h},
-                   {"C", c},
-                   {"C_ceil", std::ceil(c)},
-                   {"log10_samples", log10_samples},
-                   {"v_max", v_max},
-                   {"error_bound", 2 * v_max * delta}};
+                   {"H", l1.horizon},
+                   {"C", l1.width},
+                   {"C_ceil", std::ceil(l1.width)},
+                   {"log10_samples", l1.log10_samples},
+                   {"v_max", l1.v_max},
+                   {"error_bound", l1.error_bound}};
   std::optional<theory::TauAlpha> t;
-  if (!a.alpha.empty()) {
-    if (a.nu.empty()) throw Error("--nu", "", "the increment bound nu > 0, required with --alpha");
-    if (a.gap.empty()) throw Error("--gap", "", "Delta_min > 0, required with --alpha");
-    t = theory::tau_alpha(parse_double("--alpha", a.alpha), parse_double("--nu", a.nu), gamma, rmax,
-                          actions, parse_double("--gap", a.gap));
+  if (p.has("alpha")) {
+    const double nu = required(p, "nu", "the increment bound nu > 0, required with --alpha");
+    const double gap = required(p, "gap", "Delta_min > 0, required with --alpha");
+    t = theory::tau_alpha(p.real("alpha"), nu, gamma, rmax, actions, gap);
     j["tau_alpha"] = t->tau;
     j["delta_alpha"] = t->delta();
     j["tau_terms"] = {{"drift", t->drift_term},
                       {"reward", t->reward_term},
                       {"mixed", t->mixed_term},
                       {"gap", t->gap_term}};
-  } else if (!a.nu.empty() || !a.gap.empty()) {
+  } else if (p.has("nu") || p.has("gap")) {
     throw Error("--alpha", "", "the drift alpha > 0, required with --nu and --gap");
   }
-  struct Grid {
-    double eps, log10_n, c, log10_samples;
-    double zeta, nu_prime;
-    std::int64_t dim;
-  };
-  std::optional<Grid> grid;
-  if (a.oracle == "grid") {
-    if (a.zeta.empty())
-      throw Error("--zeta", "", "the Lipschitz constant of V* > 0 (--oracle grid)");
-    if (a.nu_prime.empty())
-      throw Error("--nu-prime", "", "the increment bound nu' > 0 (--oracle grid)");
-    if (a.dim.empty()) throw Error("--dim", "", "the state dimension d >= 1 (--oracle grid)");
-    Grid g{};
-    g.zeta = parse_double("--zeta", a.zeta);
-    g.nu_prime = parse_double("--nu-prime", a.nu_prime);
-    g.dim = parse_int("--dim", a.dim);
-    if (!(g.zeta > 0)) throw Error("--zeta", a.zeta, "a Lipschitz constant > 0");
-    if (!(g.nu_prime > 0)) throw Error("--nu-prime", a.nu_prime, "an increment bound > 0");
-    if (g.dim < 1) throw Error("--dim", a.dim, "an integer >= 1");
-    g.eps = theory::lemma2_eps(delta, v_max, gamma, g.zeta, g.dim);
-    g.log10_n = theory::lemma2_log10_grid_states(h, g.nu_prime, g.eps, g.dim);
-    g.c = theory::lemma2_width(gamma, delta, actions, g.log10_n);
-    g.log10_samples = theory::lemma2_log10_samples(std::ceil(g.c), actions, g.log10_n);
-    grid = g;
-    j["eps"] = g.eps;
-    j["log10_grid_states"] = g.log10_n;
-    j["C_grid"] = g.c;
-    j["log10_samples_grid"] = g.log10_samples;
-  } else if (a.oracle != "vanilla") {
-    throw Error("--oracle", a.oracle, "vanilla or grid");
+  std::optional<theory::Lemma2> grid;
+  double zeta = 0, nu_prime = 0;
+  std::int64_t dim = 0;
+  if (p.text("oracle") == "grid") {
+    zeta = required(p, "zeta", "the Lipschitz constant of V* > 0 (--oracle grid)");
+    nu_prime = required(p, "nu_prime", "the increment bound nu' > 0 (--oracle grid)");
+    if (!p.has("dim")) throw Error("--dim", "", "the state dimension d >= 1 (--oracle grid)");
+    dim = p.integer("dim");
+    grid = theory::lemma2(l1, zeta, nu_prime, dim);
+    j["eps"] = grid->eps;
+    j["log10_grid_states"] = grid->log10_grid_states;
+    j["C_grid"] = grid->width;
+    j["log10_samples_grid"] = grid->log10_samples;
   }
+  const std::int64_t h = l1.horizon;
+  const double c = l1.width, log10_samples = l1.log10_samples, v_max = l1.v_max;
   if (a.json) {
     std::cout << j.dump(2) << "\n";
     return 0;
@@ -106,14 +129,14 @@ int execute(const TheoryArgs& a) {
   std::cout << fmt::format("  error bound 2 V_max delta          = {:g} (w.p. >= {:g})\n",
                            2 * v_max * delta, 1 - delta);
   if (grid) {
-    std::cout << fmt::format("Lemma 2 (grid oracle), zeta = {:g}, nu' = {:g}, d = {}\n", grid->zeta,
-                             grid->nu_prime, grid->dim);
+    std::cout << fmt::format("Lemma 2 (grid oracle), zeta = {:g}, nu' = {:g}, d = {}\n", zeta,
+                             nu_prime, dim);
     std::cout << fmt::format("  eps = delta V_max (1-gamma) / (2 zeta gamma sqrt d) = {:.6g}\n",
                              grid->eps);
     std::cout << fmt::format("  log10 N(H, eps) = d log10(H nu' / eps)             = {:.4f}\n",
-                             grid->log10_n);
+                             grid->log10_grid_states);
     std::cout << fmt::format("  C = 8 gamma^2 ln(2|A|N/delta) / (delta^2 (1-gamma)^2) = {:.7g}\n",
-                             grid->c);
+                             grid->width);
     std::cout << fmt::format(
         "  log10 C |A| N                                      = {:.4f}"
         " (vanilla: {:.4f})\n",
@@ -136,19 +159,11 @@ int execute(const TheoryArgs& a) {
 Runner add_theory_command(CLI::App& app) {
   auto args = std::make_shared<TheoryArgs>();
   CLI::App* cmd = app.add_subcommand("theory", "the paper's parameter formulas");
-  cmd->add_option("--gamma", args->gamma, "discount factor in (0, 1)")->capture_default_str();
-  cmd->add_option("--delta", args->delta, "accuracy/confidence delta in (0, 1)")
-      ->capture_default_str();
-  cmd->add_option("--actions", args->actions, "number of actions |A|")->capture_default_str();
-  cmd->add_option("--rmax", args->rmax, "reward range R_max")->capture_default_str();
-  cmd->add_option("--alpha", args->alpha, "Lyapunov drift alpha of the optimal policy");
-  cmd->add_option("--nu", args->nu, "Lyapunov increment bound nu");
-  cmd->add_option("--gap", args->gap, "minimum Q gap Delta_min");
-  cmd->add_option("--oracle", args->oracle, "vanilla, or grid for Lemma 2's figures too")
-      ->capture_default_str();
-  cmd->add_option("--zeta", args->zeta, "Lipschitz constant of V* (grid)");
-  cmd->add_option("--nu-prime", args->nu_prime, "bound on ||s' - s|| per step (grid)");
-  cmd->add_option("--dim", args->dim, "state dimension d (grid)");
+  for (const auto& d : theory_schema().defs()) {
+    std::string help = d.help();
+    if (d.default_text()) help += " (default " + *d.default_text() + ")";
+    add_param_option(*cmd, d, help, true, args->params);
+  }
   cmd->add_flag("--json", args->json, "print one JSON object");
   return [args] { return execute(*args); };
 }

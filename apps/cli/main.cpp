@@ -1,16 +1,17 @@
 // stablerl: online control of systems with unbounded state space (Shah, Xie, Xu).
 // Exit status: 0 success, 2 bad input (the message names the option), 1 internal failure,
-// 130 interrupted by SIGINT after writing partial results.
+// 130 (SIGINT) or 143 (SIGTERM) interrupted after writing partial results.
 
 #include <iostream>
 
 #include "cli_common.hpp"
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/version.hpp"
 
 int main(int argc, char** argv) {
   using namespace stablerl::cli;
   CLI::App app{"stablerl: stable reinforcement learning for systems with unbounded state space"};
-  app.set_version_flag("--version", STABLERL_VERSION);
+  app.set_version_flag("--version", stablerl::version());
   app.require_subcommand(1);
   std::string command = command_line(argc, argv);
   Runner run = add_run_command(app, command);
@@ -20,6 +21,7 @@ int main(int argc, char** argv) {
   Runner experiment = add_experiment_command(app);
   Runner network = add_network_command(app);
   Runner solve = add_solve_command(app);
+  Runner list = add_list_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -41,6 +43,7 @@ int main(int argc, char** argv) {
     if (app.got_subcommand("experiment")) return experiment();
     if (app.got_subcommand("network")) return network();
     if (app.got_subcommand("solve")) return solve();
+    if (app.got_subcommand("list")) return list();
   } catch (const stablerl::Error& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 2;

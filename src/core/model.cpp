@@ -25,10 +25,6 @@ bool Model::transitions(State, std::size_t, Transitions&) const {
   return false;
 }
 
-std::unique_ptr<Model> Model::truncated(std::int64_t) const {
-  return nullptr;
-}
-
 std::vector<double> Model::initial_state() const {
   return std::vector<double>(dim(), 0.0);
 }

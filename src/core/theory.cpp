@@ -134,4 +134,28 @@ double lemma2_log10_samples(double width, std::int64_t num_actions, double log10
   return std::log10(width) + std::log10(static_cast<double>(num_actions)) + log10_grid_states;
 }
 
+Lemma1 lemma1(double gamma, double delta, std::int64_t num_actions, double r_max) {
+  Lemma1 l;
+  l.gamma = gamma;
+  l.delta = delta;
+  l.actions = num_actions;
+  l.horizon = lemma1_horizon(gamma, delta);
+  l.width = lemma1_width(gamma, delta, num_actions);
+  l.log10_samples =
+      vanilla_log10_samples(static_cast<double>(num_actions), std::ceil(l.width), l.horizon);
+  const bool bounded = std::isfinite(r_max);
+  l.v_max = bounded ? v_max(r_max, gamma) : NAN;
+  l.error_bound = bounded ? 2 * l.v_max * delta : NAN;
+  return l;
+}
+
+Lemma2 lemma2(const Lemma1& l1, double zeta, double nu_prime, std::int64_t dim) {
+  Lemma2 l;
+  l.eps = lemma2_eps(l1.delta, l1.v_max, l1.gamma, zeta, dim);
+  l.log10_grid_states = lemma2_log10_grid_states(l1.horizon, nu_prime, l.eps, dim);
+  l.width = lemma2_width(l1.gamma, l1.delta, l1.actions, l.log10_grid_states);
+  l.log10_samples = lemma2_log10_samples(std::ceil(l.width), l1.actions, l.log10_grid_states);
+  return l;
+}
+
 }  // namespace stablerl::theory

@@ -8,23 +8,10 @@
 
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/theory.hpp"
+#include "stablerl/core/version.hpp"
 
 namespace stablerl {
 namespace {
-
-MeanSe mean_se(const std::vector<double>& xs) {
-  MeanSe m;
-  if (xs.empty()) return m;
-  double n = static_cast<double>(xs.size());
-  for (double x : xs) m.mean += x;
-  m.mean /= n;
-  if (xs.size() > 1) {
-    double ss = 0;
-    for (double x : xs) ss += (x - m.mean) * (x - m.mean);
-    m.se = std::sqrt(ss / (n - 1) / n);
-  }
-  return m;
-}
 
 nlohmann::json to_json(const MeanSe& m) {
   return {{"mean", m.mean}, {"se", m.se}};
@@ -36,90 +23,90 @@ nlohmann::json to_json(const ParamMap& m) {
   return j;
 }
 
-}  // namespace
-
-Aggregate aggregate(const SimulationResult& result) {
-  Aggregate agg;
-  std::vector<double> avg, fin, rew;
-  double samples = 0, states = 0;
-  std::size_t levels = result.reps.empty() ? 0 : result.reps.front().frac_above.size();
-  std::vector<std::vector<double>> frac(levels);
-  for (const auto& r : result.reps) {
-    avg.push_back(r.time_avg_l1);
-    fin.push_back(r.final_l1);
-    rew.push_back(r.mean_reward);
-    agg.max_l1 = std::max(agg.max_l1, r.max_l1);
-    for (std::size_t i = 0; i < levels; ++i) frac[i].push_back(r.frac_above[i]);
-    samples += r.total_samples;
-    states += r.total_states;
-    agg.decisions += r.steps_done;
-  }
-  agg.time_avg_l1 = mean_se(avg);
-  agg.final_l1 = mean_se(fin);
-  agg.mean_reward = mean_se(rew);
-  for (auto& f : frac) agg.frac_above.push_back(mean_se(f));
-  if (agg.decisions) {
-    agg.samples_per_decision = samples / static_cast<double>(agg.decisions);
-    agg.states_per_decision = states / static_cast<double>(agg.decisions);
-  }
-  if (result.wall_seconds > 0) {
-    agg.decisions_per_second = static_cast<double>(agg.decisions) / result.wall_seconds;
-  }
-  return agg;
+nlohmann::json number_or_null(double x) {
+  return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr);
 }
 
-nlohmann::json theory_block(const Model& model, const Policy& policy, const PolicyOptions& o,
-                            std::optional<double> delta) {
+}  // namespace
+
+nlohmann::json theory_json(const TheoryFigures& t) {
   nlohmann::json j;
-  RewardBounds rb = model.reward_bounds();
-  const auto actions = static_cast<std::int64_t>(model.num_actions());
-  j["gamma"] = o.gamma;
-  j["actions"] = actions;
-  j["r_max"] = rb.bounded() ? nlohmann::json(rb.r_max()) : nlohmann::json(nullptr);
-  j["v_max"] =
-      rb.bounded() ? nlohmann::json(theory::v_max(rb.r_max(), o.gamma)) : nlohmann::json(nullptr);
+  j["gamma"] = number_or_null(t.gamma);
+  j["actions"] = t.actions;
+  j["r_max"] = number_or_null(t.r_max);
+  j["v_max"] = number_or_null(t.v_max);
   nlohmann::json practical;
-  practical["policy"] = policy.name();
-  ParamMap pp = policy.params();
-  const bool planner = pp.count("C") && pp.count("H");
-  practical["C"] = planner ? nlohmann::json(o.width) : nlohmann::json(nullptr);
-  practical["H"] = planner ? nlohmann::json(o.depth) : nlohmann::json(nullptr);
-  double expected = policy.expected_samples_per_decision();
-  practical["samples_per_decision"] = expected;
-  practical["log10_samples_per_decision"] = expected > 0 ? std::log10(expected) : 0.0;
+  practical["policy"] = t.policy;
+  practical["C"] = t.width ? nlohmann::json(*t.width) : nlohmann::json(nullptr);
+  practical["H"] = t.depth ? nlohmann::json(*t.depth) : nlohmann::json(nullptr);
+  practical["samples_per_decision"] = t.samples_per_decision;
+  practical["log10_samples_per_decision"] =
+      t.samples_per_decision > 0 ? std::log10(t.samples_per_decision) : 0.0;
   j["practical"] = practical;
-  if (delta) {
-    nlohmann::json t;
-    std::int64_t h = theory::lemma1_horizon(o.gamma, *delta);
-    double c = theory::lemma1_width(o.gamma, *delta, actions);
-    t["delta"] = *delta;
-    t["H"] = h;
-    t["C"] = std::ceil(c);
-    t["log10_samples"] =
-        theory::vanilla_log10_samples(static_cast<double>(actions), std::ceil(c), h);
-    t["error_bound"] = j["v_max"].is_null() ? nlohmann::json(nullptr)
-                                            : nlohmann::json(2 * j["v_max"].get<double>() * *delta);
-    t["source"] = "Lemma 1: H = ceil(log_gamma delta), C of eq. spare_oracle_C, (|A| C)^h summed";
-    j["lemma1"] = t;
+  if (t.lemma1) {
+    const theory::Lemma1& l = *t.lemma1;
+    j["lemma1"] = {
+        {"delta", l.delta},
+        {"H", l.horizon},
+        {"C", std::ceil(l.width)},
+        {"log10_samples", l.log10_samples},
+        {"error_bound", number_or_null(l.error_bound)},
+        {"source",
+         "Lemma 1: H = ceil(log_gamma delta), C of eq. spare_oracle_C, (|A| C)^h summed"}};
   }
   return j;
 }
 
-namespace {
-
-bool has_schedule(const SimulationResult& result) {
-  for (const auto& r : result.reps) {
-    if (!std::isnan(r.final_delta)) return true;
+nlohmann::json diagnostics_json(const StabilityReport& r) {
+  nlohmann::json j;
+  j["steps"] = r.steps;
+  j["replications"] = r.replications;
+  j["window"] = {{"from", r.window_from}, {"to", r.window_to}};
+  nlohmann::json tails = nlohmann::json::array();
+  for (const auto& t : r.tail) {
+    tails.push_back({{"b", t.b}, {"p", t.p}, {"ci", {t.lo, t.hi}}, {"se", t.se}});
   }
-  return false;
+  j["tail"] = tails;
+  nlohmann::json returns = nlohmann::json::array();
+  for (const auto& x : r.return_times) {
+    returns.push_back({{"b", number_or_null(x.b)},
+                       {"excursions", x.excursions},
+                       {"never_returned", x.never_returned},
+                       {"mean", number_or_null(x.mean)},
+                       {"median", number_or_null(x.median)},
+                       {"q90", number_or_null(x.q90)},
+                       {"q99", number_or_null(x.q99)},
+                       {"max", number_or_null(x.max)}});
+  }
+  j["return_times"] = returns;
+  nlohmann::json drift = nlohmann::json::array();
+  for (const auto& b : r.drift) {
+    drift.push_back({{"from", b.from},
+                     {"to", b.to},
+                     {"mean_level", b.mean_level},
+                     {"count", b.count},
+                     {"drift", b.drift},
+                     {"se", number_or_null(b.se)}});
+  }
+  j["drift"] = drift;
+  const Growth& g = r.growth;
+  j["growth"] = {{"slope", g.slope},
+                 {"slope_ci", {g.slope_lo, g.slope_hi}},
+                 {"mean_level", g.mean_level},
+                 {"rise_over_window", g.rise_over_window},
+                 {"rise_threshold", g.rise_threshold}};
+  j["envelope"] = {{"max_norm_over_log2t", r.envelope.max_norm_over_log2t},
+                   {"at_t", r.envelope.at_t}};
+  j["verdict"] = r.verdict;
+  j["reason"] = r.reason;
+  return j;
 }
-
-}  // namespace
 
 std::optional<StabilityReport> diagnose_result(const SimulationResult& result,
                                                const StabilityOptions& options) {
   std::vector<std::span<const double>> norms, lyap;
   for (const auto& r : result.reps) {
+    if (r.steps_done == 0) continue;
     if (r.norms.size() < 4) return std::nullopt;
     norms.emplace_back(r.norms);
     lyap.emplace_back(r.lyapunov);
@@ -128,12 +115,14 @@ std::optional<StabilityReport> diagnose_result(const SimulationResult& result,
   return diagnose(norms, lyap, options);
 }
 
-nlohmann::json summary_json(const RunRecord& run, const SimulationResult& result,
-                            const Aggregate& agg, const StabilityReport* stability) {
+nlohmann::json summary_json(const RunResult& run) {
+  const SimulationConfig& cfg = run.spec.simulation;
+  const SimulationResult& result = run.simulation;
+  const Aggregate& agg = run.aggregate;
   nlohmann::json j;
-  j["version"] = run.version;
-  j["command"] = run.command;
-  j["seed"] = run.config.seed;
+  j["version"] = version();
+  j["command"] = run.spec.command;
+  j["seed"] = cfg.seed;
   j["model"] = {{"name", run.model->name()}, {"params", to_json(run.model->params())}};
   std::vector<std::string> actions;
   for (std::size_t a = 0; a < run.model->num_actions(); ++a) {
@@ -141,23 +130,23 @@ nlohmann::json summary_json(const RunRecord& run, const SimulationResult& result
   }
   j["model"]["actions"] = actions;
   j["policy"] = {{"name", run.policy->name()}, {"params", to_json(run.policy->params())}};
-  j["simulation"] = {
-      {"steps", run.config.steps},
-      {"reps", run.config.reps},
-      {"every", run.config.every},
-      {"levels", run.config.levels},
-      {"initial_state",
-       run.config.initial_state.empty() ? run.model->initial_state() : run.config.initial_state}};
-  j["theory"] = run.theory;
+  j["simulation"] = {{"steps", cfg.steps},
+                     {"reps", cfg.reps},
+                     {"every", cfg.every},
+                     {"levels", cfg.levels},
+                     {"initial_state",
+                      cfg.initial_state.empty() ? run.model->initial_state() : cfg.initial_state}};
+  j["theory"] = theory_json(run.theory);
   j["interrupted"] = result.interrupted;
   nlohmann::json res;
+  res["replications"] = agg.replications;
   res["time_avg_l1"] = to_json(agg.time_avg_l1);
   res["final_l1"] = to_json(agg.final_l1);
   res["mean_reward"] = to_json(agg.mean_reward);
   res["max_l1"] = agg.max_l1;
   nlohmann::json above = nlohmann::json::array();
   for (std::size_t i = 0; i < agg.frac_above.size(); ++i) {
-    above.push_back({{"level", run.config.levels[i]}, {"fraction", to_json(agg.frac_above[i])}});
+    above.push_back({{"level", cfg.levels[i]}, {"fraction", to_json(agg.frac_above[i])}});
   }
   res["frac_above"] = above;
   res["decisions"] = agg.decisions;
@@ -165,24 +154,15 @@ nlohmann::json summary_json(const RunRecord& run, const SimulationResult& result
   res["states_per_decision"] = agg.states_per_decision;
   res["decisions_per_second"] = agg.decisions_per_second;
   res["wall_seconds"] = result.wall_seconds;
-  if (stability) {
-    res["verdict"] = stability->verdict;
-    res["verdict_reason"] = stability->reason;
+  if (run.stability) {
+    res["verdict"] = run.stability->verdict;
+    res["verdict_reason"] = run.stability->reason;
   }
   j["results"] = res;
-  if (has_schedule(result)) {
-    nlohmann::json ad;
-    std::vector<double> finals;
-    std::uint64_t halvings = 0, blocked = 0;
-    for (const auto& r : result.reps) {
-      finals.push_back(r.final_delta);
-      halvings += r.halvings.size();
-      blocked += r.blocked_halvings;
-    }
-    ad["final_delta"] = to_json(mean_se(finals));
-    ad["halvings_per_replication"] = static_cast<double>(halvings) / result.reps.size();
-    ad["blocked_halvings"] = blocked;
-    j["adaptive"] = ad;
+  if (!agg.policy_section.empty()) {
+    nlohmann::json section;
+    for (const auto& [name, m] : agg.policy_figures) section[name] = to_json(m);
+    j[agg.policy_section] = section;
   }
   nlohmann::json reps = nlohmann::json::array();
   for (const auto& r : result.reps) {
@@ -198,15 +178,13 @@ nlohmann::json summary_json(const RunRecord& run, const SimulationResult& result
           r.steps_done ? r.total_samples / static_cast<double>(r.steps_done) : 0.0},
          {"decisions_per_second",
           r.wall_seconds > 0 ? static_cast<double>(r.steps_done) / r.wall_seconds : 0.0}});
-    if (!std::isnan(r.final_delta)) {
-      auto& last = reps.back();
-      last["final_delta"] = r.final_delta;
-      last["halvings"] = r.halvings.size();
-      last["blocked_halvings"] = r.blocked_halvings;
-      // The first 200 halving times; delta is below 1e-60 by then.
-      const std::size_t shown = std::min<std::size_t>(200, r.halvings.size());
-      last["halved_at"] = std::vector<std::uint64_t>(r.halvings.begin(),
-                                                     r.halvings.begin() + static_cast<long>(shown));
+    auto& last = reps.back();
+    for (const auto& [name, x] : r.policy_report.figures) last[name] = number_or_null(x);
+    for (const auto& [name, steps] : r.policy_report.events) {
+      // The first 200 event times (for the adaptive planner delta is below 1e-60 by then).
+      const std::size_t shown = std::min<std::size_t>(200, steps.size());
+      last[name] =
+          std::vector<std::uint64_t>(steps.begin(), steps.begin() + static_cast<long>(shown));
     }
   }
   j["replications"] = reps;
@@ -215,12 +193,13 @@ nlohmann::json summary_json(const RunRecord& run, const SimulationResult& result
 
 void write_trajectory_csv(const std::filesystem::path& path, const Model& model,
                           const SimulationResult& result) {
-  const std::size_t d = model.dim();
+  const std::size_t d = model.dim(), extra = result.step_columns.size();
   write_file_atomic(path, [&](std::ostream& out) {
     out << "rep,t";
     for (std::size_t i = 0; i < d; ++i) out << ",q" << i + 1;
-    const bool schedule = has_schedule(result);
-    out << ",action,reward,samples" << (schedule ? ",delta,tau,C,H" : "") << "\n";
+    out << ",action,reward,samples";
+    for (const auto& c : result.step_columns) out << "," << c;
+    out << "\n";
     fmt::memory_buffer buf;
     for (std::size_t r = 0; r < result.reps.size(); ++r) {
       const auto& rep = result.reps[r];
@@ -232,9 +211,8 @@ void write_trajectory_csv(const std::filesystem::path& path, const Model& model,
         }
         fmt::format_to(std::back_inserter(buf), ",{},{},{}", rep.actions[row], rep.rewards[row],
                        rep.samples[row]);
-        if (schedule) {
-          fmt::format_to(std::back_inserter(buf), ",{},{},{},{}", rep.delta[row], rep.tau[row],
-                         rep.width[row], rep.depth[row]);
+        for (std::size_t c = 0; c < extra; ++c) {
+          fmt::format_to(std::back_inserter(buf), ",{}", rep.columns[row * extra + c]);
         }
         buf.push_back('\n');
         out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
@@ -243,48 +221,44 @@ void write_trajectory_csv(const std::filesystem::path& path, const Model& model,
   });
 }
 
-std::string human_summary(const RunRecord& run, const SimulationResult& result,
-                          const Aggregate& agg, const StabilityReport* stability) {
+std::string human_summary(const RunResult& run) {
+  const SimulationConfig& cfg = run.spec.simulation;
+  const Aggregate& agg = run.aggregate;
   std::string s;
   s += fmt::format("model    {} ({} actions)\n", run.model->name(), run.model->num_actions());
   s += fmt::format("policy   {}\n", run.policy->name());
-  s += fmt::format("run      {} steps x {} replications, seed {}{}\n", run.config.steps,
-                   run.config.reps, run.config.seed,
-                   result.interrupted ? "  [INTERRUPTED: partial results]" : "");
+  s += fmt::format("run      {} steps x {} replications, seed {}{}\n", cfg.steps, cfg.reps,
+                   cfg.seed, run.simulation.interrupted ? "  [INTERRUPTED: partial results]" : "");
   s += fmt::format("||q||_1  time-average {:.4g} +- {:.2g} (se), final {:.4g}, max {:.4g}\n",
                    agg.time_avg_l1.mean, agg.time_avg_l1.se, agg.final_l1.mean, agg.max_l1);
   for (std::size_t i = 0; i < agg.frac_above.size(); ++i) {
-    s += fmt::format("         P(||q||_1 > {:g}) = {:.4g}\n", run.config.levels[i],
-                     agg.frac_above[i].mean);
+    s +=
+        fmt::format("         P(||q||_1 > {:g}) = {:.4g}\n", cfg.levels[i], agg.frac_above[i].mean);
   }
   s += fmt::format("reward   mean per step {:.5g}\n", agg.mean_reward.mean);
   s += fmt::format("cost     {:.4g} samples per decision, {:.4g} decisions/s ({:.3g} s wall)\n",
-                   agg.samples_per_decision, agg.decisions_per_second, result.wall_seconds);
+                   agg.samples_per_decision, agg.decisions_per_second, run.simulation.wall_seconds);
   if (agg.states_per_decision > 0) {
     s += fmt::format("         {:.4g} distinct states evaluated per decision\n",
                      agg.states_per_decision);
   }
-  if (has_schedule(result)) {
-    double delta = 0, halvings = 0;
-    std::uint64_t blocked = 0;
-    for (const auto& r : result.reps) {
-      delta += r.final_delta / static_cast<double>(result.reps.size());
-      halvings += static_cast<double>(r.halvings.size()) / static_cast<double>(result.reps.size());
-      blocked += r.blocked_halvings;
+  if (!agg.policy_section.empty()) {
+    std::string figures;
+    for (const auto& [name, m] : agg.policy_figures) {
+      figures += fmt::format("{}{} {:.4g}", figures.empty() ? "" : ", ", name, m.mean);
     }
-    s += fmt::format("adaptive final delta {:.4g} (mean), {:.1f} halvings per replication{}\n",
-                     delta, halvings,
-                     blocked ? fmt::format(", {} blocked by the budget", blocked) : "");
+    s += fmt::format("{:<8} {} (means over replications)\n", agg.policy_section, figures);
   }
-  if (stability) s += fmt::format("verdict  {}: {}\n", stability->verdict, stability->reason);
-  if (run.theory.contains("lemma1") && !run.theory["practical"]["C"].is_null()) {
-    const auto& t = run.theory["lemma1"];
+  if (run.stability) {
+    s += fmt::format("verdict  {}: {}\n", run.stability->verdict, run.stability->reason);
+  }
+  if (run.theory.lemma1 && run.theory.width && run.theory.depth) {
+    const theory::Lemma1& l = *run.theory.lemma1;
     s += fmt::format(
         "theory   delta {:g}: Lemma 1 wants H = {}, C = {:.4g}, 10^{:.1f} samples "
         "per decision; this run uses C = {}, H = {}\n",
-        t["delta"].get<double>(), t["H"].get<std::int64_t>(), t["C"].get<double>(),
-        t["log10_samples"].get<double>(), run.theory["practical"]["C"].get<std::int64_t>(),
-        run.theory["practical"]["H"].get<std::int64_t>());
+        l.delta, l.horizon, std::ceil(l.width), l.log10_samples, *run.theory.width,
+        *run.theory.depth);
   }
   return s;
 }

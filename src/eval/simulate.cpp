@@ -41,6 +41,7 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
                                   std::atomic<std::uint64_t>* progress) {
   const std::size_t d = model.dim();
   std::unique_ptr<Policy> policy = prototype.clone();
+  const std::size_t columns = std::min(prototype.step_columns().size(), Decision::kMaxColumns);
   ReplicationResult out;
   out.frac_above.assign(cfg.levels.size(), 0.0);
   std::vector<double> s = cfg.initial_state.empty() ? model.initial_state() : cfg.initial_state;
@@ -54,6 +55,7 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
   out.actions.reserve(kept);
   out.rewards.reserve(kept);
   out.samples.reserve(kept);
+  out.columns.reserve(kept * columns);
   if (cfg.record_norms) {
     out.norms.reserve(cfg.steps);
     out.lyapunov.reserve(cfg.steps);
@@ -81,19 +83,14 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
       out.norms.push_back(norm);
       out.lyapunov.push_back(model.lyapunov(s).value_or(norm));
     }
-    if (dec.halved) out.halvings.push_back(t);
-    out.blocked_halvings += dec.halving_blocked;
-    if (!std::isnan(dec.delta)) out.final_delta = dec.halved ? dec.delta / 2 : dec.delta;
     if (cfg.every && t % cfg.every == 0) {
       out.t.push_back(t);
       out.states.insert(out.states.end(), s.begin(), s.end());
       out.actions.push_back(static_cast<std::uint32_t>(dec.action));
       out.rewards.push_back(reward);
       out.samples.push_back(dec.samples);
-      out.delta.push_back(dec.delta);
-      out.tau.push_back(dec.tau);
-      out.width.push_back(dec.width);
-      out.depth.push_back(dec.depth);
+      out.columns.insert(out.columns.end(), dec.columns.begin(),
+                         dec.columns.begin() + static_cast<long>(columns));
     }
     s.swap(next);
     if (progress) progress->fetch_add(1, std::memory_order_relaxed);
@@ -107,6 +104,7 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
     out.frac_above[i] = static_cast<double>(above[i]) / n;
   out.final_state = s;
   out.final_l1 = l1_norm(s);
+  out.policy_report = policy->report();
   return out;
 }
 
@@ -117,6 +115,9 @@ SimulationResult simulate(const Model& model, const Policy& policy, const Simula
   cfg.validate(model);
   SimulationResult result;
   result.dim = model.dim();
+  result.step_columns = policy.step_columns();
+  if (result.step_columns.size() > Decision::kMaxColumns)
+    result.step_columns.resize(Decision::kMaxColumns);
   result.reps.resize(cfg.reps);
   const int threads = cfg.threads > 0 ? cfg.threads : tbb::info::default_concurrency();
   tbb::task_arena arena(threads);

@@ -54,40 +54,22 @@ double quantile(std::vector<double> xs, double p) {
   return i + 1 < xs.size() ? xs[i] * (1 - f) + xs[i + 1] * f : xs[i];
 }
 
-nlohmann::json number_or_null(double x) {
-  return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr);
-}
-
 }  // namespace
 
-StabilityReport diagnose(const std::vector<std::span<const double>>& norms,
-                         const std::vector<std::span<const double>>& lyapunov,
-                         const StabilityOptions& options) {
-  if (norms.empty() || norms.size() != lyapunov.size()) {
-    throw Error("diagnostics need the same replications of norms and Lyapunov values");
-  }
-  std::size_t steps = norms[0].size();
-  for (std::size_t r = 0; r < norms.size(); ++r) {
-    steps = std::min({steps, norms[r].size(), lyapunov[r].size()});
-  }
-  if (steps < 4) throw Error("steps", std::to_string(steps), "at least 4 steps for diagnostics");
-  const std::size_t reps = norms.size(), half = steps / 2, window = steps - half;
-  StabilityReport rep;
-  nlohmann::json& j = rep.json;
-  j["steps"] = steps;
-  j["replications"] = reps;
-  j["window"] = {{"from", half}, {"to", steps}};
+namespace {
 
-  // Tails over the second half.
-  std::vector<double> pooled;
-  pooled.reserve(reps * window);
-  for (const auto& n : norms) pooled.insert(pooled.end(), n.begin() + half, n.begin() + steps);
-  std::vector<double> levels = options.tail_levels;
+std::vector<TailPoint> tails(const std::vector<std::span<const double>>& norms, std::size_t half,
+                             std::size_t steps, std::vector<double> levels) {
+  const std::size_t window = steps - half;
   if (levels.empty()) {
-    const double top = *std::max_element(pooled.begin(), pooled.end());
+    double top = 0;
+    for (const auto& n : norms) {
+      top = std::max(top, *std::max_element(n.begin() + static_cast<long>(half),
+                                            n.begin() + static_cast<long>(steps)));
+    }
     for (int i = 0; i < 8; ++i) levels.push_back(top * i / 8.0);
   }
-  nlohmann::json tails = nlohmann::json::array();
+  std::vector<TailPoint> out;
   for (double b : levels) {
     std::vector<double> f;
     for (const auto& n : norms) {
@@ -95,21 +77,25 @@ StabilityReport diagnose(const std::vector<std::span<const double>>& norms,
       for (std::size_t t = half; t < steps; ++t) above += n[t] > b;
       f.push_back(static_cast<double>(above) / static_cast<double>(window));
     }
-    Ci c = t_interval(f);
-    tails.push_back({{"b", b},
-                     {"p", c.mean},
-                     {"ci", {std::max(0.0, c.lo), std::min(1.0, c.hi)}},
-                     {"se", c.se}});
+    const Ci c = t_interval(f);
+    out.push_back({b, c.mean, std::max(0.0, c.lo), std::min(1.0, c.hi), c.se});
   }
-  j["tail"] = tails;
+  return out;
+}
 
-  // Return times to {L <= b} over the whole run.
-  std::vector<double> lpool;
-  for (const auto& l : lyapunov) lpool.insert(lpool.end(), l.begin() + half, l.begin() + steps);
-  std::vector<double> rlevels = options.return_levels;
-  if (rlevels.empty()) rlevels = {quantile(lpool, 0.5), quantile(lpool, 0.9)};
-  nlohmann::json returns = nlohmann::json::array();
-  for (double b : rlevels) {
+std::vector<ReturnTimes> return_times(const std::vector<std::span<const double>>& lyapunov,
+                                      std::size_t half, std::size_t steps,
+                                      std::vector<double> levels) {
+  if (levels.empty()) {
+    std::vector<double> pool;
+    for (const auto& l : lyapunov) {
+      pool.insert(pool.end(), l.begin() + static_cast<long>(half),
+                  l.begin() + static_cast<long>(steps));
+    }
+    levels = {quantile(pool, 0.5), quantile(pool, 0.9)};
+  }
+  std::vector<ReturnTimes> out;
+  for (double b : levels) {
     std::vector<double> lengths;
     std::size_t open = 0;
     for (const auto& l : lyapunov) {
@@ -126,22 +112,26 @@ StabilityReport diagnose(const std::vector<std::span<const double>>& norms,
       }
       open += outside;
     }
-    double mean = 0;
-    for (double x : lengths) mean += x / static_cast<double>(lengths.size());
-    returns.push_back(
-        {{"b", b},
-         {"excursions", lengths.size()},
-         {"never_returned", open},
-         {"mean", lengths.empty() ? nlohmann::json(nullptr) : nlohmann::json(mean)},
-         {"median", number_or_null(quantile(lengths, 0.5))},
-         {"q90", number_or_null(quantile(lengths, 0.9))},
-         {"q99", number_or_null(quantile(lengths, 0.99))},
-         {"max", number_or_null(
-                     lengths.empty() ? NAN : *std::max_element(lengths.begin(), lengths.end()))}});
+    ReturnTimes r;
+    r.b = b;
+    r.excursions = lengths.size();
+    r.never_returned = open;
+    r.mean = NAN;
+    if (!lengths.empty()) {
+      r.mean = 0;
+      for (double x : lengths) r.mean += x / static_cast<double>(lengths.size());
+    }
+    r.median = quantile(lengths, 0.5);
+    r.q90 = quantile(lengths, 0.9);
+    r.q99 = quantile(lengths, 0.99);
+    r.max = lengths.empty() ? NAN : *std::max_element(lengths.begin(), lengths.end());
+    out.push_back(r);
   }
-  j["return_times"] = returns;
+  return out;
+}
 
-  // Drift of L by level: the empirical E[L(s_{t+1}) - L(s_t) | L(s_t) in bin].
+std::vector<DriftBin> drift_by_level(const std::vector<std::span<const double>>& lyapunov,
+                                     std::size_t steps, std::size_t bins_wanted) {
   double lmin = INFINITY, lmax = -INFINITY;
   for (const auto& l : lyapunov) {
     for (std::size_t t = 0; t + 1 < steps; ++t) {
@@ -149,34 +139,34 @@ StabilityReport diagnose(const std::vector<std::span<const double>>& norms,
       lmax = std::max(lmax, l[t]);
     }
   }
-  const std::size_t bins = std::max<std::size_t>(1, options.drift_bins);
+  const std::size_t bins = std::max<std::size_t>(1, bins_wanted);
   const double width = lmax > lmin ? (lmax - lmin) / static_cast<double>(bins) : 1.0;
   std::vector<double> cnt(bins, 0), sum_l(bins, 0), sum_d(bins, 0), sum_d2(bins, 0);
   for (const auto& l : lyapunov) {
     for (std::size_t t = 0; t + 1 < steps; ++t) {
       auto k = std::min(bins - 1, static_cast<std::size_t>((l[t] - lmin) / width));
-      double d = l[t + 1] - l[t];
+      const double d = l[t + 1] - l[t];
       cnt[k] += 1;
       sum_l[k] += l[t];
       sum_d[k] += d;
       sum_d2[k] += d * d;
     }
   }
-  nlohmann::json drift = nlohmann::json::array();
+  std::vector<DriftBin> out;
   for (std::size_t k = 0; k < bins; ++k) {
     if (cnt[k] == 0) continue;
-    double m = sum_d[k] / cnt[k];
-    double var = cnt[k] > 1 ? (sum_d2[k] - cnt[k] * m * m) / (cnt[k] - 1) : NAN;
-    drift.push_back({{"from", lmin + width * static_cast<double>(k)},
-                     {"to", lmin + width * static_cast<double>(k + 1)},
-                     {"mean_level", sum_l[k] / cnt[k]},
-                     {"count", cnt[k]},
-                     {"drift", m},
-                     {"se", number_or_null(std::sqrt(std::max(0.0, var) / cnt[k]))}});
+    const double m = sum_d[k] / cnt[k];
+    const double var = cnt[k] > 1 ? (sum_d2[k] - cnt[k] * m * m) / (cnt[k] - 1) : NAN;
+    out.push_back({lmin + width * static_cast<double>(k), lmin + width * static_cast<double>(k + 1),
+                   sum_l[k] / cnt[k], cnt[k], m, std::sqrt(std::max(0.0, var) / cnt[k])});
+    if (std::isnan(var)) out.back().se = NAN;
   }
-  j["drift"] = drift;
+  return out;
+}
 
-  // Growth over the second half.
+Growth growth(const std::vector<std::span<const double>>& norms, std::size_t half,
+              std::size_t steps, double threshold) {
+  const std::size_t window = steps - half;
   std::vector<double> slopes, means;
   const double tm = (static_cast<double>(half) + static_cast<double>(steps - 1)) / 2;
   double sxx = 0;
@@ -189,67 +179,96 @@ StabilityReport diagnose(const std::vector<std::span<const double>>& norms,
     slopes.push_back(sxy / sxx);
     means.push_back(ym);
   }
-  Ci slope = t_interval(slopes);
-  Ci level = t_interval(means);
-  rep.slope = slope.mean;
-  rep.slope_lo = slope.lo;
-  rep.slope_hi = slope.hi;
-  const double span = static_cast<double>(window);
-  j["growth"] = {{"slope", slope.mean},
-                 {"slope_ci", {slope.lo, slope.hi}},
-                 {"mean_level", level.mean},
-                 {"rise_over_window", level.mean > 0 ? slope.mean * span / level.mean : 0.0},
-                 {"rise_threshold", options.rise_threshold}};
+  const Ci slope = t_interval(slopes);
+  const Ci level = t_interval(means);
+  Growth g;
+  g.slope = slope.mean;
+  g.slope_lo = slope.lo;
+  g.slope_hi = slope.hi;
+  g.mean_level = level.mean;
+  g.rise_over_window = level.mean > 0 ? slope.mean * static_cast<double>(window) / level.mean : 0.0;
+  g.rise_threshold = threshold;
+  return g;
+}
 
-  // Theorem 3's envelope.
-  double envelope = 0;
-  std::size_t at = 0;
+Envelope envelope(const std::vector<std::span<const double>>& norms, std::size_t steps) {
+  Envelope e;
   for (const auto& n : norms) {
     for (std::size_t t = 3; t < steps; ++t) {
-      double l = std::log(static_cast<double>(t));
-      double ratio = n[t] / (l * l);
-      if (ratio > envelope) {
-        envelope = ratio;
-        at = t;
+      const double l = std::log(static_cast<double>(t));
+      const double ratio = n[t] / (l * l);
+      if (ratio > e.max_norm_over_log2t) {
+        e.max_norm_over_log2t = ratio;
+        e.at_t = t;
       }
     }
   }
-  j["envelope"] = {{"max_norm_over_log2t", envelope}, {"at_t", at}};
+  return e;
+}
 
-  // Verdict.
-  const double lo = level.mean > 0 ? slope.lo * span / level.mean : 0.0;
-  const double hi = level.mean > 0 ? slope.hi * span / level.mean : 0.0;
+void decide(StabilityReport& rep, double span) {
+  const Growth& g = rep.growth;
+  const double lo = g.mean_level > 0 ? g.slope_lo * span / g.mean_level : 0.0;
+  const double hi = g.mean_level > 0 ? g.slope_hi * span / g.mean_level : 0.0;
   const std::string ci =
-      fmt::format("{:.3g} per step, 95% CI [{:.3g}, {:.3g}]", slope.mean, slope.lo, slope.hi);
-  if (reps < 2) {
+      fmt::format("{:.3g} per step, 95% CI [{:.3g}, {:.3g}]", g.slope, g.slope_lo, g.slope_hi);
+  if (rep.replications < 2) {
     rep.verdict = "inconclusive";
     rep.reason =
         "a single replication gives no confidence interval for the trend; run with "
         "--reps 2 or more";
-  } else if (level.mean == 0) {
+  } else if (g.mean_level == 0) {
     rep.verdict = "stable";
     rep.reason = "the state stayed at 0 throughout the second half of every replication";
-  } else if (hi < options.rise_threshold) {
+  } else if (hi < g.rise_threshold) {
     rep.verdict = "stable";
     rep.reason = fmt::format(
         "no growth: ||s|| trends at {}; over the second half even the upper bound is a "
         "{:+.1f}% change of its mean level {:.3g}",
-        ci, 100 * hi, level.mean);
-  } else if (lo > options.rise_threshold) {
+        ci, 100 * hi, g.mean_level);
+  } else if (lo > g.rise_threshold) {
     rep.verdict = "unstable";
     rep.reason = fmt::format(
         "||s|| grows at {} (over the second half +{:.0f}% of its mean "
         "level {:.3g})",
-        ci, 100 * slope.mean * span / level.mean, level.mean);
+        ci, 100 * g.slope * span / g.mean_level, g.mean_level);
   } else {
     rep.verdict = "inconclusive";
     rep.reason = fmt::format(
         "||s|| trends at {}, which cannot be told apart from a {:.0f}% "
         "rise over the second half; run longer or with more replications",
-        ci, 100 * options.rise_threshold);
+        ci, 100 * g.rise_threshold);
   }
-  j["verdict"] = rep.verdict;
-  j["reason"] = rep.reason;
+}
+
+}  // namespace
+
+StabilityReport diagnose(const std::vector<std::span<const double>>& norms,
+                         const std::vector<std::span<const double>>& lyapunov,
+                         const StabilityOptions& options) {
+  if (norms.empty() || norms.size() != lyapunov.size()) {
+    throw Error("diagnostics need the same replications of norms and Lyapunov values");
+  }
+  std::size_t steps = norms[0].size();
+  for (std::size_t r = 0; r < norms.size(); ++r) {
+    steps = std::min({steps, norms[r].size(), lyapunov[r].size()});
+  }
+  if (steps < 4) throw Error("steps", std::to_string(steps), "at least 4 steps for diagnostics");
+  const std::size_t half = steps / 2;
+  StabilityReport rep;
+  rep.steps = steps;
+  rep.replications = norms.size();
+  rep.window_from = half;
+  rep.window_to = steps;
+  rep.tail = tails(norms, half, steps, options.tail_levels);
+  rep.return_times = return_times(lyapunov, half, steps, options.return_levels);
+  rep.drift = drift_by_level(lyapunov, steps, options.drift_bins);
+  rep.growth = growth(norms, half, steps, options.rise_threshold);
+  rep.envelope = envelope(norms, steps);
+  rep.slope = rep.growth.slope;
+  rep.slope_lo = rep.growth.slope_lo;
+  rep.slope_hi = rep.growth.slope_hi;
+  decide(rep, static_cast<double>(steps - half));
   return rep;
 }
 

@@ -21,13 +21,13 @@ struct Network::Outcome {
 };
 
 Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_params,
-                 std::int64_t cap)
+                 std::int64_t buffer)
     : spec_(std::move(spec)),
       registry_name_(std::move(registry_name)),
       registry_params_(std::move(registry_params)),
-      cap_(cap) {
+      cap_(buffer) {
   spec_.validate();
-  if (cap_ < 0) throw Error("cap", std::to_string(cap_), "0 (no cap) or an integer >= 1");
+  if (cap_ < 0) throw Error("buffer", std::to_string(cap_), "0 (unbounded) or an integer >= 1");
   k_ = spec_.num_classes();
   const std::size_t servers = spec_.num_servers();
   servable_.resize(servers);
@@ -98,7 +98,7 @@ Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_
   }
   for (double x : initial_state()) {
     if (cap_ > 0 && x > static_cast<double>(cap_)) {
-      throw Error("init", format_double(x), fmt::format("at most the cap {}", cap_));
+      throw Error("init", format_double(x), fmt::format("at most the buffer size {}", cap_));
     }
   }
 }
@@ -113,7 +113,7 @@ std::string Network::action_name(std::size_t a) const {
   return out;
 }
 
-std::size_t Network::encode(const std::vector<int>& per_server) const {
+std::size_t Network::action_for(std::span<const int> per_server) const {
   std::size_t a = 0;
   if (per_server.size() != spec_.num_servers()) {
     throw Error("action", std::to_string(per_server.size()) + " choices",
@@ -338,7 +338,7 @@ std::unique_ptr<Model> Network::truncated(std::int64_t cap) const {
   NetworkSpec spec = spec_;
   for (auto& c : spec.classes) c.init = std::min(c.init, static_cast<double>(cap));
   ParamMap params = registry_params_;
-  params["cap"] = std::to_string(cap);
+  params["buffer"] = std::to_string(cap);
   return std::make_unique<Network>(std::move(spec), registry_name_, std::move(params), cap);
 }
 

@@ -6,12 +6,28 @@
 
 namespace stablerl {
 
+ParamSchema RandomWalk::schema() {
+  const RandomWalkParams d;
+  return {ParamDef("p", ParamType::kDouble)
+              .def(d.p)
+              .range(0.5, 1.0)
+              .doc("probability of moving in the chosen direction, in [0.5, 1]"),
+          ParamDef("noise", ParamType::kDouble)
+              .def(d.noise)
+              .range(0.0, 1.0, false, true)
+              .doc("width of the uniform reward noise, in [0, 1)"),
+          ParamDef("init", ParamType::kDouble)
+              .def(d.init)
+              .at_least(0)
+              .integral()
+              .doc("starting position, a nonnegative integer")};
+}
+
 RandomWalk::RandomWalk(RandomWalkParams p) : p_(p) {
-  require_in("p", p_.p, 0.5, 1.0, false, false);
-  require_in("noise", p_.noise, 0.0, 1.0, false, true);
-  if (!(p_.init >= 0) || p_.init != std::floor(p_.init) || !std::isfinite(p_.init)) {
-    throw Error("init", format_double(p_.init), "a nonnegative integer");
-  }
+  static const ParamSchema ranges = schema();
+  ranges["p"].check(p_.p);
+  ranges["noise"].check(p_.noise);
+  ranges["init"].check(p_.init);
 }
 
 ParamMap RandomWalk::params() const {

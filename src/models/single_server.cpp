@@ -10,42 +10,6 @@
 
 namespace stablerl {
 
-RewardKind parse_reward_kind(std::string_view field, std::string_view text) {
-  if (text == "bounded") return RewardKind::kBounded;
-  if (text == "linear") return RewardKind::kLinear;
-  throw Error(std::string(field), std::string(text), "bounded or linear");
-}
-
-SlotOrder parse_slot_order(std::string_view field, std::string_view text) {
-  if (text == "service-first") return SlotOrder::kServiceFirst;
-  if (text == "arrivals-first") return SlotOrder::kArrivalsFirst;
-  throw Error(std::string(field), std::string(text), "service-first or arrivals-first");
-}
-
-std::string to_string(RewardKind kind) {
-  return kind == RewardKind::kBounded ? "bounded" : "linear";
-}
-
-std::string to_string(SlotOrder order) {
-  return order == SlotOrder::kServiceFirst ? "service-first" : "arrivals-first";
-}
-
-double queue_reward(RewardKind kind, const std::vector<double>& cost, State s) {
-  double weighted = 0;
-  for (std::size_t k = 0; k < s.size(); ++k) weighted += cost[k] * s[k];
-  return kind == RewardKind::kBounded ? 1.0 / (1.0 + weighted) : -weighted;
-}
-
-std::vector<double> validated_costs(const std::vector<double>& given, std::size_t k) {
-  std::vector<double> cost = given.empty() ? std::vector<double>(k, 1.0) : given;
-  if (cost.size() != k)
-    throw Error("cost", format_double_list(given), fmt::format("{} holding costs", k));
-  for (std::size_t i = 0; i < k; ++i) {
-    require_in(fmt::format("cost[{}]", i + 1), cost[i], 0.0, INFINITY, true, true);
-  }
-  return cost;
-}
-
 namespace {
 
 bool is_count(double x) {
@@ -54,32 +18,49 @@ bool is_count(double x) {
 
 }  // namespace
 
+ParamSchema SingleServer::schema(const SingleServerParams& d) {
+  return {ParamDef("lambda", ParamType::kDoubleList)
+              .def(d.lambda)
+              .range(0, 1, true, false)
+              .min_size(1)
+              .doc("Bernoulli arrival probability per slot of each queue, in (0, 1]"),
+          ParamDef("mu", ParamType::kDoubleList)
+              .def(d.mu)
+              .range(0, 1, true, false)
+              .min_size(1)
+              .doc("completion probability of a served job of each queue, in (0, 1]"),
+          cost_param(),
+          reward_param(to_string(d.reward)),
+          slot_order_param(),
+          init_param(true, "(queue lengths; default all 0)"),
+          buffer_param()};
+}
+
 SingleServer::SingleServer(SingleServerParams p, std::string registry_name)
     : p_(std::move(p)), name_(std::move(registry_name)), k_(p_.lambda.size()) {
+  static const ParamSchema ranges = schema({});
   if (k_ == 0) throw Error("lambda", "", "at least one arrival rate (one per queue)");
   if (p_.mu.size() != k_) {
     throw Error("mu", format_double_list(p_.mu),
                 fmt::format("{} service rates, one per queue (lambda has {})", k_, k_));
   }
-  for (std::size_t k = 0; k < k_; ++k) {
-    require_in(fmt::format("lambda[{}]", k + 1), p_.lambda[k], 0.0, 1.0, true, false);
-    require_in(fmt::format("mu[{}]", k + 1), p_.mu[k], 0.0, 1.0, true, false);
-  }
+  ranges["lambda"].check(p_.lambda);
+  ranges["mu"].check(p_.mu);
   cost_ = validated_costs(p_.cost, k_);
   for (std::size_t k = 0; k < k_; ++k) {
     lambda_bits_.push_back(bernoulli_threshold(p_.lambda[k]));
     mu_bits_.push_back(bernoulli_threshold(p_.mu[k]));
   }
-  if (p_.cap < 0) throw Error("cap", std::to_string(p_.cap), "0 (no cap) or an integer >= 1");
+  ranges["buffer"].check(p_.buffer);
   if (!p_.init.empty()) {
     if (p_.init.size() != k_) {
       throw Error("init", format_double_list(p_.init), fmt::format("{} queue lengths", k_));
     }
     for (double x : p_.init) {
-      if (!is_count(x) || (p_.cap > 0 && x > static_cast<double>(p_.cap))) {
+      if (!is_count(x) || (p_.buffer > 0 && x > static_cast<double>(p_.buffer))) {
         throw Error("init", format_double_list(p_.init),
-                    p_.cap > 0 ? fmt::format("integers in [0, {}]", p_.cap)
-                               : std::string("nonnegative integers"));
+                    p_.buffer > 0 ? fmt::format("integers in [0, {}]", p_.buffer)
+                                  : std::string("nonnegative integers"));
       }
     }
   }
@@ -93,7 +74,7 @@ ParamMap SingleServer::params() const {
   m["reward"] = to_string(p_.reward);
   m["slot_order"] = to_string(p_.slot_order);
   m["init"] = format_double_list(initial_state());
-  m["cap"] = std::to_string(p_.cap);
+  m["buffer"] = std::to_string(p_.buffer);
   return m;
 }
 
@@ -113,7 +94,7 @@ double SingleServer::reward(State s, std::size_t) const {
 void SingleServer::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
                           std::span<double> rewards) const {
   const double r = reward(s, a);
-  const double cap = p_.cap > 0 ? static_cast<double>(p_.cap) : INFINITY;
+  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
   const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
   const std::uint64_t mu_a = mu_bits_[a];
   const std::uint64_t* lambda = lambda_bits_.data();
@@ -137,7 +118,7 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
   if (!has_transitions()) return false;
   out.clear();
   out.reward = reward(s, a);
-  const double cap = p_.cap > 0 ? static_cast<double>(p_.cap) : INFINITY;
+  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
   const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
   std::vector<double> q(k_);
   for (int completes = 0; completes <= 1; ++completes) {
@@ -165,11 +146,15 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
 std::unique_ptr<Model> SingleServer::truncated(std::int64_t cap) const {
   if (cap < 1) throw Error("cap", std::to_string(cap), "an integer >= 1");
   SingleServerParams p = p_;
-  p.cap = cap;
+  p.buffer = cap;
   if (!p.init.empty()) {
     for (double& x : p.init) x = std::min(x, static_cast<double>(cap));
   }
   return std::make_unique<SingleServer>(std::move(p), name_);
+}
+
+std::size_t SingleServer::action_for(std::span<const int> per_server) const {
+  return one_server_action(per_server, k_);
 }
 
 std::vector<double> SingleServer::initial_state() const {
@@ -179,7 +164,7 @@ std::vector<double> SingleServer::initial_state() const {
 bool SingleServer::valid_state(State s) const {
   if (s.size() != k_) return false;
   for (double x : s) {
-    if (!is_count(x) || (p_.cap > 0 && x > static_cast<double>(p_.cap))) return false;
+    if (!is_count(x) || (p_.buffer > 0 && x > static_cast<double>(p_.buffer))) return false;
   }
   return true;
 }

@@ -9,13 +9,24 @@
 
 namespace stablerl {
 
+ParamSchema Workload::schema() {
+  const WorkloadParams d;
+  return {ParamDef("mean", ParamType::kDoubleList)
+              .def(d.mean)
+              .range(0, 1, true, false)
+              .min_size(2)
+              .doc("mean work per slot m_k of each queue, in (0, 1]; work arrives as "
+                   "Uniform[0, 2 m_k]"),
+          cost_param(), reward_param(to_string(d.reward)),
+          init_param(false, "(work in each queue; default all 0)")};
+}
+
 Workload::Workload(WorkloadParams p) : p_(std::move(p)), k_(p_.mean.size()) {
+  static const ParamSchema ranges = schema();
   if (k_ < 2) {
     throw Error("mean", format_double_list(p_.mean), "at least 2 mean work rates, one per queue");
   }
-  for (std::size_t k = 0; k < k_; ++k) {
-    require_in(fmt::format("mean[{}]", k + 1), p_.mean[k], 0.0, 1.0, true, false);
-  }
+  ranges["mean"].check(p_.mean);
   cost_ = validated_costs(p_.cost, k_);
   if (!p_.init.empty() && !valid_state(p_.init)) {
     throw Error("init", format_double_list(p_.init),
@@ -53,6 +64,10 @@ void Workload::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span
     for (std::size_t k = 0; k < k_; ++k) out[k] += 2.0 * p_.mean[k] * rng.uniform();
     rewards[i] = r;
   }
+}
+
+std::size_t Workload::action_for(std::span<const int> per_server) const {
+  return one_server_action(per_server, k_);
 }
 
 std::optional<double> Workload::increment_bound() const {

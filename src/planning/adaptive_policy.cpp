@@ -8,6 +8,7 @@
 #include "stablerl/core/theory.hpp"
 #include "stablerl/planning/boltzmann.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
+#include "stablerl/planning/oracle.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 
 namespace stablerl {
@@ -18,16 +19,68 @@ DeltaSchedule parse_delta_schedule(std::string_view field, std::string_view text
   throw Error(std::string(field), std::string(text), "theory or capped");
 }
 
+ParamSchema AdaptivePolicy::schema() {
+  const AdaptiveConfig d;
+  return {ParamDef("oracle", ParamType::kChoice)
+              .choices({"vanilla", "grid"})
+              .def(d.oracle)
+              .doc("the oracle whose C and H the schedule sets"),
+          ParamDef("schedule", ParamType::kChoice)
+              .choices({"theory", "capped"})
+              .def(std::string(d.schedule == DeltaSchedule::kTheory ? "theory" : "capped"))
+              .doc("theory: Lemma 1/2's H and C; capped: H = min(H_max, log_gamma delta), "
+                   "C = min(C_max, c0 / delta^2 ln(1/delta))"),
+          ParamDef("delta0", ParamType::kDouble)
+              .def(d.delta0)
+              .range(0, 1, true, false)
+              .doc("initial delta in (0, 1]"),
+          ParamDef("H_max", ParamType::kInt).def(d.h_max).at_least(1).doc("capped: largest H"),
+          ParamDef("C_max", ParamType::kInt).def(d.c_max).at_least(1).doc("capped: largest C"),
+          ParamDef("c0", ParamType::kDouble)
+              .def(d.c0)
+              .range(0, INFINITY, true, true)
+              .doc("capped: C = c0 / delta^2 ln(1 / delta)"),
+          ParamDef("tau_scale", ParamType::kDouble)
+              .def(d.tau_scale)
+              .range(0, INFINITY, true, true)
+              .doc("tau = tau_scale sqrt(delta)"),
+          gamma_param(),
+          eps_param().doc("grid spacing under the capped schedule (grid oracle)"),
+          ParamDef("zeta", ParamType::kDouble)
+              .def(d.zeta)
+              .range(0, INFINITY, true, true)
+              .doc("theory schedule, grid oracle: Lipschitz constant of V*"),
+          draw_leaves_param()};
+}
+
+AdaptiveConfig AdaptiveConfig::from(const Params& p, double budget) {
+  AdaptiveConfig c;
+  c.oracle = p.text("oracle");
+  c.schedule = parse_delta_schedule("schedule", p.text("schedule"));
+  c.delta0 = p.real("delta0");
+  c.h_max = p.integer("H_max");
+  c.c_max = p.integer("C_max");
+  c.c0 = p.real("c0");
+  c.tau_scale = p.real("tau_scale");
+  c.gamma = p.real("gamma");
+  c.eps = p.real("eps");
+  c.zeta = p.real("zeta");
+  c.draw_leaves = p.flag("draw_leaves");
+  c.budget = budget;
+  return c;
+}
+
 void AdaptiveConfig::validate() const {
-  if (oracle != "vanilla" && oracle != "grid") throw Error("oracle", oracle, "vanilla or grid");
-  require_in("delta0", delta0, 0.0, 1.0, true, false);
-  if (h_max < 1) throw Error("H-max", std::to_string(h_max), "an integer >= 1");
-  if (c_max < 1) throw Error("C-max", std::to_string(c_max), "an integer >= 1");
-  require_in("c0", c0, 0.0, INFINITY, true, true);
-  require_in("tau-scale", tau_scale, 0.0, INFINITY, true, true);
-  require_in("gamma", gamma, 0.0, 1.0, true, true);
-  require_in("eps", eps, 0.0, INFINITY, true, true);
-  require_in("zeta", zeta, 0.0, INFINITY, true, true);
+  static const ParamSchema s = AdaptivePolicy::schema();
+  s["oracle"].check(ParamValue{oracle}, "oracle");
+  s["delta0"].check(delta0);
+  s["H_max"].check(h_max);
+  s["C_max"].check(c_max);
+  s["c0"].check(c0);
+  s["tau_scale"].check(tau_scale);
+  s["gamma"].check(gamma);
+  s["eps"].check(eps);
+  s["zeta"].check(zeta);
   require_in("budget", budget, 1.0, INFINITY, false, true);
 }
 
@@ -65,18 +118,17 @@ ScheduledParams AdaptivePolicy::schedule(double delta) const {
   }
   const auto actions = static_cast<std::int64_t>(model_.num_actions());
   const double d = delta < 1 ? delta : 0.999999;  // Lemma 1 needs delta < 1
-  p.depth = theory::lemma1_horizon(config_.gamma, d);
+  const theory::Lemma1 l1 =
+      theory::lemma1(config_.gamma, d, actions, model_.reward_bounds().r_max());
+  p.depth = l1.horizon;
   if (config_.oracle == "vanilla") {
-    p.width = static_cast<std::int64_t>(
-        std::min(9e18, std::ceil(theory::lemma1_width(config_.gamma, d, actions))));
+    p.width = static_cast<std::int64_t>(std::min(9e18, std::ceil(l1.width)));
   } else {
-    const double v_max = theory::v_max(model_.reward_bounds().r_max(), config_.gamma);
-    const auto dim = static_cast<std::int64_t>(model_.dim());
-    p.eps = theory::lemma2_eps(d, v_max, config_.gamma, config_.zeta, dim);
-    const double nu = model_.increment_bound().value_or(1.0);
-    const double log10_n = theory::lemma2_log10_grid_states(p.depth, nu, p.eps, dim);
-    p.width = static_cast<std::int64_t>(
-        std::min(9e18, std::ceil(theory::lemma2_width(config_.gamma, d, actions, log10_n))));
+    const theory::Lemma2 l2 =
+        theory::lemma2(l1, config_.zeta, model_.increment_bound().value_or(1.0),
+                       static_cast<std::int64_t>(model_.dim()));
+    p.eps = l2.eps;
+    p.width = static_cast<std::int64_t>(std::min(9e18, std::ceil(l2.width)));
   }
   return p;
 }
@@ -122,22 +174,38 @@ Decision AdaptivePolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
                             samples_at(p), delta_));
   }
   const OracleEstimate& est = oracle_for(p).estimate(s, plan_rng);
-  Decision d{sample_boltzmann(est.q, p.tau, action_rng), est.samples, est.distinct_states};
-  d.delta = p.delta;
-  d.tau = p.tau;
-  d.width = p.width;
-  d.depth = p.depth;
+  Decision d;
+  d.action = sample_boltzmann(est.q, p.tau, action_rng);
+  d.samples = est.samples;
+  d.states = est.distinct_states;
+  d.columns[0] = p.delta;
+  d.columns[1] = p.tau;
+  d.columns[2] = static_cast<double>(p.width);
+  d.columns[3] = static_cast<double>(p.depth);
   if (halves(t_, model_.norm(s))) {
     if (samples_at(schedule(delta_ / 2)) <= config_.budget) {
       delta_ /= 2;
-      d.halved = true;
+      halved_at_.push_back(t_);
     } else {
       ++blocked_;
-      d.halving_blocked = true;
     }
   }
   ++t_;
   return d;
+}
+
+std::vector<std::string> AdaptivePolicy::step_columns() const {
+  return {"delta", "tau", "C", "H"};
+}
+
+PolicyReport AdaptivePolicy::report() const {
+  PolicyReport r;
+  r.section = "adaptive";
+  r.figures = {{"final_delta", delta_},
+               {"halvings", static_cast<double>(halved_at_.size())},
+               {"blocked_halvings", static_cast<double>(blocked_)}};
+  r.events = {{"halved_at", halved_at_}};
+  return r;
 }
 
 ParamMap AdaptivePolicy::params() const {
@@ -151,6 +219,7 @@ ParamMap AdaptivePolicy::params() const {
           {"gamma", format_double(config_.gamma)},
           {"eps", format_double(config_.eps)},
           {"zeta", format_double(config_.zeta)},
+          {"draw_leaves", config_.draw_leaves ? "true" : "false"},
           {"budget", format_double(config_.budget)}};
 }
 

@@ -1,5 +1,6 @@
 #include "stablerl/planning/grid_oracle.hpp"
 
+#include <absl/container/flat_hash_set.h>
 #include <fmt/format.h>
 
 #include <algorithm>
@@ -24,7 +25,7 @@ inline bool keys_equal(const std::int64_t* a, const std::int64_t* b, std::size_t
 
 void GridOracleConfig::validate() const {
   validate_oracle_shape(width, depth, gamma);
-  require_in("eps", eps, 0.0, INFINITY, true, true);
+  eps_param().check(eps);
   if (max_nodes < 1 || max_nodes > (std::uint64_t{1} << 31)) {
     throw Error("max_nodes", std::to_string(max_nodes), "an integer in [1, 2^31]");
   }
@@ -42,21 +43,35 @@ void snap_to_grid(State s, double eps, std::int64_t* key) {
   }
 }
 
-std::size_t GridOracle::NodeHash::operator()(std::uint32_t id) const {
-  return self->hash_key(self->keys_.data() + static_cast<std::size_t>(id) * self->dim_);
-}
+// Node ids in a flat hash set that hashes and compares them through the oracle's key table, so
+// a key is stored once; lookups by a key that is not stored yet go through KeyView.
+struct GridOracle::Index {
+  struct Hash {
+    using is_transparent = void;
+    const GridOracle* self;
+    std::size_t operator()(std::uint32_t id) const {
+      return self->hash_key(self->keys_.data() + static_cast<std::size_t>(id) * self->dim_);
+    }
+    std::size_t operator()(KeyView v) const { return self->hash_key(v.key); }
+  };
+  struct Eq {
+    using is_transparent = void;
+    const GridOracle* self;
+    bool operator()(std::uint32_t a, std::uint32_t b) const { return a == b; }
+    bool operator()(std::uint32_t a, KeyView b) const {
+      const std::int64_t* ka = self->keys_.data() + static_cast<std::size_t>(a) * self->dim_;
+      return keys_equal(ka, b.key, self->dim_);
+    }
+    bool operator()(KeyView a, std::uint32_t b) const { return (*this)(b, a); }
+  };
+  explicit Index(const GridOracle* self) : set(0, Hash{self}, Eq{self}) {}
+  absl::flat_hash_set<std::uint32_t, Hash, Eq> set;
+};
 
-std::size_t GridOracle::NodeHash::operator()(KeyView v) const {
-  return self->hash_key(v.key);
-}
-
-bool GridOracle::NodeEq::operator()(std::uint32_t a, KeyView b) const {
-  const std::int64_t* ka = self->keys_.data() + static_cast<std::size_t>(a) * self->dim_;
-  return keys_equal(ka, b.key, self->dim_);
-}
+GridOracle::~GridOracle() = default;
 
 GridOracle::GridOracle(const Model& model, GridOracleConfig config)
-    : model_(model), config_(config), index_(0, NodeHash{this}, NodeEq{this}) {
+    : model_(model), config_(config), index_(std::make_unique<Index>(this)) {
   config_.validate();
   dim_ = model.dim();
   actions_ = model.num_actions();
@@ -87,14 +102,14 @@ void GridOracle::reset_tables() {
   edge_reward_.clear();
   expanded_.clear();
   edges_.clear();
-  index_.clear();
+  index_->set.clear();
   seen_level_.clear();
   seen_call_.clear();
 }
 
 std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
-  auto it = index_.find(KeyView{key});
-  if (it != index_.end()) return *it;
+  auto it = index_->set.find(KeyView{key});
+  if (it != index_->set.end()) return *it;
   const std::size_t id = stored_states();
   if (id >= config_.max_nodes) {
     throw Error(fmt::format(
@@ -111,7 +126,7 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
   expanded_.resize(expanded_.size() + actions_, 0);
   seen_level_.push_back(0);
   seen_call_.push_back(0);
-  index_.insert(static_cast<std::uint32_t>(id));
+  index_->set.insert(static_cast<std::uint32_t>(id));
   return static_cast<std::uint32_t>(id);
 }
 

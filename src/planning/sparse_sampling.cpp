@@ -8,12 +8,6 @@
 
 namespace stablerl {
 
-void validate_oracle_shape(std::int64_t width, std::int64_t depth, double gamma) {
-  if (width < 1) throw Error("C", std::to_string(width), "an integer >= 1");
-  if (depth < 1) throw Error("H", std::to_string(depth), "an integer >= 1");
-  require_in("gamma", gamma, 0.0, 1.0, true, true);
-}
-
 void SparseSamplingConfig::validate() const {
   validate_oracle_shape(width, depth, gamma);
 }
@@ -107,9 +101,14 @@ double SparseSamplingOracle::log10_samples_per_call() const {
 }
 
 double SparseSamplingOracle::samples_per_call() const {
-  std::int64_t levels = config_.depth - (skip_leaves_ ? 1 : 0);
-  return theory::vanilla_samples(static_cast<double>(actions_), static_cast<double>(width_),
-                                 levels);
+  return sample_count(model_, config_.width, config_.depth, config_.draw_leaves);
+}
+
+double SparseSamplingOracle::sample_count(const Model& model, std::int64_t width,
+                                          std::int64_t depth, bool draw_leaves) {
+  const bool skip = model.deterministic_reward() && !draw_leaves;
+  return theory::vanilla_samples(static_cast<double>(model.num_actions()),
+                                 static_cast<double>(width), depth - (skip ? 1 : 0));
 }
 
 }  // namespace stablerl

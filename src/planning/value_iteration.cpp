@@ -180,7 +180,9 @@ ParamMap ValueIterationPolicy::params() const {
 }
 
 Decision ValueIterationPolicy::decide(State s, Rng&, Rng&) {
-  return {solution_->policy[solution_->nearest_index(s)], 0};
+  Decision d;
+  d.action = solution_->policy[solution_->nearest_index(s)];
+  return d;
 }
 
 std::unique_ptr<Policy> ValueIterationPolicy::clone() const {

@@ -94,7 +94,7 @@ TEST(Cli, BadInputExitsTwoNamingTheOption) {
       {"run --policy grid-sparse-sampling --eps nan", "--eps"},
       {"run --policy grid-sparse-sampling --C 200 --H 60 --budget 1e6", "--budget"},
       {"run --model workload --set mean=0.5", "mean"},
-      {"run --model workload --policy cmu", "policy"},
+      {"run --model random_walk --policy cmu", "policy"},
       {"theory --oracle grid --zeta 1 --nu-prime 1", "--dim"},
       {"theory --oracle grid --zeta 0 --nu-prime 1 --dim 2", "--zeta"},
       {"theory --oracle tree", "--oracle"},

@@ -35,19 +35,16 @@ TEST(Report, AggregateIsMeanAndStandardErrorAcrossReplications) {
 }
 
 TEST(Report, SummaryRecordsCommandParametersTheoryAndResults) {
-  auto m = builtin_models().create("two_queue");
-  PolicyOptions o;
-  o.width = 2;
-  o.depth = 3;
-  auto p = make_policy("sparse-sampling", *m, o);
-  SimulationConfig c;
-  c.steps = 20;
-  c.reps = 2;
-  c.threads = 1;
-  SimulationResult res = simulate(*m, *p, c);
-  RunRecord run{"stablerl run --C 2 --H 3",  "test", m.get(), p.get(), c,
-                theory_block(*m, *p, o, 0.1)};
-  nlohmann::json j = summary_json(run, res, aggregate(res));
+  RunSpec spec;
+  spec.model = "two_queue";
+  spec.policy = "sparse-sampling(C=2,H=3)";
+  spec.simulation.steps = 20;
+  spec.simulation.reps = 2;
+  spec.simulation.threads = 1;
+  spec.delta = 0.1;
+  spec.command = "stablerl run --C 2 --H 3";
+  RunResult r = run(spec);
+  nlohmann::json j = summary_json(r);
   EXPECT_EQ(j["command"], "stablerl run --C 2 --H 3");
   EXPECT_EQ(j["seed"], 1);
   EXPECT_EQ(j["model"]["params"]["lambda"], "0.3,0.3");
@@ -58,13 +55,14 @@ TEST(Report, SummaryRecordsCommandParametersTheoryAndResults) {
   EXPECT_EQ(j["results"]["samples_per_decision"], 20);
   EXPECT_EQ(j["replications"].size(), 2u);
   // A model whose reward is unbounded has no V_max.
-  auto lin = builtin_models().create("two_queue", {{"reward", "linear"}});
-  EXPECT_TRUE(theory_block(*lin, *p, o, std::nullopt)["v_max"].is_null());
+  spec.model = "two_queue(reward=linear)";
+  spec.delta.reset();
+  EXPECT_TRUE(theory_json(prepare_run(spec).theory)["v_max"].is_null());
 }
 
 TEST(Report, TrajectoryCsvHasAHeaderAndOneRowPerKeptStep) {
   auto m = builtin_models().create("two_queue");
-  auto p = make_policy("longest-queue", *m, {});
+  auto p = builtin_policies().create(*m, "longest-queue");
   SimulationConfig c;
   c.steps = 10;
   c.reps = 3;

@@ -5,7 +5,7 @@
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/simulate.hpp"
 #include "stablerl/models/registry.hpp"
-#include "stablerl/planning/policy_factory.hpp"
+#include "stablerl/planning/policy_registry.hpp"
 
 namespace stablerl {
 namespace {
@@ -21,12 +21,8 @@ SimulationConfig config(int threads, std::uint64_t seed = 1) {
 
 TEST(Simulate, SameSeedSameTrajectoryWhateverTheThreads) {
   auto m = builtin_models().create("two_queue");
-  PolicyOptions o;
-  o.width = 2;
-  o.depth = 3;
-  o.tau = 0.05;
-  for (const char* spec : {"sparse-sampling", "random", "longest-queue"}) {
-    auto p = make_policy(spec, *m, o);
+  for (const char* spec : {"sparse-sampling(C=2,H=3,tau=0.05)", "random", "longest-queue"}) {
+    auto p = builtin_policies().create(*m, spec);
     SimulationResult one = simulate(*m, *p, config(1));
     SimulationResult two = simulate(*m, *p, config(2));
     SimulationResult other = simulate(*m, *p, config(2, 2));
@@ -43,7 +39,7 @@ TEST(Simulate, SameSeedSameTrajectoryWhateverTheThreads) {
 
 TEST(Simulate, SummariesAgreeWithTheRecordedTrajectory) {
   auto m = builtin_models().create("two_queue", {{"init", "6,2"}});
-  auto p = make_policy("cmu", *m, {});
+  auto p = builtin_policies().create(*m, "cmu");
   SimulationConfig c = config(2);
   c.levels = {0, 3};
   SimulationResult res = simulate(*m, *p, c);
@@ -72,7 +68,7 @@ TEST(Simulate, SummariesAgreeWithTheRecordedTrajectory) {
 
 TEST(Simulate, DownsamplingKeepsEveryNthStep) {
   auto m = builtin_models().create("two_queue");
-  auto p = make_policy("random", *m, {});
+  auto p = builtin_policies().create(*m, "random");
   SimulationConfig c = config(1);
   c.every = 7;
   SimulationResult res = simulate(*m, *p, c);
@@ -86,7 +82,7 @@ TEST(Simulate, DownsamplingKeepsEveryNthStep) {
 
 TEST(Simulate, StopRequestEndsEarlyAndSaysSo) {
   auto m = builtin_models().create("two_queue");
-  auto p = make_policy("random", *m, {});
+  auto p = builtin_policies().create(*m, "random");
   std::atomic<bool> stop{true};
   SimulationResult res = simulate(*m, *p, config(1), &stop);
   EXPECT_TRUE(res.interrupted);
@@ -122,7 +118,7 @@ TEST(Simulate, LongestQueueTimeAverageMatchesTheExactStationaryMean) {
   c.steps = 20000;
   c.reps = 8;
   c.every = 0;
-  auto res = simulate(*m, *make_policy("longest-queue", *m, {}), c);
+  auto res = simulate(*m, *builtin_policies().create(*m, "longest-queue"), c);
   double mean = 0, var = 0;
   for (const auto& r : res.reps) mean += r.time_avg_l1 / c.reps;
   for (const auto& r : res.reps) var += (r.time_avg_l1 - mean) * (r.time_avg_l1 - mean);
@@ -132,7 +128,7 @@ TEST(Simulate, LongestQueueTimeAverageMatchesTheExactStationaryMean) {
 
 TEST(Simulate, BadConfigurationNamesTheField) {
   auto m = builtin_models().create("two_queue");
-  auto p = make_policy("random", *m, {});
+  auto p = builtin_policies().create(*m, "random");
   auto field_of = [&](SimulationConfig c) {
     try {
       simulate(*m, *p, c);

@@ -7,7 +7,7 @@
 #include "stablerl/eval/report.hpp"
 #include "stablerl/eval/stability.hpp"
 #include "stablerl/models/registry.hpp"
-#include "stablerl/planning/policy_factory.hpp"
+#include "stablerl/planning/policy_registry.hpp"
 
 namespace stablerl {
 namespace {
@@ -39,18 +39,15 @@ TEST(Stability, NegativeDriftIsStableWithTheGeometricTail) {
   StabilityReport r = diagnose_walks(w, o);
   EXPECT_EQ(r.verdict, "stable") << r.reason;
   // Stationary law pi(x) ~ (p/q)^x, so P(X > b) = (3/7)^(b + 1).
-  for (const auto& t : r.json["tail"]) {
-    double b = t["b"].get<double>(), exact = std::pow(3.0 / 7.0, b + 1);
-    double se = t["se"].get<double>();
-    EXPECT_NEAR(t["p"].get<double>(), exact, 4 * se + 1e-12) << "b = " << b;
+  for (const TailPoint& t : r.tail) {
+    const double exact = std::pow(3.0 / 7.0, t.b + 1);
+    EXPECT_NEAR(t.p, exact, 4 * t.se + 1e-12) << "b = " << t.b;
   }
   // Drift of L = X above 0 is p - q = -0.4.
-  for (const auto& bin : r.json["drift"]) {
-    if (bin["from"].get<double>() >= 1 && bin["count"].get<double>() > 1000) {
-      EXPECT_NEAR(bin["drift"].get<double>(), -0.4, 4 * bin["se"].get<double>());
-    }
+  for (const DriftBin& bin : r.drift) {
+    if (bin.from >= 1 && bin.count > 1000) EXPECT_NEAR(bin.drift, -0.4, 4 * bin.se);
   }
-  for (const auto& ret : r.json["return_times"]) EXPECT_LE(ret["never_returned"].get<int>(), 8);
+  for (const ReturnTimes& ret : r.return_times) EXPECT_LE(ret.never_returned, 8u);
 }
 
 TEST(Stability, PositiveDriftIsUnstableWithTheRightSlope) {
@@ -85,7 +82,7 @@ TEST(Stability, TwoQueueAtLoadPointNineFive) {
     c.steps = steps;
     c.reps = 8;
     c.every = 0;
-    auto res = simulate(*m, *make_policy(policy, *m, {}), c);
+    auto res = simulate(*m, *builtin_policies().create(*m, policy), c);
     auto rep = diagnose_result(res);
     return rep ? rep->verdict + ": " + rep->reason : std::string("none");
   };

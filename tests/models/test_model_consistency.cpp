@@ -22,7 +22,7 @@ std::vector<Case> cases() {
   std::vector<Case> out;
   for (const std::string& name : builtin_models().names()) out.push_back({name, {}});
   out.push_back({"two_queue", {{"slot_order", "arrivals-first"}, {"reward", "linear"}}});
-  out.push_back({"two_queue", {{"cap", "4"}, {"init", "4,3"}}});
+  out.push_back({"two_queue", {{"buffer", "4"}, {"init", "4,3"}}});
   out.push_back({"single_server", {{"lambda", "0.2,0.1,0.4,0.05"}, {"mu", "1,0.5,0.9,0.3"}}});
   out.push_back({"random_walk", {{"p", "1"}}});
   out.push_back({"random_walk", {{"p", "0.6"}, {"noise", "0.5"}, {"init", "3"}}});

@@ -5,9 +5,9 @@
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/report.hpp"
 #include "stablerl/models/network.hpp"
+#include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
-#include "stablerl/planning/network_baselines.hpp"
-#include "stablerl/planning/policy_factory.hpp"
+#include "stablerl/planning/policy_registry.hpp"
 #include "stablerl/planning/value_iteration.hpp"
 
 namespace stablerl {
@@ -146,7 +146,7 @@ TEST(Network, BaselinesPickPerServer) {
   auto m = builtin_models().create("lu_kumar");
   const auto& net = dynamic_cast<const Network&>(*m);
   auto act = [&](const std::string& policy, std::vector<double> q) {
-    auto p = make_policy(policy, *m, {});
+    auto p = builtin_policies().create(*m, policy);
     Rng a(1), b(2);
     std::size_t action = p->decide(q, a, b).action;
     return std::make_pair(net.choice(action, 0), net.choice(action, 1));
@@ -161,7 +161,7 @@ TEST(Network, BaselinesPickPerServer) {
   // Backpressure: class 1 (q 5) against its downstream class 2 (q 5) has weight 0: idle unless
   // class 4 (which exits) has work.
   EXPECT_EQ(act("backpressure", {5, 5, 0, 0}), std::make_pair(-1, 1));
-  EXPECT_THROW(make_policy("priority:1,2", *m, {}), Error);
+  EXPECT_THROW(builtin_policies().create(*m, "priority:1,2"), Error);
 }
 
 TEST(Network, SwitchActionsAreMatchingsAndMaxWeightPicksTheHeaviest) {
@@ -175,13 +175,13 @@ TEST(Network, SwitchActionsAreMatchingsAndMaxWeightPicksTheHeaviest) {
     EXPECT_FALSE(c1 == 0 && c2 == 2) << m->action_name(a);  // both to output 1
     EXPECT_FALSE(c1 == 1 && c2 == 3) << m->action_name(a);  // both to output 2
   }
-  auto p = make_policy("maxweight", *m, {});
+  auto p = builtin_policies().create(*m, "maxweight");
   Rng r1(1), r2(2);
   // Weights q: (1, 5, 4, 1). Matchings: {k1, k4} = 2, {k2, k3} = 9.
   std::size_t a = p->decide(std::vector<double>{1, 5, 4, 1}, r1, r2).action;
   EXPECT_EQ(net.choice(a, 0), 1);
   EXPECT_EQ(net.choice(a, 1), 2);
-  EXPECT_THROW(net.encode({0, 2}), Error);
+  EXPECT_THROW(net.action_for(std::vector<int>{0, 2}), Error);
   EXPECT_NE(error_of("exclusive = [[1, 5]]\n[[class]]\nlambda = 0.1\n[[server]]\nmu = [0.5]\n")
                 .find("exclusive"),
             std::string::npos);
@@ -195,9 +195,9 @@ TEST(Network, CrissCrossClassOnePriorityMatchesTheClosedForm) {
     const auto& spec = dynamic_cast<const Network&>(*m).spec();
     const double l = spec.classes[0].lambda, rho1 = 2 * l / 2, rho2 = l / spec.servers[1].mu[1];
     const double exact = rho1 / (1 - rho1) + rho2 / (1 - rho2);
-    auto prio = make_policy("priority:1,3,2", *m, {});
+    auto prio = builtin_policies().create(*m, "priority:1,3,2");
     const std::int64_t cap = 18;  // P(station 1 holds > 18 jobs) = 0.3^19: negligible
-    auto box = m->truncated(cap);
+    auto box = truncate(*m, cap);
     double gain = evaluate_average(*box, {cap}, [&](State s) {
       Rng a(0), b(0);
       return prio->decide(s, a, b).action;
@@ -219,7 +219,7 @@ TEST(Network, CrissCrossClassOnePriorityMatchesTheClosedForm) {
 TEST(Network, AverageCostOptimumOfTheSingleServerIsTheCMuRule) {
   auto m = builtin_models().create("two_queue",
                                    {{"reward", "linear"}, {"cost", "1,2"}, {"mu", "0.9,0.6"}});
-  auto sol = solve_average(*m->truncated(40), {40});
+  auto sol = solve_average(*truncate(*m, 40), {40});
   for (double x = 0; x <= 12; ++x) {
     for (double y = 0; y <= 12; ++y) {
       if (x + y == 0) continue;
@@ -236,7 +236,7 @@ TEST(Network, LuKumarBadPriorityGrowsWhileLbfsAndMaxWeightDoNot) {
     c.steps = 200000;
     c.reps = 4;
     c.every = 0;
-    return *diagnose_result(simulate(*m, *make_policy(policy, *m, {}), c));
+    return *diagnose_result(simulate(*m, *builtin_policies().create(*m, policy), c));
   };
   StabilityReport bad = growth("priority:4,2,3,1");
   EXPECT_GT(bad.slope_lo, 0.0) << bad.reason;

@@ -99,9 +99,9 @@ TEST(SingleServer, BadParametersNameTheirField) {
   EXPECT_EQ(field_of({{"lambda", "0.3,0.3"}, {"mu", "0.9"}}, "single_server"), "mu");
   EXPECT_EQ(field_of({{"reward", "quadratic"}}), "reward");
   EXPECT_EQ(field_of({{"slot_order", "random"}}), "slot_order");
-  EXPECT_EQ(field_of({{"init", "1.5,0"}}), "init");
+  EXPECT_EQ(field_of({{"init", "1.5,0"}}), "init[1]");
   EXPECT_EQ(field_of({{"cost", "1,-1"}}), "cost[2]");
-  EXPECT_EQ(field_of({{"colour", "red"}}), "two_queue parameter");
+  EXPECT_EQ(field_of({{"colour", "red"}}), "model two_queue parameter");
   EXPECT_EQ(field_of({}, "three_queue"), "model");
 }
 

@@ -24,18 +24,28 @@ TEST(Adaptive, HalvesExactlyWhenTheNormReachesLogSquaredT) {
   AdaptivePolicy p(*m, cfg);
   const std::vector<double> xs{9, 0, 0, 1, 1, 2, 3, 4, 4, 5, 6};
   double delta = 1;
+  std::vector<std::uint64_t> halved;
   for (std::size_t t = 0; t < xs.size(); ++t) {
     std::vector<double> s{xs[t]};
     Rng plan(1, 0, t, Task::kPlanning), act(1, 0, t, Task::kAction);
     Decision d = p.decide(s, plan, act);
-    EXPECT_DOUBLE_EQ(d.delta, delta) << t;
-    EXPECT_DOUBLE_EQ(d.tau, std::sqrt(delta)) << t;
+    ASSERT_EQ(p.step_columns(), (std::vector<std::string>{"delta", "tau", "C", "H"}));
+    EXPECT_DOUBLE_EQ(d.columns[0], delta) << t;
+    EXPECT_DOUBLE_EQ(d.columns[1], std::sqrt(delta)) << t;
     const double l = t ? std::log(static_cast<double>(t)) : 0;
     const bool expect = t >= 1 && xs[t] >= l * l;
-    EXPECT_EQ(d.halved, expect) << "t = " << t;
-    if (expect) delta /= 2;
+    EXPECT_EQ(p.delta() < delta, expect) << "t = " << t;
+    if (expect) {
+      delta /= 2;
+      halved.push_back(t);
+    }
   }
   EXPECT_DOUBLE_EQ(p.delta(), delta);
+  // The end-of-replication report carries the same schedule.
+  const PolicyReport r = p.report();
+  EXPECT_EQ(r.section, "adaptive");
+  EXPECT_DOUBLE_EQ(r.figures[0].second, delta);
+  EXPECT_EQ(r.events[0].second, halved);
 }
 
 TEST(Adaptive, CappedScheduleFollowsItsFormulas) {
@@ -109,8 +119,8 @@ TEST(Adaptive, BadSettingsNameTheirField) {
   };
   EXPECT_EQ(field_of([](AdaptiveConfig& c) { c.delta0 = 0; }), "delta0");
   EXPECT_EQ(field_of([](AdaptiveConfig& c) { c.delta0 = 1.5; }), "delta0");
-  EXPECT_EQ(field_of([](AdaptiveConfig& c) { c.h_max = 0; }), "H-max");
-  EXPECT_EQ(field_of([](AdaptiveConfig& c) { c.c_max = 0; }), "C-max");
+  EXPECT_EQ(field_of([](AdaptiveConfig& c) { c.h_max = 0; }), "H_max");
+  EXPECT_EQ(field_of([](AdaptiveConfig& c) { c.c_max = 0; }), "C_max");
   EXPECT_EQ(field_of([](AdaptiveConfig& c) { c.oracle = "tree"; }), "oracle");
   auto lin = builtin_models().create("two_queue", {{"reward", "linear"}});
   AdaptiveConfig theory;

@@ -4,7 +4,7 @@
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
-#include "stablerl/planning/policy_factory.hpp"
+#include "stablerl/planning/policy_registry.hpp"
 
 namespace stablerl {
 namespace {
@@ -19,7 +19,7 @@ class Baselines : public ::testing::Test {
   std::unique_ptr<Model> model_ = builtin_models().create(
       "single_server", {{"lambda", "0.1,0.1,0.1"}, {"mu", "0.9,0.5,0.3"}, {"cost", "1,1,4"}});
   std::unique_ptr<Policy> make(const std::string& spec) {
-    return make_policy(spec, *model_, PolicyOptions{});
+    return builtin_policies().create(*model_, spec);
   }
 };
 
@@ -80,9 +80,9 @@ TEST_F(Baselines, UnknownPoliciesAndWrongModelsAreRefused) {
     EXPECT_NE(std::string(e.what()).find("longest-queue"), std::string::npos);
   }
   auto walk = builtin_models().create("random_walk");
-  EXPECT_THROW(make_policy("cmu", *walk, {}), Error);
-  EXPECT_NO_THROW(make_policy("random", *walk, {}));
-  EXPECT_THROW(make_policy("value-iteration", *walk, {}), Error);
+  EXPECT_THROW(builtin_policies().create(*walk, "cmu"), Error);
+  EXPECT_NO_THROW(builtin_policies().create(*walk, "random"));
+  EXPECT_THROW(builtin_policies().create(*walk, "value-iteration"), Error);
 }
 
 }  // namespace

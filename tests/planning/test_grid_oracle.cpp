@@ -6,9 +6,10 @@
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/simulate.hpp"
+#include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
-#include "stablerl/planning/policy_factory.hpp"
+#include "stablerl/planning/policy_registry.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 #include "stablerl/planning/value_iteration.hpp"
 
@@ -174,7 +175,7 @@ TEST(GridOracle, SampleCountGrowsPolynomiallyInTheHorizon) {
 
 TEST(GridOracle, AgainstValueIterationOnTwoQueue) {
   auto m = builtin_models().create("two_queue");
-  auto box = m->truncated(60);
+  auto box = truncate(*m, 60);
   ValueIterationSolution exact = solve_discounted(*box, {0.9, 60});
   const int seeds = 6, h = 50;
   const double bound = std::pow(0.9, h) / (1 - 0.9);  // gamma^H V_max, R in [0, 1]
@@ -218,16 +219,12 @@ TEST(GridOracle, AgainstValueIterationOnTwoQueue) {
 
 TEST(GridOracle, ReuseAcrossStepsSavesSamplesAndStaysReproducible) {
   auto m = builtin_models().create("two_queue");
-  PolicyOptions o;
-  o.width = 20;
-  o.depth = 10;
-  o.tau = 0.01;
   SimulationConfig c;
   c.steps = 200;
   c.reps = 3;
-  auto fresh = make_policy("grid-sparse-sampling", *m, o);
-  o.reuse_across_steps = true;
-  auto reuse = make_policy("grid-sparse-sampling", *m, o);
+  auto fresh = builtin_policies().create(*m, "grid-sparse-sampling(C=20,H=10,tau=0.01)");
+  auto reuse = builtin_policies().create(
+      *m, "grid-sparse-sampling(C=20,H=10,tau=0.01,reuse_across_steps=true)");
   c.threads = 1;
   auto a = simulate(*m, *reuse, c);
   c.threads = 2;

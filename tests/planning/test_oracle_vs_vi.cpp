@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/planner_policy.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
@@ -56,7 +57,7 @@ class OracleVsValueIteration : public ::testing::Test {
  protected:
   void SetUp() override {
     model_ = builtin_models().create("two_queue");
-    auto box = model_->truncated(40);
+    auto box = truncate(*model_, 40);
     exact_ = solve_discounted(*box, {kGamma, 40});
   }
   std::unique_ptr<Model> model_;
@@ -79,7 +80,7 @@ TEST_F(OracleVsValueIteration, MatchesTheExactFiniteHorizonValuesAndSharpensWith
   // Against the exact H-step values the only errors left are sampling noise and the upward
   // bias of max over noisy estimates, both of which shrink as C grows.
   const std::int64_t h = 4;
-  auto box = model_->truncated(40);
+  auto box = truncate(*model_, 40);
   ValueIterationSolution finite = solve_discounted(*box, {kGamma, 40, 0, 1, h});
   ErrorStats coarse = oracle_error(*model_, finite, 2, h, 0.0);
   ErrorStats fine = oracle_error(*model_, finite, 16, h, 0.0);
@@ -96,7 +97,7 @@ TEST(GreedyPlanner, AgreesWithValueIterationWhereTheGapIsClear) {
   // for discounted holding costs) serves queue 2 whenever it is nonempty.
   auto m = builtin_models().create("two_queue",
                                    {{"reward", "linear"}, {"cost", "1,2"}, {"mu", "0.9,0.6"}});
-  auto box = m->truncated(40);
+  auto box = truncate(*m, 40);
   ValueIterationSolution exact = solve_discounted(*box, {kGamma, 40});
   // H = 2 keeps each call at 2 |A| C = 8000 samples; the H = 2 gap at interior states is
   // gamma (c2 mu2 - c1 mu1) = 0.27 against a noise of about 0.03 at C = 2000.

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/models/single_server.hpp"
 #include "stablerl/planning/value_iteration.hpp"
@@ -27,7 +28,7 @@ TEST(ValueIteration, OneQueueCappedAtOneMatchesTheClosedForm) {
 
 TEST(ValueIteration, BellmanFixedPointSymmetryAndBounds) {
   auto m = builtin_models().create("two_queue");
-  auto box = m->truncated(30);
+  auto box = truncate(*m, 30);
   ValueIterationSolution sol = solve_discounted(*box, {0.9, 30});
   EXPECT_LT(sol.error_bound, 1e-10);
   Transitions tr;
@@ -57,8 +58,8 @@ TEST(ValueIteration, BellmanFixedPointSymmetryAndBounds) {
 
 TEST(ValueIteration, CapDoesNotMatterNearTheOrigin) {
   auto m = builtin_models().create("two_queue");
-  ValueIterationSolution small = solve_discounted(*m->truncated(25), {0.9, 25});
-  ValueIterationSolution large = solve_discounted(*m->truncated(40), {0.9, 40});
+  ValueIterationSolution small = solve_discounted(*truncate(*m, 25), {0.9, 25});
+  ValueIterationSolution large = solve_discounted(*truncate(*m, 40), {0.9, 40});
   // The two boxes differ only once a queue reaches 25, which takes at least 25 - q_max slots
   // (at most one arrival per queue per slot); rewards lie in [0, 1], so the values differ by
   // at most gamma^(25 - q_max) V_max.
@@ -71,7 +72,7 @@ TEST(ValueIteration, CapDoesNotMatterNearTheOrigin) {
 TEST(ValueIteration, LinearRewardPolicyIsTheCMuRule) {
   auto m = builtin_models().create("two_queue",
                                    {{"reward", "linear"}, {"cost", "1,2"}, {"mu", "0.9,0.6"}});
-  ValueIterationSolution sol = solve_discounted(*m->truncated(40), {0.9, 40});
+  ValueIterationSolution sol = solve_discounted(*truncate(*m, 40), {0.9, 40});
   for (double x = 0; x <= 10; ++x) {
     for (double y = 0; y <= 10; ++y) {
       if (x == 0 && y == 0) continue;
@@ -90,12 +91,12 @@ TEST(ValueIteration, RefusesModelsAndBoxesItCannotSolve) {
   auto big = builtin_models().create(
       "single_server", {{"lambda", "0.1,0.1,0.1,0.1,0.1,0.1"}, {"mu", "1,1,1,1,1,1"}});
   try {
-    solve_discounted(*big->truncated(200), {0.9, 200});
+    solve_discounted(*truncate(*big, 200), {0.9, 200});
     FAIL();
   } catch (const Error& e) {
     EXPECT_EQ(e.field(), "cap");
   }
-  EXPECT_THROW(solve_discounted(*m->truncated(5), {1.0, 5}), Error);
+  EXPECT_THROW(solve_discounted(*truncate(*m, 5), {1.0, 5}), Error);
 }
 
 }  // namespace

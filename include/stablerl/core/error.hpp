@@ -18,6 +18,11 @@ class Error : public std::runtime_error {
   const std::string& field() const { return field_; }
   const std::string& value() const { return value_; }
   const std::string& allowed() const { return allowed_; }
+  /// Whether the error names a field (the three-part form).
+  bool has_field() const { return !field_.empty(); }
+  /// The same error naming `field` instead (for a caller that spells its fields differently,
+  /// e.g. "--H-max" for "H_max").
+  Error renamed(std::string field) const { return Error(std::move(field), value_, allowed_); }
 
  private:
   std::string field_, value_, allowed_;

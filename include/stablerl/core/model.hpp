@@ -16,6 +16,8 @@
 
 namespace stablerl {
 
+class QueueingModel;
+
 /// A read-only view of one state.
 using State = std::span<const double>;
 
@@ -80,12 +82,10 @@ class Model {
   /// Whether transitions() is available.
   virtual bool has_transitions() const { return false; }
 
-  /// The same system with every coordinate capped at `cap` (arrivals to a full buffer are
-  /// lost), for truncated value iteration; nullptr where the model has no such truncation.
-  virtual std::unique_ptr<Model> truncated(std::int64_t cap) const;
-  /// Whether action k means "serve coordinate k" (queue k), so that rules such as
-  /// serve-the-longest-queue apply.
-  virtual bool actions_serve_coordinates() const { return false; }
+  /// The queueing structure (classes, servers, rates, routing, truncation) where the model is
+  /// a queueing system, else nullptr: what the classic rules and truncated value iteration need
+  /// (stablerl/models/queueing.hpp).
+  virtual const QueueingModel* queueing() const { return nullptr; }
   /// Whether states are integer vectors (queue lengths): snapping with eps = 1 is then exact.
   virtual bool integer_states() const { return false; }
 

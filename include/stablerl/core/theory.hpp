@@ -58,4 +58,28 @@ double lemma2_width(double gamma, double delta, std::int64_t num_actions, double
 /// log10 of Lemma 2's sample count C |A| N(H, eps).
 double lemma2_log10_samples(double width, std::int64_t num_actions, double log10_grid_states);
 
+/// Lemma 1's figures for one (gamma, delta, |A|): what `stablerl theory`, summaries and the
+/// adaptive schedule all read, computed in one place.
+struct Lemma1 {
+  double gamma = 0, delta = 0;
+  std::int64_t actions = 0;
+  std::int64_t horizon = 0;  ///< H = ceil(log_gamma delta)
+  double width = 0;          ///< C, real-valued (a run uses ceil)
+  double log10_samples = 0;  ///< log10 sum_{h=1}^{H} (|A| ceil(C))^h
+  double v_max = 0;          ///< R_max / (1 - gamma); NaN when the reward is unbounded
+  double error_bound = 0;    ///< 2 V_max delta, holding w.p. >= 1 - delta; NaN if unbounded
+};
+/// r_max: the reward range, or +inf / NaN for an unbounded reward (V_max is then NaN).
+Lemma1 lemma1(double gamma, double delta, std::int64_t num_actions, double r_max);
+
+/// Lemma 2's figures for the grid oracle.
+struct Lemma2 {
+  double eps = 0;                ///< grid spacing
+  double log10_grid_states = 0;  ///< log10 N(H, eps)
+  double width = 0;              ///< C, real-valued
+  double log10_samples = 0;      ///< log10 C |A| N(H, eps)
+};
+/// zeta: Lipschitz constant of V*; nu_prime: bound on ||s' - s||; dim: state dimension.
+Lemma2 lemma2(const Lemma1& l1, double zeta, double nu_prime, std::int64_t dim);
+
 }  // namespace stablerl::theory

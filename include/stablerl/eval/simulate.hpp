@@ -7,6 +7,7 @@
 #include <atomic>
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "stablerl/core/model.hpp"
@@ -39,12 +40,10 @@ struct ReplicationResult {
   double total_samples = 0;        ///< generative-model samples over the run
   double total_states = 0;         ///< distinct states the planner evaluated, summed over steps
   double wall_seconds = 0;
-  std::vector<double> final_state;      ///< s_T
-  std::vector<double> norms;            ///< model norm ||s_t|| for every t < T (stability tests)
-  std::vector<double> lyapunov;         ///< L(s_t) for every t < T (the norm where L is unknown)
-  std::vector<std::uint64_t> halvings;  ///< adaptive planner: steps t after which delta halved
-  std::uint64_t blocked_halvings = 0;   ///< halvings the sample budget did not allow
-  double final_delta = std::numeric_limits<double>::quiet_NaN();  ///< adaptive: delta_T
+  std::vector<double> final_state;  ///< s_T
+  std::vector<double> norms;        ///< model norm ||s_t|| for every t < T (stability tests)
+  std::vector<double> lyapunov;     ///< L(s_t) for every t < T (the norm where L is unknown)
+  PolicyReport policy_report;       ///< what the policy said after the last step
 
   // Kept rows (t = 0, every, 2 every, ...): s_t, a_t, R(s_t, a_t), samples drawn at t.
   std::vector<std::uint64_t> t;
@@ -52,13 +51,14 @@ struct ReplicationResult {
   std::vector<std::uint32_t> actions;
   std::vector<double> rewards;
   std::vector<std::uint64_t> samples;
-  std::vector<double> delta, tau;          ///< adaptive planner's schedule (NaN otherwise)
-  std::vector<std::int64_t> width, depth;  ///< C_t and H_t (0 otherwise)
+  /// The policy's step columns (SimulationResult::step_columns), flat, one row per kept step.
+  std::vector<double> columns;
 };
 
 /// All replications of a run.
 struct SimulationResult {
   std::size_t dim = 0;
+  std::vector<std::string> step_columns;  ///< Policy::step_columns() of the policy that ran
   std::vector<ReplicationResult> reps;
   double wall_seconds = 0;
   bool interrupted = false;  ///< a stop was requested; reps hold what was done before it

@@ -2,7 +2,8 @@
 // Stability diagnostics computed from the replications of a run, the way a queueing theorist
 // would check Definition 1 empirically: tail probabilities with confidence intervals, return
 // times to level sets, the drift of the Lyapunov function by level (Condition 2), a growth test
-// over the second half of the run, Theorem 3's envelope ||s_t|| / ln^2 t, and a verdict.
+// over the second half of the run, Theorem 3's envelope ||s_t|| / ln^2 t, and a verdict. Every
+// figure is a typed field; report.hpp turns a report into diagnostics.json.
 //
 // The growth test fits ||s_t|| = a + b t by least squares over the second half of each
 // replication and treats the R slopes as independent (replications are), so the 95% interval is
@@ -15,11 +16,10 @@
 // A null-recurrent system (zero drift) grows like sqrt(t): its rise over the second half is
 // about 0.36 of its level, so it is never called stable with enough replications.
 
+#include <cstddef>
 #include <span>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 namespace stablerl {
 
@@ -30,12 +30,51 @@ struct StabilityOptions {
   double rise_threshold = 0.25;
 };
 
-/// The verdict and its evidence; `json` is what diagnostics.json holds.
+/// P(||s_t|| > b) over the second half, mean of the replications' fractions with its 95% CI.
+struct TailPoint {
+  double b = 0, p = 0, lo = 0, hi = 0, se = 0;
+};
+
+/// Excursions above {L <= b} over the whole run: their lengths, and the replications that
+/// ended outside. Statistics of no excursion are NaN.
+struct ReturnTimes {
+  double b = 0;
+  std::size_t excursions = 0, never_returned = 0;
+  double mean = 0, median = 0, q90 = 0, q99 = 0, max = 0;
+};
+
+/// The empirical drift E[L(s_{t+1}) - L(s_t) | L(s_t) in [from, to)].
+struct DriftBin {
+  double from = 0, to = 0, mean_level = 0, count = 0, drift = 0;
+  double se = 0;  ///< NaN with a single step in the bin
+};
+
+/// The least-squares trend of ||s_t|| over the second half.
+struct Growth {
+  double slope = 0, slope_lo = 0, slope_hi = 0;  ///< per step, 95% interval
+  double mean_level = 0;                         ///< mean of ||s_t|| over the window
+  double rise_over_window = 0;                   ///< slope (T/2) / mean_level
+  double rise_threshold = 0;
+};
+
+/// Theorem 3's envelope: the largest ||s_t|| / ln^2 t (t >= 3) and where it was reached.
+struct Envelope {
+  double max_norm_over_log2t = 0;
+  std::size_t at_t = 0;
+};
+
+/// The verdict and its evidence.
 struct StabilityReport {
+  std::size_t steps = 0, replications = 0;
+  std::size_t window_from = 0, window_to = 0;  ///< the second half [from, to)
+  std::vector<TailPoint> tail;
+  std::vector<ReturnTimes> return_times;
+  std::vector<DriftBin> drift;
+  Growth growth;
+  Envelope envelope;
   std::string verdict;                           ///< stable, unstable or inconclusive
   std::string reason;                            ///< one sentence
-  double slope = 0, slope_lo = 0, slope_hi = 0;  ///< per step, 95% interval
-  nlohmann::json json;
+  double slope = 0, slope_lo = 0, slope_hi = 0;  ///< = growth.slope, slope_lo, slope_hi
 };
 
 /// norms[r][t] = ||s_t|| and lyapunov[r][t] = L(s_t) of replication r, t = 0..T-1.

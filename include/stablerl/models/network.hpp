@@ -28,15 +28,16 @@
 
 #include "stablerl/core/model.hpp"
 #include "stablerl/models/network_spec.hpp"
+#include "stablerl/models/queueing.hpp"
 
 namespace stablerl {
 
-class Network final : public Model {
+class Network final : public Model, public QueueingModel {
  public:
   /// registry_name and registry_params are what name() and params() report (so that the
-  /// registry can rebuild the model); cap 0 means unbounded; init empty = the spec's.
+  /// registry can rebuild the model); buffer 0 means unbounded.
   Network(NetworkSpec spec, std::string registry_name, ParamMap registry_params,
-          std::int64_t cap = 0);
+          std::int64_t buffer = 0);
 
   std::string name() const override { return registry_name_; }
   ParamMap params() const override { return registry_params_; }
@@ -51,18 +52,30 @@ class Network final : public Model {
   double max_reward(State s) const override { return reward(s, 0); }
   bool transitions(State s, std::size_t a, Transitions& out) const override;
   bool has_transitions() const override { return true; }
-  std::unique_ptr<Model> truncated(std::int64_t cap) const override;
   bool integer_states() const override { return true; }
+  const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override;
   std::vector<double> initial_state() const override;
   bool valid_state(State s) const override;
 
+  // QueueingModel.
+  std::size_t num_classes() const override { return k_; }
+  std::size_t num_servers() const override { return spec_.num_servers(); }
+  double service_rate(std::size_t s, std::size_t k) const override {
+    return spec_.servers[s].mu[k];
+  }
+  double arrival_rate(std::size_t k) const override { return spec_.classes[k].lambda; }
+  double holding_cost(std::size_t k) const override { return spec_.classes[k].cost; }
+  double routing(std::size_t k, std::size_t j) const override { return spec_.classes[k].route[j]; }
+  int served_class(std::size_t a, std::size_t s) const override { return choice(a, s); }
+  /// Throws if a server cannot serve its class or the choices break an exclusive group.
+  std::size_t action_for(std::span<const int> per_server) const override;
+  bool independent_servers() const override { return spec_.exclusive.empty(); }
+  std::unique_ptr<Model> truncated(std::int64_t cap) const override;
+
   const NetworkSpec& spec() const { return spec_; }
   /// The class server s works on under action a, or -1 when it idles.
   int choice(std::size_t a, std::size_t s) const { return choices_[a * spec_.num_servers() + s]; }
-  /// The action whose per-server choices are `per_server` (-1 = idle); throws if a server
-  /// cannot serve its class or the choices break an exclusive group.
-  std::size_t encode(const std::vector<int>& per_server) const;
   /// Classes server s can serve, in class order.
   const std::vector<int>& servable(std::size_t s) const { return servable_[s]; }
 

@@ -28,7 +28,7 @@
 #include <string_view>
 #include <vector>
 
-#include "stablerl/models/single_server.hpp"
+#include "stablerl/models/queue_params.hpp"
 
 namespace stablerl {
 

@@ -9,6 +9,7 @@
 // and "down" with p > 1/2 is a stable policy with geometric stationary tail.
 
 #include "stablerl/core/model.hpp"
+#include "stablerl/core/param_spec.hpp"
 
 namespace stablerl {
 
@@ -22,6 +23,8 @@ struct RandomWalkParams {
 class RandomWalk final : public Model {
  public:
   explicit RandomWalk(RandomWalkParams p);
+  /// The typed parameters; defaults from RandomWalkParams{}.
+  static ParamSchema schema();
 
   std::string name() const override { return "random_walk"; }
   ParamMap params() const override;

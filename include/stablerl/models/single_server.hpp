@@ -6,7 +6,7 @@
 // queue a completes with probability mu_a; then every queue k receives one arrival with
 // probability lambda_k; an arrival joins after service, so it can be served from the next slot.
 // With `arrivals-first` the arrivals join first and the server works on q_a plus its arrival.
-// With a cap M (truncated models only) an arrival to a queue holding M jobs is lost.
+// With a finite buffer M (and in truncated models) an arrival to a queue holding M jobs is lost.
 // Random numbers per sample: one uniform for the service, then one per queue for arrivals.
 //
 // Reward R(s, a) depends on s only: `bounded` 1/(1 + sum_k c_k q_k) in (0, 1] (the paper's
@@ -17,25 +17,11 @@
 #include <vector>
 
 #include "stablerl/core/model.hpp"
+#include "stablerl/core/param_spec.hpp"
+#include "stablerl/models/queue_params.hpp"
+#include "stablerl/models/queueing.hpp"
 
 namespace stablerl {
-
-/// The reward kinds of the queueing models.
-enum class RewardKind { kBounded, kLinear };
-/// Whether arrivals join before or after service within a slot.
-enum class SlotOrder { kServiceFirst, kArrivalsFirst };
-
-RewardKind parse_reward_kind(std::string_view field, std::string_view text);
-SlotOrder parse_slot_order(std::string_view field, std::string_view text);
-std::string to_string(RewardKind kind);
-std::string to_string(SlotOrder order);
-
-/// The reward of the queueing models, a function of the state only: bounded 1/(1 + sum c_k s_k)
-/// or linear -sum c_k s_k.
-double queue_reward(RewardKind kind, const std::vector<double>& cost, State s);
-/// Holding costs with the default (1 each) filled in when `given` is empty; throws
-/// stablerl::Error naming cost or cost[k] unless there are k of them, each > 0.
-std::vector<double> validated_costs(const std::vector<double>& given, std::size_t k);
 
 /// Parameters of a single-server system; every vector has one entry per queue.
 struct SingleServerParams {
@@ -45,12 +31,16 @@ struct SingleServerParams {
   RewardKind reward = RewardKind::kBounded;
   SlotOrder slot_order = SlotOrder::kServiceFirst;
   std::vector<double> init{};  ///< initial queue lengths (nonnegative integers); empty = zeros
-  std::int64_t cap = 0;        ///< 0: unbounded; M >= 1: arrivals to a queue of M jobs are lost
+  std::int64_t buffer = 0;     ///< 0: unbounded; M >= 1: arrivals to a queue of M jobs are lost
 };
 
 /// K queues, one server; actions "serve1".."serveK".
-class SingleServer final : public Model {
+class SingleServer final : public Model, public QueueingModel {
  public:
+  /// The typed parameters, with the defaults taken from `defaults` (two_queue's are
+  /// SingleServerParams{}); the constructor checks its struct against the same ranges.
+  static ParamSchema schema(const SingleServerParams& defaults);
+
   /// Validates every parameter (throws stablerl::Error naming it). registry_name is what
   /// name() reports ("single_server" or "two_queue").
   explicit SingleServer(SingleServerParams p, std::string registry_name = "single_server");
@@ -68,12 +58,22 @@ class SingleServer final : public Model {
   double max_reward(State s) const override { return reward(s, 0); }  // R depends on s only
   bool transitions(State s, std::size_t a, Transitions& out) const override;
   bool has_transitions() const override { return k_ <= kMaxExplicitQueues; }
-  std::unique_ptr<Model> truncated(std::int64_t cap) const override;
   bool integer_states() const override { return true; }
-  bool actions_serve_coordinates() const override { return true; }
+  const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override { return 1.0; }
   std::vector<double> initial_state() const override;
   bool valid_state(State s) const override;
+
+  // QueueingModel: one server that serves queue a under action a; it has no idle action.
+  std::size_t num_classes() const override { return k_; }
+  std::size_t num_servers() const override { return 1; }
+  double service_rate(std::size_t, std::size_t k) const override { return p_.mu[k]; }
+  double arrival_rate(std::size_t k) const override { return p_.lambda[k]; }
+  double holding_cost(std::size_t k) const override { return cost_[k]; }
+  double routing(std::size_t, std::size_t) const override { return 0.0; }
+  int served_class(std::size_t a, std::size_t) const override { return static_cast<int>(a); }
+  std::size_t action_for(std::span<const int> per_server) const override;
+  std::unique_ptr<Model> truncated(std::int64_t cap) const override;
 
   /// The offered load sum_k lambda_k / mu_k; the system is stabilisable iff it is below 1.
   double load() const;

@@ -10,7 +10,9 @@
 #include <vector>
 
 #include "stablerl/core/model.hpp"
-#include "stablerl/models/single_server.hpp"
+#include "stablerl/core/param_spec.hpp"
+#include "stablerl/models/queue_params.hpp"
+#include "stablerl/models/queueing.hpp"
 
 namespace stablerl {
 
@@ -22,9 +24,11 @@ struct WorkloadParams {
 };
 
 /// Real-valued work queues served at rate 1; actions "serve1".."serveK".
-class Workload final : public Model {
+class Workload final : public Model, public QueueingModel {
  public:
   explicit Workload(WorkloadParams p);
+  /// The typed parameters; defaults from WorkloadParams{}.
+  static ParamSchema schema();
 
   std::string name() const override { return "workload"; }
   ParamMap params() const override;
@@ -37,10 +41,20 @@ class Workload final : public Model {
   bool deterministic_reward() const override { return true; }
   double reward(State s, std::size_t a) const override;
   double max_reward(State s) const override { return reward(s, 0); }
-  bool actions_serve_coordinates() const override { return true; }
+  const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override;
   std::vector<double> initial_state() const override;
   bool valid_state(State s) const override;
+
+  // QueueingModel: the state is work, served at rate 1 (one unit per slot) under action a.
+  std::size_t num_classes() const override { return k_; }
+  std::size_t num_servers() const override { return 1; }
+  double service_rate(std::size_t, std::size_t) const override { return 1.0; }
+  double arrival_rate(std::size_t k) const override { return p_.mean[k]; }
+  double holding_cost(std::size_t k) const override { return cost_[k]; }
+  double routing(std::size_t, std::size_t) const override { return 0.0; }
+  int served_class(std::size_t a, std::size_t) const override { return static_cast<int>(a); }
+  std::size_t action_for(std::span<const int> per_server) const override;
 
   /// sum_k m_k: the server's utilisation.
   double load() const;

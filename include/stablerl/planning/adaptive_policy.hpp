@@ -23,7 +23,9 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
+#include "stablerl/core/param_spec.hpp"
 #include "stablerl/planning/oracle.hpp"
 #include "stablerl/planning/policy.hpp"
 
@@ -44,8 +46,11 @@ struct AdaptiveConfig {
   double eps = 1.0;   ///< grid spacing under the capped schedule
   double zeta = 1.0;  ///< Lipschitz constant of V* (theory schedule, grid oracle)
   bool draw_leaves = false;
-  double budget = 1e8;  ///< samples per decision never exceeded
+  double budget = 1e8;  ///< samples per decision never exceeded (the run's budget)
+  /// Throws stablerl::Error naming the first parameter out of AdaptivePolicy::schema()'s ranges.
   void validate() const;
+  /// The config for resolved parameters (AdaptivePolicy::schema()) and the run's budget.
+  static AdaptiveConfig from(const Params& params, double budget);
 };
 
 /// Oracle parameters for one delta.
@@ -58,6 +63,8 @@ struct ScheduledParams {
 class AdaptivePolicy final : public Policy {
  public:
   AdaptivePolicy(const Model& model, AdaptiveConfig config);
+  /// The typed parameters (every AdaptiveConfig field but the budget, which is the run's).
+  static ParamSchema schema();
 
   std::string name() const override { return "adaptive"; }
   ParamMap params() const override;
@@ -66,6 +73,10 @@ class AdaptivePolicy final : public Policy {
   /// The samples a decision draws at delta0 / 2 (the value after the first, certain, halving):
   /// what the cost guard checks before a run.
   double expected_samples_per_decision() const override;
+  /// delta, tau, C and H in force at each step.
+  std::vector<std::string> step_columns() const override;
+  /// final_delta, halvings, blocked_halvings and the steps after which delta halved.
+  PolicyReport report() const override;
 
   /// What the schedule gives for delta (throws for a theory schedule on an unbounded reward).
   ScheduledParams schedule(double delta) const;
@@ -85,6 +96,7 @@ class AdaptivePolicy final : public Policy {
   AdaptiveConfig config_;
   double delta_;
   std::uint64_t t_ = 0, blocked_ = 0;
+  std::vector<std::uint64_t> halved_at_;
   std::map<std::pair<std::int64_t, std::int64_t>, std::unique_ptr<Oracle>> oracles_;
   double oracle_eps_ = 0;
 };

@@ -26,16 +26,14 @@
 #include <memory>
 #include <vector>
 
-#include <absl/container/flat_hash_set.h>
-
 #include "stablerl/planning/oracle.hpp"
 
 namespace stablerl {
 
 /// The grid oracle's parameters.
 struct GridOracleConfig {
-  std::int64_t width = 50;   ///< C, samples per (grid state, action), >= 1
-  std::int64_t depth = 30;   ///< H >= 1
+  std::int64_t width = 4;    ///< C, samples per (grid state, action), >= 1
+  std::int64_t depth = 5;    ///< H >= 1
   double gamma = 0.9;        ///< in (0, 1)
   double eps = 1.0;          ///< grid spacing > 0 (1 is exact for integer models)
   bool draw_leaves = false;  ///< draw the unused last level anyway
@@ -52,6 +50,7 @@ void snap_to_grid(State s, double eps, std::int64_t* key);
 class GridOracle final : public Oracle {
  public:
   GridOracle(const Model& model, GridOracleConfig config);
+  ~GridOracle() override;
   GridOracle(const GridOracle&) = delete;
   GridOracle& operator=(const GridOracle&) = delete;
 
@@ -78,19 +77,7 @@ class GridOracle final : public Oracle {
   struct KeyView {
     const std::int64_t* key;
   };
-  struct NodeHash {
-    using is_transparent = void;
-    const GridOracle* self;
-    std::size_t operator()(std::uint32_t id) const;
-    std::size_t operator()(KeyView v) const;
-  };
-  struct NodeEq {
-    using is_transparent = void;
-    const GridOracle* self;
-    bool operator()(std::uint32_t a, std::uint32_t b) const { return a == b; }
-    bool operator()(std::uint32_t a, KeyView b) const;
-    bool operator()(KeyView a, std::uint32_t b) const { return (*this)(b, a); }
-  };
+  struct Index;  // the hash set from grid keys to node ids (abseil), kept out of this header
 
   void reset_tables();
   std::size_t hash_key(const std::int64_t* key) const;
@@ -114,7 +101,7 @@ class GridOracle final : public Oracle {
   std::vector<double> edge_reward_;                   // R_xa
   std::vector<std::uint8_t> expanded_;
   std::vector<Edge> edges_;
-  absl::flat_hash_set<std::uint32_t, NodeHash, NodeEq> index_;
+  std::unique_ptr<Index> index_;
 
   // Per call.
   std::uint64_t stamp_ = 0;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "stablerl/core/model.hpp"
+#include "stablerl/core/param_spec.hpp"
 
 namespace stablerl {
 
@@ -21,6 +22,16 @@ struct OracleEstimate {
                                                ///< states at levels 1..H-1; vanilla: = nodes - 1)
   std::vector<std::uint64_t> nodes_per_level;  ///< level 0 (the root) .. H - 1
 };
+
+/// The typed parameters the oracles share (the only place their defaults and ranges live):
+/// C >= 1 (default 4), H >= 1 (default 5), gamma in (0, 1) (default 0.9), draw_leaves, and the
+/// grid's eps > 0 (default 1) and reuse_across_steps.
+ParamDef width_param();
+ParamDef depth_param();
+ParamDef gamma_param();
+ParamDef draw_leaves_param();
+ParamDef eps_param();
+ParamDef reuse_across_steps_param();
 
 /// Throws stablerl::Error naming C, H or gamma unless C >= 1, H >= 1 and gamma in (0, 1).
 void validate_oracle_shape(std::int64_t width, std::int64_t depth, double gamma);

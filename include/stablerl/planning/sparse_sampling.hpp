@@ -41,6 +41,9 @@ class SparseSamplingOracle final : public Oracle {
   /// is skipped. +inf when that overflows a double; see log10_samples_per_call.
   double samples_per_call() const override;
   double log10_samples_per_call() const;
+  /// samples_per_call() for any parameters, without building an oracle (the cost guard).
+  static double sample_count(const Model& model, std::int64_t width, std::int64_t depth,
+                             bool draw_leaves);
   /// Whether the last level's draws are skipped (deterministic reward and !draw_leaves).
   bool skips_leaves() const { return skip_leaves_; }
 

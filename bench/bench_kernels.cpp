@@ -1,4 +1,4 @@
-#include "stablerl/eval/bench_kernels.hpp"
+#include "bench_kernels.hpp"
 
 #include <chrono>
 

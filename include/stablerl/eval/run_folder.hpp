@@ -1,0 +1,32 @@
+#pragma once
+// A run folder (summary.json, trajectory.csv, diagnostics.json, plots/) is written as one unit:
+// everything goes into a temporary sibling folder first, which then takes the folder's place in
+// one rename (an atomic exchange where the file system offers it). A reader, a crash or a full
+// disk never leaves new files beside old ones. A folder is only ever replaced when it holds
+// nothing but a run's files, so a mistyped --out cannot wipe unrelated data.
+
+#include <filesystem>
+#include <string_view>
+#include <vector>
+
+#include "stablerl/eval/plot.hpp"
+#include "stablerl/eval/run.hpp"
+
+namespace stablerl {
+
+struct RunFolderOptions {
+  bool plot = false;  ///< render the PNG plots into plots/ (gnuplot)
+  PlotOptions plot_options;
+};
+
+/// Throws stablerl::Error naming `field` unless a run could later be written to `dir`: it does
+/// not exist (its parent folder is then created), or is a folder of an earlier run, or empty.
+/// Call it before a long run so that a bad --out fails fast.
+void check_run_folder(const std::filesystem::path& dir, std::string_view field);
+
+/// Writes the run into `dir` as one unit; returns the paths written (inside `dir`).
+std::vector<std::filesystem::path> write_run_folder(const std::filesystem::path& dir,
+                                                    const RunResult& run,
+                                                    const RunFolderOptions& options = {});
+
+}  // namespace stablerl

@@ -1,0 +1,179 @@
+#include "stablerl/eval/run.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+
+#include "stablerl/core/error.hpp"
+#include "stablerl/eval/report.hpp"
+#include "stablerl/models/registry.hpp"
+
+namespace stablerl {
+
+const ParamSchema& run_schema() {
+  static const ParamSchema schema{
+      ParamDef("steps", ParamType::kUInt)
+          .def(std::int64_t{1000})
+          .at_least(1)
+          .doc("time steps T per replication"),
+      ParamDef("reps", ParamType::kUInt).def(std::int64_t{4}).at_least(1).doc("replications R"),
+      ParamDef("seed", ParamType::kUInt).def(std::int64_t{1}).doc("random seed (any 64-bit value)"),
+      ParamDef("threads", ParamType::kInt)
+          .def(std::int64_t{0})
+          .range(0, 1024)
+          .doc("worker threads (0: one per core); results do not depend on it"),
+      ParamDef("every", ParamType::kUInt)
+          .def(std::int64_t{1})
+          .doc("keep every N-th step in trajectory.csv (0: none)"),
+      ParamDef("levels", ParamType::kDoubleList)
+          .def(std::vector<double>{10, 20, 50})
+          .at_least(0)
+          .doc("report P(||q||_1 > b) for these b"),
+      ParamDef("budget", ParamType::kDouble)
+          .def(1e8)
+          .at_least(1)
+          .doc("refuse planners expected to draw more samples per decision"),
+      ParamDef("delta", ParamType::kDouble)
+          .derived()
+          .open_range(0, 1)
+          .doc("delta of the theory figures in the summary (default tau^2, Theorem 1)")};
+  return schema;
+}
+
+void apply_run_params(RunSpec& spec, const ParamMap& params, const FieldNamer& namer) {
+  const Params p = run_schema().resolve(params, "run", namer);
+  spec.simulation.steps = p.count("steps");
+  spec.simulation.reps = p.count("reps");
+  spec.simulation.seed = p.count("seed");
+  spec.simulation.threads = static_cast<int>(p.integer("threads"));
+  spec.simulation.every = p.count("every");
+  spec.simulation.levels = p.list("levels");
+  spec.budget = p.real("budget");
+  if (p.has("delta")) spec.delta = p.real("delta");
+}
+
+namespace {
+
+std::string field_of(const FieldNamer& namer, std::string_view name) {
+  return namer ? namer(name) : std::string(name);
+}
+
+// Runs f; an Error naming a parameter of `schema` (or an entry of one, "lambda[2]") is
+// rethrown naming it as the caller spells it.
+template <class F>
+auto renaming(const ParamSchema& schema, const FieldNamer& namer, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const Error& e) {
+    if (!namer || !e.has_field()) throw;
+    const std::string& field = e.field();
+    const std::string base = field.substr(0, field.find('['));
+    if (!schema.find(base)) throw;
+    throw e.renamed(namer(base) + field.substr(base.size()));
+  }
+}
+
+ComponentSpec merged(const std::string& text, const std::string& what, const ParamMap& extra,
+                     const FieldNamer& namer) {
+  ComponentSpec spec = parse_component_spec(text, what);
+  for (const auto& [key, value] : extra) {
+    if (spec.params.count(key)) {
+      throw Error(field_of(namer, key), value,
+                  fmt::format("a value set once (the {} spec sets it too)", what));
+    }
+    spec.params[key] = value;
+  }
+  return spec;
+}
+
+struct Parts {
+  std::unique_ptr<Model> model;
+  ResolvedPolicy policy;
+  PolicyContext context;
+};
+
+Parts resolve_parts(const RunSpec& spec, const FieldNamer& namer) {
+  run_schema()["budget"].check(ParamValue{spec.budget}, field_of(namer, "budget"));
+  Parts parts;
+  const ComponentSpec m = merged(spec.model, "model", spec.model_params, namer);
+  const ModelEntry& entry = builtin_models().entry(m.name);
+  parts.model = renaming(entry.params, namer, [&] { return builtin_models().create(m, namer); });
+  renaming(run_schema(), namer, [&] {
+    spec.simulation.validate(*parts.model);
+    return 0;
+  });
+  const ComponentSpec p = merged(spec.policy, "policy", spec.policy_params, namer);
+  parts.context.budget = spec.budget;
+  parts.policy = builtin_policies().resolve(*parts.model, p, {}, parts.context, namer);
+  const double expected = parts.policy.samples_per_decision;
+  if (expected > spec.budget) {
+    const std::string what = p.name == "adaptive" ? "adaptive (after its first halving)"
+                                                  : format_component_spec(p.name, p.params);
+    throw Error(field_of(namer, "budget"), format_double(spec.budget),
+                fmt::format("at least the {:.3g} samples per decision (log10 = {:.2f}) that "
+                            "policy {} on {} ({} actions) would draw; lower C or H (H_max, "
+                            "C_max for adaptive), or raise the budget",
+                            expected, std::log10(expected), what, parts.model->name(),
+                            parts.model->num_actions()));
+  }
+  return parts;
+}
+
+TheoryFigures theory_figures(const Model& model, const Policy& policy, const ResolvedPolicy& rp,
+                             std::optional<double> delta) {
+  TheoryFigures t;
+  t.actions = static_cast<std::int64_t>(model.num_actions());
+  const RewardBounds rb = model.reward_bounds();
+  t.r_max = rb.bounded() ? rb.r_max() : NAN;
+  t.gamma = rp.params.has("gamma") ? rp.params.real("gamma") : NAN;
+  t.v_max = std::isfinite(t.gamma) && std::isfinite(t.r_max) && t.r_max > 0
+                ? theory::v_max(t.r_max, t.gamma)
+                : NAN;
+  t.policy = policy.name();
+  if (rp.params.has("C") && rp.params.has("H")) {
+    t.width = rp.params.integer("C");
+    t.depth = rp.params.integer("H");
+  }
+  t.samples_per_decision = rp.samples_per_decision;
+  if (!delta && rp.params.has("tau")) {
+    // Theorem 1's delta = tau^2; a temperature so small that its square underflows has no
+    // Lemma 1 figures.
+    const double tau = rp.params.real("tau");
+    if (tau > 0 && tau < 1 && tau * tau > 0) delta = tau * tau;
+  }
+  if (delta && std::isfinite(t.gamma)) {
+    t.lemma1 = theory::lemma1(t.gamma, *delta, t.actions, t.r_max > 0 ? t.r_max : NAN);
+  }
+  return t;
+}
+
+}  // namespace
+
+void validate_run(const RunSpec& spec, const FieldNamer& namer) {
+  resolve_parts(spec, namer);
+}
+
+RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer) {
+  Parts parts = resolve_parts(spec, namer);
+  RunResult r;
+  r.spec = spec;
+  r.policy = renaming(parts.policy.entry->params, namer,
+                      [&] { return parts.policy.build(*parts.model, parts.context); });
+  r.theory = theory_figures(*parts.model, *r.policy, parts.policy, spec.delta);
+  r.model = std::move(parts.model);
+  return r;
+}
+
+void simulate_run(RunResult& r, const RunControl& control) {
+  r.simulation = simulate(*r.model, *r.policy, r.spec.simulation, control.stop, control.progress);
+  r.aggregate = aggregate(r.simulation);
+  r.stability = diagnose_result(r.simulation);
+}
+
+RunResult run(const RunSpec& spec, const RunControl& control, const FieldNamer& namer) {
+  RunResult r = prepare_run(spec, namer);
+  simulate_run(r, control);
+  return r;
+}
+
+}  // namespace stablerl

@@ -1,0 +1,121 @@
+#include "stablerl/eval/run_folder.hpp"
+
+#include <fcntl.h>
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <set>
+
+#include "stablerl/core/atomic_file.hpp"
+#include "stablerl/core/error.hpp"
+#include "stablerl/eval/report.hpp"
+
+namespace stablerl {
+namespace fs = std::filesystem;
+
+namespace {
+
+// The entries a run folder may hold; anything else means the folder is not ours to replace.
+bool is_run_entry(const fs::path& name) {
+  static const std::set<std::string> known{"summary.json", "trajectory.csv", "diagnostics.json",
+                                           "plots"};
+  return known.count(name.string()) > 0;
+}
+
+fs::path sibling(const fs::path& dir, const char* what) {
+  fs::path name = dir.filename();
+  if (name.empty()) name = dir.parent_path().filename();
+  return dir.parent_path() / fmt::format(".{}.{}.{}", name.string(), what, ::getpid());
+}
+
+void remove_quietly(const fs::path& p) {
+  std::error_code ignored;
+  fs::remove_all(p, ignored);
+}
+
+}  // namespace
+
+void check_run_folder(const fs::path& dir, std::string_view field) {
+  std::error_code ec;
+  const fs::file_status st = fs::symlink_status(dir, ec);
+  if (fs::exists(st)) {
+    if (!fs::is_directory(st)) {
+      throw Error(std::string(field), dir.string(),
+                  "a folder for the run's files (this is an existing file)");
+    }
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+      if (!is_run_entry(e.path().filename())) {
+        throw Error(std::string(field), dir.string(),
+                    fmt::format("a new folder, or one holding only a run's files (summary.json, "
+                                "trajectory.csv, diagnostics.json, plots/); it holds '{}'",
+                                e.path().filename().string()));
+      }
+    }
+    if (ec)
+      throw Error(std::string(field), dir.string(), "a readable folder (" + ec.message() + ")");
+  }
+  const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
+  ensure_directory(field, parent);
+  if (::access(parent.c_str(), W_OK) != 0) {
+    throw Error(std::string(field), dir.string(),
+                fmt::format("a folder whose parent is writable ({})", std::strerror(errno)));
+  }
+}
+
+std::vector<fs::path> write_run_folder(const fs::path& dir, const RunResult& run,
+                                       const RunFolderOptions& options) {
+  check_run_folder(dir, "out");
+  const fs::path tmp = sibling(dir, "tmp");
+  remove_quietly(tmp);
+  ensure_directory("out", tmp);
+  std::vector<fs::path> written;
+  try {
+    write_trajectory_csv(tmp / "trajectory.csv", *run.model, run.simulation);
+    written.push_back(dir / "trajectory.csv");
+    if (run.stability) {
+      write_file_atomic(tmp / "diagnostics.json", diagnostics_json(*run.stability).dump(2) + "\n");
+      written.push_back(dir / "diagnostics.json");
+    }
+    write_file_atomic(tmp / "summary.json", summary_json(run).dump(2) + "\n");
+    written.push_back(dir / "summary.json");
+    if (options.plot) {
+      for (const auto& png : plot_run(tmp, options.plot_options)) {
+        written.push_back(dir / fs::relative(png, tmp));
+      }
+    }
+  } catch (...) {
+    remove_quietly(tmp);
+    throw;
+  }
+  // Swap the new folder in. With an earlier run in place, exchange the two atomically and drop
+  // the old one; where the file system cannot exchange, move the old one aside first.
+  if (!fs::exists(fs::symlink_status(dir))) {
+    if (::rename(tmp.c_str(), dir.c_str()) != 0) {
+      const int err = errno;
+      remove_quietly(tmp);
+      throw Error(fmt::format("cannot move the run folder into '{}': {}", dir.string(),
+                              std::strerror(err)));
+    }
+    return written;
+  }
+  if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, dir.c_str(), RENAME_EXCHANGE) == 0) {
+    remove_quietly(tmp);  // now the earlier run
+    return written;
+  }
+  const fs::path old = sibling(dir, "old");
+  remove_quietly(old);
+  if (::rename(dir.c_str(), old.c_str()) != 0 || ::rename(tmp.c_str(), dir.c_str()) != 0) {
+    const int err = errno;
+    if (!fs::exists(dir) && fs::exists(old)) ::rename(old.c_str(), dir.c_str());
+    remove_quietly(tmp);
+    throw Error(
+        fmt::format("cannot replace the run folder '{}': {}", dir.string(), std::strerror(err)));
+  }
+  remove_quietly(old);
+  return written;
+}
+
+}  // namespace stablerl

@@ -1,0 +1,279 @@
+#include "stablerl/planning/policy_registry.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <numeric>
+
+#include "stablerl/core/error.hpp"
+#include "stablerl/models/queueing.hpp"
+#include "stablerl/planning/adaptive_policy.hpp"
+#include "stablerl/planning/oracle_registry.hpp"
+#include "stablerl/planning/planner_policy.hpp"
+#include "stablerl/planning/rules.hpp"
+#include "stablerl/planning/value_iteration.hpp"
+
+namespace stablerl {
+
+std::unique_ptr<Policy> ResolvedPolicy::build(const Model& model,
+                                              const PolicyContext& context) const {
+  return entry->make(model, params, context);
+}
+
+ResolvedPolicy PolicyRegistry::resolve(const Model& model, const ComponentSpec& spec,
+                                       const ParamMap& extra, const PolicyContext& context,
+                                       const FieldNamer& namer) const {
+  const PolicyEntry& e = entry(spec.name);
+  ParamMap given = spec.params;
+  if (!spec.positional.empty()) {
+    if (e.positional.empty()) {
+      throw Error(
+          "policy", spec.name + ":" + spec.positional,
+          fmt::format("'{}' without an argument, or {}(key=value, ...)", spec.name, spec.name));
+    }
+    given[e.positional] = spec.positional;
+  }
+  for (const auto& [key, value] : extra) {
+    if (given.count(key)) {
+      throw Error(namer ? namer(key) : key, value,
+                  "a value set once (it is set in the policy spec as well)");
+    }
+    given[key] = value;
+  }
+  if (e.unsupported) {
+    if (auto why = e.unsupported(model)) throw Error("policy", spec.name, *why);
+  }
+  ResolvedPolicy r;
+  r.entry = &e;
+  r.params = e.params.resolve(given, "policy " + spec.name, namer);
+  if (e.cost) r.samples_per_decision = e.cost(model, r.params, context);
+  return r;
+}
+
+std::unique_ptr<Policy> PolicyRegistry::create(const Model& model, const std::string& spec,
+                                               const ParamMap& extra,
+                                               const PolicyContext& context) const {
+  return resolve(model, parse_component_spec(spec, "policy"), extra, context).build(model, context);
+}
+
+std::optional<std::string> needs_queueing(const Model& model) {
+  if (model.queueing()) return std::nullopt;
+  return fmt::format(
+      "a policy defined for model '{}'; this rule needs a queueing model (classes and servers: "
+      "two_queue, single_server, workload or a network)",
+      model.name());
+}
+
+std::optional<std::string> needs_truncation(const Model& model) {
+  if (model.queueing() && model.integer_states()) return std::nullopt;
+  return fmt::format(
+      "a policy for a queueing model whose state counts jobs, which value iteration truncates "
+      "to a box; '{}' has no truncation",
+      model.name());
+}
+
+namespace {
+
+ParamDef tau_param() {
+  return ParamDef("tau", ParamType::kDouble)
+      .def(0.01)
+      .at_least(0)
+      .doc("Boltzmann temperature (0: greedy); Theorem 1 takes delta = tau^2");
+}
+
+ParamDef ties_param(TieBreak fallback) {
+  return ParamDef("ties", ParamType::kChoice)
+      .choices({"index", "random", "longest"})
+      .def(to_string(fallback))
+      .doc(
+          "among equally good classes: the lowest index, a uniformly random one, or the "
+          "longest queue (then the lowest index)");
+}
+
+void add_planner(PolicyRegistry& r, const std::string& name, const std::string& oracle_name,
+                 bool greedy, const std::string& description) {
+  const OracleEntry* oracle = &builtin_oracles().entry(oracle_name);
+  ParamSchema params = oracle->params;
+  if (!greedy) params.add(tau_param());
+  r.add({name,
+         description,
+         params,
+         "",
+         {},
+         [oracle](const Model& m, const Params& p, const PolicyContext&) {
+           return oracle->cost(m, p);
+         },
+         [oracle, greedy](const Model& m, const Params& p,
+                          const PolicyContext&) -> std::unique_ptr<Policy> {
+           return std::make_unique<PlannerPolicy>(oracle->make(m, p), greedy ? 0.0 : p.real("tau"));
+         }});
+}
+
+void add_planners(PolicyRegistry& r) {
+  add_planner(r, "sparse-sampling", "vanilla", false,
+              "the paper's planner: Boltzmann choice over the sparse-sampling oracle's Q");
+  add_planner(r, "greedy-sparse-sampling", "vanilla", true,
+              "argmax of the sparse-sampling oracle's Q (ties uniform)");
+  add_planner(r, "grid-sparse-sampling", "grid", false,
+              "Boltzmann choice over the epsilon-grid oracle's Q (Section 3.2)");
+  add_planner(r, "greedy-grid-sparse-sampling", "grid", true,
+              "argmax of the epsilon-grid oracle's Q");
+  r.add({"adaptive",
+         "Section 3.3: delta halves whenever ||s_t|| >= ln^2 t; tau, C and H follow delta",
+         AdaptivePolicy::schema(),
+         "",
+         {},
+         [](const Model& m, const Params& p, const PolicyContext& c) {
+           return AdaptivePolicy(m, AdaptiveConfig::from(p, c.budget))
+               .expected_samples_per_decision();
+         },
+         [](const Model& m, const Params& p, const PolicyContext& c) -> std::unique_ptr<Policy> {
+           return std::make_unique<AdaptivePolicy>(m, AdaptiveConfig::from(p, c.budget));
+         }});
+}
+
+using Kind = QueueingRule::Kind;
+
+// A rule with a `ties` parameter (or none when ties cannot happen).
+void add_rule(PolicyRegistry& r, const std::string& name, Kind kind, std::optional<TieBreak> ties,
+              const std::string& description,
+              std::function<std::vector<std::size_t>(const QueueingModel&)> ranks = {}) {
+  ParamSchema params;
+  if (ties) params.add(ties_param(*ties));
+  r.add({name,
+         description,
+         params,
+         "",
+         needs_queueing,
+         {},
+         [name, kind, ranks](const Model& m, const Params& p,
+                             const PolicyContext&) -> std::unique_ptr<Policy> {
+           const TieBreak t =
+               p.has("ties") ? parse_tie_break("ties", p.text("ties")) : TieBreak::kIndex;
+           std::vector<std::size_t> rank;
+           if (ranks) rank = ranks(*m.queueing());
+           return std::make_unique<QueueingRule>(m, kind, t, std::move(rank), name, p.texts());
+         }});
+}
+
+// LBFS / FBFS: classes ranked by route depth, deeper first for LBFS.
+std::vector<std::size_t> depth_ranks(const QueueingModel& q, bool last_first) {
+  std::vector<std::size_t> depth = route_depths(q), order(q.num_classes()), rank(q.num_classes());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return last_first ? depth[a] > depth[b] : depth[a] < depth[b];
+  });
+  for (std::size_t i = 0; i < order.size(); ++i) rank[order[i]] = i;
+  return rank;
+}
+
+void add_priority(PolicyRegistry& r) {
+  r.add({"priority",
+         "static preemptive priority: each server serves the first nonempty class of ORDER "
+         "(priority:2,1)",
+         ParamSchema{ParamDef("order", ParamType::kIntList)
+                         .derived()
+                         .doc("the classes 1..K from highest to lowest priority (required)")},
+         "order",
+         needs_queueing,
+         {},
+         [](const Model& m, const Params& p, const PolicyContext&) -> std::unique_ptr<Policy> {
+           const std::size_t n = m.queueing()->num_classes();
+           const std::vector<std::int64_t> order =
+               p.has("order") ? p.int_list("order") : std::vector<std::int64_t>{};
+           std::vector<std::size_t> rank(n, n);
+           bool ok = order.size() == n;
+           for (std::size_t i = 0; i < order.size() && ok; ++i) {
+             const std::int64_t k = order[i];
+             ok = k >= 1 && k <= static_cast<std::int64_t>(n) &&
+                  rank[static_cast<std::size_t>(k - 1)] == n;
+             if (ok) rank[static_cast<std::size_t>(k - 1)] = i;
+           }
+           const std::string text = p.has("order") ? p.texts().at("order") : "";
+           if (!ok) {
+             throw Error("priority order", text,
+                         fmt::format("a permutation of the classes 1..{}, e.g. priority:{}", n,
+                                     n == 2 ? "2,1" : "2,1,3"));
+           }
+           return std::make_unique<QueueingRule>(m, Kind::kPriority, TieBreak::kIndex,
+                                                 std::move(rank), "priority:" + text, p.texts());
+         }});
+}
+
+void add_rules(PolicyRegistry& r) {
+  add_rule(r, "maxweight", Kind::kMaxWeight, TieBreak::kIndex,
+           "each server serves the nonempty class with the largest q_k mu[s][k]");
+  add_rule(r, "backpressure", Kind::kBackpressure, TieBreak::kIndex,
+           "each server serves the class with the largest positive (q_k - sum_j R_kj q_j) "
+           "mu[s][k], else idles");
+  add_rule(r, "cmu", Kind::kCMu, TieBreak::kLongest,
+           "each server serves the nonempty class with the largest c_k mu[s][k]");
+  add_rule(r, "longest-queue", Kind::kLongestQueue, TieBreak::kRandom,
+           "each server serves its longest nonempty class");
+  add_priority(r);
+  add_rule(r, "lbfs", Kind::kPriority, std::nullopt,
+           "last buffer first served: priority to the classes deepest along the routes",
+           [](const QueueingModel& q) { return depth_ranks(q, true); });
+  add_rule(r, "fbfs", Kind::kPriority, std::nullopt,
+           "first buffer first served: priority to the classes nearest the arrivals",
+           [](const QueueingModel& q) { return depth_ranks(q, false); });
+  add_rule(r, "work-conserving-random", Kind::kRandomNonempty, std::nullopt,
+           "each server serves a uniformly random nonempty class");
+  r.add({"random",
+         "a uniformly random action (may serve an empty queue or idle)",
+         {},
+         "",
+         {},
+         {},
+         [](const Model& m, const Params&, const PolicyContext&) -> std::unique_ptr<Policy> {
+           return std::make_unique<UniformRandomPolicy>(m.num_actions());
+         }});
+}
+
+void add_value_iteration(PolicyRegistry& r) {
+  r.add({"value-iteration",
+         "the exact optimum of the model truncated to {0..cap}^d, at the nearest box state",
+         ParamSchema{ParamDef("cap", ParamType::kInt)
+                         .def(std::int64_t{50})
+                         .at_least(1)
+                         .doc("queue cap M of value-iteration: the box {0..M}^d"),
+                     gamma_param(),
+                     ParamDef("average", ParamType::kBool)
+                         .def(false)
+                         .doc("value-iteration: optimise the average reward (relative value "
+                              "iteration) instead of the discounted one")},
+         "",
+         needs_truncation,
+         {},
+         [](const Model& m, const Params& p, const PolicyContext&) -> std::unique_ptr<Policy> {
+           const std::int64_t cap = p.integer("cap");
+           auto box = truncate(m, cap);
+           auto solution = std::make_shared<const ValueIterationSolution>(
+               p.flag("average") ? solve_average(*box, {cap})
+                                 : solve_discounted(*box, {p.real("gamma"), cap}));
+           return std::make_unique<ValueIterationPolicy>(std::move(solution));
+         }});
+}
+
+}  // namespace
+
+void register_builtin_policies(PolicyRegistry& registry) {
+  add_planners(registry);
+  add_rules(registry);
+  add_value_iteration(registry);
+}
+
+PolicyRegistry& policy_registry() {
+  static PolicyRegistry registry = [] {
+    PolicyRegistry r;
+    register_builtin_policies(r);
+    return r;
+  }();
+  return registry;
+}
+
+const PolicyRegistry& builtin_policies() {
+  return policy_registry();
+}
+
+}  // namespace stablerl
