@@ -75,7 +75,7 @@ CLI::Option* add_param_option(CLI::App& cmd, const ParamDef& def, const std::str
               def.parse(text, flag);
               return "";
             } catch (const Error& e) {
-              return "got '" + e.value() + "', allowed: " + e.allowed();
+              return e.what();  // "--lambda[2]: got ..."; main drops CLI11's "--lambda: "
             }
           },
           ""));

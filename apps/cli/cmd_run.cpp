@@ -111,16 +111,19 @@ void add_parameter_options(CLI::App& cmd, RunArgs& args) {
   struct Declared {
     const ParamDef* def;
     std::vector<std::string> owners;
-    bool uniform = true;
+    bool uniform = true;       // one type and range: validated at parse time
+    bool same_default = true;  // one default: shown in the help
   };
   std::vector<std::string> order;
   std::map<std::string, Declared> all;
   auto declare = [&](const ParamSchema& schema, const std::string& owner) {
     for (const auto& d : schema.defs()) {
-      auto [it, fresh] = all.try_emplace(d.name(), Declared{&d, {}, true});
+      auto [it, fresh] = all.try_emplace(d.name(), Declared{&d, {}, true, true});
       if (fresh) order.push_back(d.name());
       it->second.owners.push_back(owner);
       it->second.uniform = it->second.uniform && it->second.def->same_contract(d);
+      it->second.same_default =
+          it->second.same_default && it->second.def->default_text() == d.default_text();
     }
   };
   declare(run_schema(), "");
@@ -139,7 +142,7 @@ void add_parameter_options(CLI::App& cmd, RunArgs& args) {
       help += fmt::format(" [{}, ... ({} in all)]",
                           fmt::join(owners.begin(), owners.begin() + 3, ", "), owners.size());
     }
-    if (d.uniform && d.def->default_text() && d.def->type() != ParamType::kBool) {
+    if (d.uniform && d.same_default && d.def->default_text() && d.def->type() != ParamType::kBool) {
       help += " (default " + *d.def->default_text() + ")";
     }
     add_param_option(cmd, *d.def, help, d.uniform, args.params);

@@ -31,8 +31,15 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    // CLI11 2.1 uses its own exit codes (105, 106, ...); bad input is always 2 here.
-    std::cerr << "error: " << e.what() << "\n";
+    // CLI11 2.1 uses its own exit codes (105, 106, ...); bad input is always 2 here. Our
+    // validators' messages already name the option (entries too, "--lambda[2]: got ..."), so
+    // CLI11's own "--lambda: " prefix is dropped where it would repeat it.
+    std::string what = e.what();
+    const auto colon = what.find(": ");
+    if (colon != std::string::npos && what.compare(colon + 2, colon, what, 0, colon) == 0) {
+      what = what.substr(colon + 2);
+    }
+    std::cerr << "error: " << what << "\n";
     return 2;
   }
   try {

@@ -155,9 +155,9 @@ std::string ParamDef::type_name() const {
 }
 
 bool ParamDef::same_contract(const ParamDef& o) const {
-  return type_ == o.type_ && default_ == o.default_ && lo_ == o.lo_ && hi_ == o.hi_ &&
-         lo_open_ == o.lo_open_ && hi_open_ == o.hi_open_ && choices_ == o.choices_ &&
-         min_size_ == o.min_size_ && integral_ == o.integral_;
+  return type_ == o.type_ && lo_ == o.lo_ && hi_ == o.hi_ && lo_open_ == o.lo_open_ &&
+         hi_open_ == o.hi_open_ && choices_ == o.choices_ && min_size_ == o.min_size_ &&
+         integral_ == o.integral_;
 }
 
 void ParamDef::check_number(double x, std::string_view field, const std::string& shown) const {

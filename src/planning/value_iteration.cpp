@@ -170,10 +170,12 @@ ValueIterationPolicy::ValueIterationPolicy(std::shared_ptr<const ValueIterationS
 ParamMap ValueIterationPolicy::params() const {
   if (!std::isnan(solution_->gain)) {
     return {{"cap", std::to_string(solution_->cap)},
+            {"average", "true"},
             {"objective", "average"},
             {"gain", format_double(solution_->gain)}};
   }
   return {{"cap", std::to_string(solution_->cap)},
+          {"average", "false"},
           {"objective", "discounted"},
           {"gamma", format_double(solution_->gamma)},
           {"error_bound", format_double(solution_->error_bound)}};

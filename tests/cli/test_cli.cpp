@@ -276,6 +276,67 @@ TEST(Cli, TheoryGridFiguresHaveTheirKeys) {
   EXPECT_LT(j["log10_samples_grid"].get<double>(), j["log10_samples"].get<double>());
 }
 
+TEST(Cli, NamesComeFromTheRegistriesSoTheyCannotDrift) {
+  Outcome bad = run("run --policy nope --out ''");
+  EXPECT_EQ(bad.status, 2);
+  Outcome list = run("list policies");
+  ASSERT_EQ(list.status, 0) << list.output;
+  for (const char* name : {"sparse-sampling", "greedy-sparse-sampling", "grid-sparse-sampling",
+                           "greedy-grid-sparse-sampling", "adaptive", "maxweight", "backpressure",
+                           "cmu", "longest-queue", "priority", "lbfs", "fbfs",
+                           "work-conserving-random", "random", "value-iteration"}) {
+    EXPECT_NE(bad.output.find(name), std::string::npos) << name << "\n" << bad.output;
+    EXPECT_NE(list.output.find("  " + std::string(name) + "  "), std::string::npos) << name;
+  }
+  Outcome models = run("list models");
+  ASSERT_EQ(models.status, 0);
+  for (const char* name : {"two_queue", "single_server", "random_walk", "workload", "network",
+                           "lu_kumar", "criss_cross_bh"}) {
+    EXPECT_NE(models.output.find("  " + std::string(name) + "  "), std::string::npos) << name;
+  }
+  EXPECT_NE(models.output.find("lambda"), std::string::npos);
+  Outcome help = run("run --help");
+  EXPECT_NE(help.output.find("--H-max"), std::string::npos);
+  EXPECT_NE(help.output.find("criss_cross_bh"), std::string::npos);
+  EXPECT_NE(help.output.find("value-iteration"), std::string::npos);
+  EXPECT_EQ(run("list widgets").status, 2);
+}
+
+TEST(Cli, OptionsGoToTheComponentThatTakesThemAndOthersAreRefused) {
+  // --C means nothing to cmu: refused, naming what cmu and two_queue do take.
+  Outcome o = run("run --policy cmu --C 3 --out ''");
+  EXPECT_EQ(o.status, 2) << o.output;
+  EXPECT_NE(o.output.find("error: --C: got '3'"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("ties"), std::string::npos) << o.output;
+  // Spec strings and flags combine; a parameter set both ways is an error.
+  auto dir = fresh_dir("stablerl_cli_spec");
+  Outcome spec =
+      run("run --model 'two_queue(lambda=[0.5,0.2])' --policy 'sparse-sampling(C=2)' "
+          "--H 2 --steps 50 --reps 2 --quiet --out " +
+          dir.string());
+  ASSERT_EQ(spec.status, 0) << spec.output;
+  std::ifstream in(dir / "summary.json");
+  nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["model"]["params"]["lambda"], "0.5,0.2");
+  EXPECT_EQ(j["policy"]["params"]["C"], "2");
+  EXPECT_EQ(j["policy"]["params"]["H"], "2");
+  EXPECT_EQ(run("run --policy 'sparse-sampling(C=2)' --C 3 --out ''").status, 2);
+  EXPECT_EQ(run("run --model 'two_queue(lambda=0.5,0.2)' --lambda 0.1,0.1 --out ''").status, 2);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, AnOutFolderHoldingOtherFilesIsRefusedBeforeTheRun) {
+  auto dir = fresh_dir("stablerl_cli_foreign");
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "notes.txt") << "keep me";
+  Outcome o = run("run --steps 10 --out " + dir.string());
+  EXPECT_EQ(o.status, 2) << o.output;
+  EXPECT_NE(o.output.find("notes.txt"), std::string::npos) << o.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "notes.txt"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "summary.json"));
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Cli, HelpAndVersionExitZero) {
   EXPECT_EQ(run("--help").status, 0);
   EXPECT_EQ(run("run --help").status, 0);

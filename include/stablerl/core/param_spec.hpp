@@ -93,7 +93,7 @@ class ParamDef {
   std::string allowed() const;
   /// A short type tag for help texts: INT, UINT, NUMBER, LIST, INTS, TEXT, BOOL, a|b|c.
   std::string type_name() const;
-  /// Same type, admissible set and default: one CLI option can serve both.
+  /// Same type and admissible set (defaults may differ): one validator can serve both.
   bool same_contract(const ParamDef& other) const;
 
  private:
