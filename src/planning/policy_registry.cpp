@@ -206,7 +206,7 @@ void add_rules(PolicyRegistry& r) {
   add_rule(r, "backpressure", Kind::kBackpressure, TieBreak::kIndex,
            "each server serves the class with the largest positive (q_k - sum_j R_kj q_j) "
            "mu[s][k], else idles");
-  add_rule(r, "cmu", Kind::kCMu, TieBreak::kLongest,
+  add_rule(r, "cmu", Kind::kCMu, TieBreak::kIndex,
            "each server serves the nonempty class with the largest c_k mu[s][k]");
   add_rule(r, "longest-queue", Kind::kLongestQueue, TieBreak::kRandom,
            "each server serves its longest nonempty class");

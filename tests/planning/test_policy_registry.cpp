@@ -144,7 +144,7 @@ TEST(QueueingRules, TheSameNameBehavesTheSameOnAModelAndItsNetworkTwin) {
     auto twin = network_twin(*m);
     for (const char* rule : {"maxweight", "backpressure", "cmu", "longest-queue", "lbfs", "fbfs",
                              "priority:3,1,2", "work-conserving-random", "maxweight(ties=random)",
-                             "cmu(ties=index)", "longest-queue(ties=longest)"}) {
+                             "cmu(ties=longest)", "longest-queue(ties=longest)"}) {
       auto a = builtin_policies().create(*m, rule);
       auto b = builtin_policies().create(*twin, rule);
       int differences = 0, decisions = 0;
@@ -189,8 +189,8 @@ TEST(QueueingRules, TieBreakingIsTheDocumentedParameter) {
     return builtin_policies().create(*m, rule)->decide(s, p, a).action;
   };
   // cmu indices tie (c mu = 0.9 each): index picks queue 1, longest the longer queue.
-  EXPECT_EQ(decide("cmu(ties=index)", {1, 5}, 1), 0u);
-  EXPECT_EQ(decide("cmu", {1, 5}, 1), 1u);
+  EXPECT_EQ(decide("cmu", {1, 5}, 1), 0u);  // the default: lowest index
+  EXPECT_EQ(decide("cmu(ties=longest)", {1, 5}, 1), 1u);
   EXPECT_EQ(decide("cmu(ties=longest)", {5, 1}, 1), 0u);
   // Random ties: both queues come up, and only tied queues ever do.
   int first = 0;
