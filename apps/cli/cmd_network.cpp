@@ -8,6 +8,7 @@
 #include "cli_common.hpp"
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/memory.hpp"
 #include "stablerl/core/params.hpp"
 #include "stablerl/models/network.hpp"
 #include "stablerl/models/queueing.hpp"
@@ -76,7 +77,7 @@ int show(const ShowArgs& a) {
 struct SolveArgs {
   std::string model;
   std::vector<std::string> set;
-  std::string cap = "20", gamma = "0.9", out;
+  std::string cap = "20", gamma = "0.9", out, memory;
   bool average = false;
 };
 
@@ -89,6 +90,10 @@ int solve(const SolveArgs& a) {
   for (const auto& [k, v] : overrides) spec.params[k] = v;
   auto model = builtin_models().create(spec);
   auto box = truncate(*model, cap);
+  const double limit =
+      a.memory.empty() ? default_memory_limit() : parse_double("--memory", a.memory);
+  check_memory("--memory", box_memory_bound(*box, cap), limit,
+               fmt::format("the value-iteration tables of {} at cap {}", a.model, cap));
   ValueIterationSolution sol;
   const std::vector<double> init = box->initial_state();
   if (a.average) {
@@ -151,6 +156,9 @@ Runner add_solve_command(CLI::App& app) {
   cmd->add_option("--gamma", args->gamma, "discount (discounted objective)")->capture_default_str();
   cmd->add_flag("--average", args->average, "average reward (relative value iteration)");
   cmd->add_option("--out", args->out, "write the policy table as CSV to this file");
+  cmd->add_option("--memory", args->memory,
+                  "bytes the solver may hold, checked before it starts (default half the "
+                  "physical memory)");
   return [args] { return solve(*args); };
 }
 

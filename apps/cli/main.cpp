@@ -3,6 +3,8 @@
 // 130 (SIGINT) or 143 (SIGTERM) interrupted after writing partial results.
 
 #include <iostream>
+#include <new>
+#include <stdexcept>
 
 #include "cli_common.hpp"
 #include "stablerl/core/error.hpp"
@@ -53,6 +55,14 @@ int main(int argc, char** argv) {
     if (app.got_subcommand("list")) return list();
   } catch (const stablerl::Error& e) {
     std::cerr << "error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "error: memory: an allocation failed; lower the run's size (steps, reps, C, H, "
+                 "cap) or free memory\n";
+    return 2;
+  } catch (const std::length_error& e) {
+    std::cerr << "error: memory: a table would exceed the largest size this machine allows ("
+              << e.what() << ")\n";
     return 2;
   } catch (const std::exception& e) {
     std::cerr << "error: internal failure: " << e.what() << "\n";

@@ -25,6 +25,14 @@ bool Model::transitions(State, std::size_t, Transitions&) const {
   return false;
 }
 
+std::optional<StepBounds> Model::step_bounds() const {
+  const std::optional<double> nu = increment_bound();
+  if (!nu) return std::nullopt;
+  const double d = static_cast<double>(dim());
+  return StepBounds{std::vector<double>(dim(), *nu), std::vector<double>(dim(), *nu), d * *nu,
+                    d * *nu};
+}
+
 std::vector<double> Model::initial_state() const {
   return std::vector<double>(dim(), 0.0);
 }

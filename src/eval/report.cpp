@@ -42,6 +42,8 @@ nlohmann::json theory_json(const TheoryFigures& t) {
   practical["samples_per_decision"] = t.samples_per_decision;
   practical["log10_samples_per_decision"] =
       t.samples_per_decision > 0 ? std::log10(t.samples_per_decision) : 0.0;
+  practical["memory_bytes_bound"] = t.memory_bytes;
+  practical["memory_limit"] = t.memory_limit;
   j["practical"] = practical;
   if (t.lemma1) {
     const theory::Lemma1& l = *t.lemma1;

@@ -2,9 +2,12 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
+#include <thread>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/memory.hpp"
 #include "stablerl/eval/report.hpp"
 #include "stablerl/models/registry.hpp"
 
@@ -36,7 +39,12 @@ const ParamSchema& run_schema() {
       ParamDef("delta", ParamType::kDouble)
           .derived()
           .open_range(0, 1)
-          .doc("delta of the theory figures in the summary (default tau^2, Theorem 1)")};
+          .doc("delta of the theory figures in the summary (default tau^2, Theorem 1)"),
+      ParamDef("memory", ParamType::kDouble)
+          .derived()
+          .range(0, INFINITY, true, true)
+          .doc("bytes the run may hold, checked before it starts (default half the physical "
+               "memory)")};
   return schema;
 }
 
@@ -50,6 +58,7 @@ void apply_run_params(RunSpec& spec, const ParamMap& params, const FieldNamer& n
   spec.simulation.levels = p.list("levels");
   spec.budget = p.real("budget");
   if (p.has("delta")) spec.delta = p.real("delta");
+  if (p.has("memory")) spec.memory = p.real("memory");
 }
 
 namespace {
@@ -90,7 +99,15 @@ struct Parts {
   std::unique_ptr<Model> model;
   ResolvedPolicy policy;
   PolicyContext context;
+  double memory_bytes = 0, memory_limit = 0;
 };
+
+// Replications run at once: one per worker thread, at most one per replication.
+double concurrent_replications(const SimulationConfig& c) {
+  const double threads = c.threads > 0 ? static_cast<double>(c.threads)
+                                       : static_cast<double>(std::thread::hardware_concurrency());
+  return std::max(1.0, std::min(threads, static_cast<double>(c.reps)));
+}
 
 Parts resolve_parts(const RunSpec& spec, const FieldNamer& namer) {
   run_schema()["budget"].check(ParamValue{spec.budget}, field_of(namer, "budget"));
@@ -104,6 +121,8 @@ Parts resolve_parts(const RunSpec& spec, const FieldNamer& namer) {
   });
   const ComponentSpec p = merged(spec.policy, "policy", spec.policy_params, namer);
   parts.context.budget = spec.budget;
+  parts.memory_limit = spec.memory.value_or(default_memory_limit());
+  run_schema()["memory"].check(ParamValue{parts.memory_limit}, field_of(namer, "memory"));
   parts.policy = builtin_policies().resolve(*parts.model, p, {}, parts.context, namer);
   const double expected = parts.policy.samples_per_decision;
   if (expected > spec.budget) {
@@ -116,6 +135,19 @@ Parts resolve_parts(const RunSpec& spec, const FieldNamer& namer) {
                             expected, std::log10(expected), what, parts.model->name(),
                             parts.model->num_actions()));
   }
+  // Memory: the stored rows, what the policy shares, and its tables once per replication
+  // running at a time. What is left is each instance's share for its runtime guard.
+  const double rows = simulation_bytes(spec.simulation, parts.model->dim(), Decision::kMaxColumns);
+  const double instances = concurrent_replications(spec.simulation);
+  const MemoryEstimate& pm = parts.policy.memory;
+  parts.memory_bytes = rows + pm.shared + instances * pm.per_instance;
+  check_memory(
+      field_of(namer, "memory"), parts.memory_bytes, parts.memory_limit,
+      fmt::format("this run ({} of trajectory and diagnostics, {} of policy tables{})",
+                  format_bytes(rows), format_bytes(pm.shared + instances * pm.per_instance),
+                  instances > 1 ? fmt::format(" for {:.0f} replications at a time", instances)
+                                : std::string()));
+  parts.context.memory = (parts.memory_limit - rows - pm.shared) / instances;
   return parts;
 }
 
@@ -160,6 +192,8 @@ RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer) {
   r.policy = renaming(parts.policy.entry->params, namer,
                       [&] { return parts.policy.build(*parts.model, parts.context); });
   r.theory = theory_figures(*parts.model, *r.policy, parts.policy, spec.delta);
+  r.theory.memory_bytes = parts.memory_bytes;
+  r.theory.memory_limit = parts.memory_limit;
   r.model = std::move(parts.model);
   return r;
 }

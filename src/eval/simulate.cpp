@@ -10,6 +10,8 @@
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/interrupted.hpp"
+#include "stablerl/core/memory.hpp"
 
 namespace stablerl {
 
@@ -18,17 +20,19 @@ void SimulationConfig::validate(const Model& model) const {
   if (reps < 1) throw Error("reps", std::to_string(reps), "an integer >= 1");
   if (threads < 0) throw Error("threads", std::to_string(threads), "0 (all cores) or >= 1");
   for (double b : levels) require_in("levels", b, 0.0, INFINITY, false, true);
-  // Diagnostics keep two doubles per step and replication; refuse what would not fit.
-  if (record_norms && static_cast<double>(steps) * static_cast<double>(reps) * 16 > 8e9) {
-    throw Error("steps", std::to_string(steps),
-                fmt::format("steps x reps <= 5e8 (diagnostics keep 16 bytes per step; "
-                            "{} x {} needs {:.3g} GB)",
-                            steps, reps, static_cast<double>(steps * reps) * 16e-9));
-  }
   if (!initial_state.empty() && !model.valid_state(initial_state)) {
     throw Error("init", format_double_list(initial_state),
                 fmt::format("a state of model {} ({} coordinates)", model.name(), model.dim()));
   }
+}
+
+double simulation_bytes(const SimulationConfig& c, std::size_t dim, std::size_t columns) {
+  const double steps = static_cast<double>(c.steps), reps = static_cast<double>(c.reps);
+  const double kept = c.every ? std::floor((steps - 1) / static_cast<double>(c.every)) + 1 : 0;
+  const double row =
+      8 + 8 * static_cast<double>(dim) + 4 + 8 + 8 + 8 * static_cast<double>(columns);
+  const double norms = c.record_norms ? 16 * steps : 0;
+  return reps * (kept * row + norms + 8 * static_cast<double>(dim));
 }
 
 namespace {
@@ -41,6 +45,7 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
                                   std::atomic<std::uint64_t>* progress) {
   const std::size_t d = model.dim();
   std::unique_ptr<Policy> policy = prototype.clone();
+  policy->set_stop_flag(stop);
   const std::size_t columns = std::min(prototype.step_columns().size(), Decision::kMaxColumns);
   ReplicationResult out;
   out.frac_above.assign(cfg.levels.size(), 0.0);
@@ -68,7 +73,12 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
     Rng plan(cfg.seed, rep, t, Task::kPlanning);
     Rng act(cfg.seed, rep, t, Task::kAction);
     Rng env(cfg.seed, rep, t, Task::kEnvironment);
-    Decision dec = policy->decide(s, plan, act);
+    Decision dec;
+    try {
+      dec = policy->decide(s, plan, act);
+    } catch (const Interrupted&) {
+      break;  // a stop arrived inside the decision: step t is not part of the result
+    }
     model.sample(s, dec.action, 1, env, next, std::span<double>(&reward, 1));
 
     const double l1 = l1_norm(s);
@@ -113,6 +123,10 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
 SimulationResult simulate(const Model& model, const Policy& policy, const SimulationConfig& cfg,
                           const std::atomic<bool>* stop, std::atomic<std::uint64_t>* progress) {
   cfg.validate(model);
+  // A run checks the stored rows against its own limit first; this is the backstop for direct
+  // calls.
+  check_memory("memory", simulation_bytes(cfg, model.dim(), Decision::kMaxColumns),
+               default_memory_limit(), "the stored trajectory and diagnostics");
   SimulationResult result;
   result.dim = model.dim();
   result.step_columns = policy.step_columns();

@@ -342,6 +342,102 @@ std::unique_ptr<Model> Network::truncated(std::int64_t cap) const {
   return std::make_unique<Network>(std::move(spec), registry_name_, std::move(params), cap);
 }
 
+std::optional<StepBounds> Network::step_bounds() const {
+  const std::size_t servers = spec_.num_servers();
+  StepBounds b;
+  b.up.assign(k_, 0.0);
+  b.down.assign(k_, 0.0);
+  // feeds[s][k]: server s can move a job into class k (it serves some class routing to k).
+  std::vector<std::vector<char>> feeds(servers, std::vector<char>(k_, 0));
+  std::vector<char> drains_out(servers, 0);  // server s can complete a job that leaves
+  for (std::size_t s = 0; s < servers; ++s) {
+    for (std::size_t j = 0; j < k_; ++j) {
+      if (spec_.servers[s].mu[j] <= 0) continue;
+      double stay = 0;
+      for (std::size_t k = 0; k < k_; ++k) {
+        stay += spec_.classes[j].route[k];
+        if (spec_.classes[j].route[k] > 0) feeds[s][k] = 1;
+      }
+      if (stay < 1) drains_out[s] = 1;
+    }
+  }
+  std::size_t arrival_classes = 0, exit_servers = 0;
+  for (std::size_t s = 0; s < servers; ++s) exit_servers += drains_out[s];
+  for (std::size_t k = 0; k < k_; ++k) {
+    const bool arrives = spec_.classes[k].lambda > 0;
+    arrival_classes += arrives;
+    std::size_t feeding = 0, serving = 0;
+    for (std::size_t s = 0; s < servers; ++s) {
+      feeding += feeds[s][k];
+      serving += spec_.servers[s].mu[k] > 0;
+    }
+    if (spec_.time == TimeModel::kUniformized) {
+      // One event per step: an arrival, or one service that moves one job.
+      b.up[k] = arrives || feeding ? 1.0 : 0.0;
+      b.down[k] = serving ? 1.0 : 0.0;
+    } else {
+      // Each server serves one class per slot and completes at most one job of it.
+      b.up[k] = static_cast<double>(arrives) + static_cast<double>(feeding);
+      b.down[k] = static_cast<double>(serving);
+    }
+  }
+  if (spec_.time == TimeModel::kUniformized) {
+    b.total_up = arrival_classes ? 1.0 : 0.0;
+    b.total_down = exit_servers ? 1.0 : 0.0;
+  } else {
+    b.total_up = static_cast<double>(arrival_classes);
+    b.total_down = static_cast<double>(exit_servers);
+  }
+  return b;
+}
+
+namespace {
+
+// C(n + m, m): the vectors of m counts, each >= 0, summing to at most n.
+double compositions(double n, double m) {
+  double out = 1;
+  for (double i = 1; i <= m; ++i) out *= (n + i) / i;
+  return out;
+}
+
+}  // namespace
+
+std::optional<double> Network::reachable_states(std::int64_t steps) const {
+  if (cap_ > 0 || steps < 0) return std::nullopt;
+  const double h = static_cast<double>(steps);
+  // Where a served job of class k can go: each next class with route probability > 0, and out.
+  std::vector<double> targets(k_, 0.0);
+  std::size_t arrival_classes = 0;
+  for (std::size_t k = 0; k < k_; ++k) {
+    double stay = 0;
+    for (double p : spec_.classes[k].route) {
+      targets[k] += p > 0;
+      stay += p;
+    }
+    targets[k] += stay < 1;
+    arrival_classes += spec_.classes[k].lambda > 0;
+  }
+  if (spec_.time == TimeModel::kUniformized) {
+    // One event per step: count the kinds of move, any server's token on class k alike.
+    double kinds = static_cast<double>(arrival_classes);
+    for (std::size_t k = 0; k < k_; ++k) {
+      bool served = false;
+      for (const auto& sv : spec_.servers) served |= sv.mu[k] > 0;
+      if (served) kinds += targets[k];
+    }
+    return compositions(h, kinds);
+  }
+  // Slotted: each arrival class receives 0..h jobs; each server makes at most h moves over its
+  // kinds (class served, where the job went).
+  double bound = std::pow(h + 1, static_cast<double>(arrival_classes));
+  for (std::size_t s = 0; s < spec_.num_servers(); ++s) {
+    double kinds = 0;
+    for (int k : servable_[s]) kinds += targets[static_cast<std::size_t>(k)];
+    bound *= compositions(h, kinds);
+  }
+  return bound;
+}
+
 std::optional<double> Network::increment_bound() const {
   if (spec_.time == TimeModel::kUniformized) return 1.0;
   // One arrival plus at most one routed job from each server per slot.

@@ -157,6 +157,11 @@ std::size_t SingleServer::action_for(std::span<const int> per_server) const {
   return one_server_action(per_server, k_);
 }
 
+std::optional<StepBounds> SingleServer::step_bounds() const {
+  return StepBounds{std::vector<double>(k_, 1.0), std::vector<double>(k_, 1.0),
+                    static_cast<double>(k_), 1.0};
+}
+
 std::vector<double> SingleServer::initial_state() const {
   return p_.init.empty() ? std::vector<double>(k_, 0.0) : p_.init;
 }

@@ -70,6 +70,17 @@ std::size_t Workload::action_for(std::span<const int> per_server) const {
   return one_server_action(per_server, k_);
 }
 
+std::optional<StepBounds> Workload::step_bounds() const {
+  StepBounds b;
+  for (double m : p_.mean) {
+    b.up.push_back(2 * m);
+    b.down.push_back(1.0);
+    b.total_up += 2 * m;
+  }
+  b.total_down = 1.0;
+  return b;
+}
+
 std::optional<double> Workload::increment_bound() const {
   return std::max(1.0, 2.0 * *std::max_element(p_.mean.begin(), p_.mean.end()));
 }

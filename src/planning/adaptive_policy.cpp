@@ -147,22 +147,47 @@ double AdaptivePolicy::expected_samples_per_decision() const {
   return samples_at(schedule(config_.delta0 / 2));
 }
 
-Oracle& AdaptivePolicy::oracle_for(const ScheduledParams& p) {
-  if (p.eps != oracle_eps_) {
-    oracles_.clear();  // the grid spacing changed (theory schedule): old grids do not apply
-    oracle_eps_ = p.eps;
+double AdaptivePolicy::memory_at(const ScheduledParams& p) const {
+  if (config_.oracle == "vanilla") {
+    const double d = static_cast<double>(model_.dim());
+    return static_cast<double>(p.depth) *
+               (static_cast<double>(p.width) * (d + 1) +
+                static_cast<double>(model_.num_actions())) *
+               8 +
+           1024;
   }
-  auto& slot = oracles_[{p.width, p.depth}];
-  if (!slot) {
+  return GridOracle::memory_bound(model_, p.width, p.depth, p.eps, config_.draw_leaves,
+                                  GridOracleConfig{}.max_nodes);
+}
+
+double AdaptivePolicy::memory_bound() const {
+  // Halvings past the budget are never taken, and delta underflows after ~1075 of them.
+  double most = 0, delta = config_.delta0;
+  for (int k = 0; k < 1100 && delta > 0; ++k, delta /= 2) {
+    const ScheduledParams p = schedule(delta);
+    if (k > 0 && samples_at(p) > config_.budget) break;
+    most = std::max(most, memory_at(p));
+  }
+  return most;
+}
+
+Oracle& AdaptivePolicy::oracle_for(const ScheduledParams& p) {
+  if (!oracle_ || p.width != oracle_params_.width || p.depth != oracle_params_.depth ||
+      p.eps != oracle_params_.eps) {
+    oracle_.reset();  // free the old tables before the new ones grow
     if (config_.oracle == "vanilla") {
-      slot = std::make_unique<SparseSamplingOracle>(
+      oracle_ = std::make_unique<SparseSamplingOracle>(
           model_, SparseSamplingConfig{p.width, p.depth, config_.gamma, config_.draw_leaves});
     } else {
-      slot = std::make_unique<GridOracle>(
+      oracle_ = std::make_unique<GridOracle>(
           model_, GridOracleConfig{p.width, p.depth, config_.gamma, p.eps, config_.draw_leaves});
     }
+    oracle_->set_stop_flag(stop_);
+    oracle_->set_sample_limit(config_.budget);
+    oracle_->set_memory_limit(config_.memory);
+    oracle_params_ = p;
   }
-  return *slot;
+  return *oracle_;
 }
 
 Decision AdaptivePolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
@@ -192,6 +217,11 @@ Decision AdaptivePolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
   }
   ++t_;
   return d;
+}
+
+void AdaptivePolicy::set_stop_flag(const std::atomic<bool>* stop) {
+  stop_ = stop;
+  if (oracle_) oracle_->set_stop_flag(stop);
 }
 
 std::vector<std::string> AdaptivePolicy::step_columns() const {

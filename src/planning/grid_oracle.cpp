@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/memory.hpp"
 #include "stablerl/core/theory.hpp"
 
 namespace stablerl {
@@ -19,6 +20,13 @@ inline bool keys_equal(const std::int64_t* a, const std::int64_t* b, std::size_t
     if (a[i] != b[i]) return false;
   }
   return true;
+}
+
+// Bytes one stored grid state costs at most: key and point (16 d), per action its edge range,
+// reward and flag (25) and up to C children of 8 bytes, visit stamps and values (40), the hash
+// slot (~16), level lists (4 H).
+double grid_state_bytes(double dim, double actions, double width, double depth) {
+  return 16 * dim + actions * (25 + 8 * width) + 56 + 4 * depth;
 }
 
 }  // namespace
@@ -86,6 +94,8 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   sample_rewards_.resize(width_);
   sample_keys_.resize(width_ * dim_);
   result_.q.assign(actions_, 0.0);
+  bytes_per_state_ = grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
+                                      static_cast<double>(width_), static_cast<double>(depth_));
 }
 
 std::size_t GridOracle::hash_key(const std::int64_t* key) const {
@@ -111,11 +121,12 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
   auto it = index_->set.find(KeyView{key});
   if (it != index_->set.end()) return *it;
   const std::size_t id = stored_states();
-  if (id >= config_.max_nodes) {
-    throw Error(fmt::format(
-        "grid oracle: more than {} stored grid states; lower --H or --C, raise --eps, or do "
-        "not use --reuse-across-steps",
-        config_.max_nodes));
+  if (id >= config_.max_nodes || static_cast<double>(id + 1) * bytes_per_state_ > memory_limit_) {
+    throw Error("memory", format_bytes(memory_limit_),
+                fmt::format("room for more than {} stored grid states (~{} each) in one grid "
+                            "oracle call; lower C or H, raise eps, drop reuse_across_steps, or "
+                            "raise the memory limit",
+                            id, format_bytes(bytes_per_state_)));
   }
   keys_.insert(keys_.end(), key, key + dim_);
   for (std::size_t i = 0; i < dim_; ++i)
@@ -131,8 +142,10 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
 }
 
 double GridOracle::sample_children(State from, std::size_t a, std::vector<Edge>& edges) {
+  poll_stop();
   model_.sample(from, a, width_, *rng_, sample_states_, sample_rewards_);
   result_.samples += width_;
+  check_samples(result_.samples);
   double reward = 0;
   for (double r : sample_rewards_) reward += r;
   // Snap every sample first: `from` may point into points_, which find_or_add can move.
@@ -312,23 +325,85 @@ double GridOracle::samples_per_call() const {
   return sample_bound(model_, config_.width, config_.depth, config_.eps, config_.draw_leaves);
 }
 
+double reachable_grid_points(const Model& model, std::int64_t steps, double eps) {
+  const std::optional<StepBounds> b = model.step_bounds();
+  if (!b || steps < 0) return INFINITY;
+  // Offsets in grid units; snapping can add one point per side unless it is the identity.
+  const bool exact = model.integer_states() && eps == 1.0;
+  const double h = static_cast<double>(steps), slack = exact ? 0.0 : 1.0;
+  const std::size_t d = model.dim();
+  std::vector<double> lo(d), hi(d);
+  double product = 1, width_sum = 0;
+  for (std::size_t k = 0; k < d; ++k) {
+    lo[k] = -std::floor(h * b->down[k] / eps) - slack;
+    hi[k] = std::floor(h * b->up[k] / eps) + slack;
+    product *= hi[k] - lo[k] + 1;
+    width_sum += hi[k] - lo[k];
+  }
+  const double total_lo = -std::floor(h * b->total_down / eps) - slack * static_cast<double>(d);
+  const double total_hi = std::floor(h * b->total_up / eps) + slack * static_cast<double>(d);
+  // The box cut by the range of the total: count the vectors by their summed offset, one
+  // coordinate at a time (a convolution with each coordinate's range, by prefix sums).
+  if (!(width_sum <= 4e6)) return product;
+  const std::size_t span = static_cast<std::size_t>(width_sum) + 1;
+  std::vector<double> count(span, 0.0), prefix(span + 1);
+  count[0] = 1;
+  std::size_t reach = 0;  // count[t] = 0 beyond it
+  for (std::size_t k = 0; k < d; ++k) {
+    const auto w = static_cast<std::size_t>(hi[k] - lo[k]);
+    prefix[0] = 0;
+    for (std::size_t t = 0; t <= reach; ++t) prefix[t + 1] = prefix[t] + count[t];
+    reach += w;
+    for (std::size_t t = 0; t <= reach; ++t) {
+      const std::size_t top = std::min(t, reach - w), bottom = t >= w ? t - w : 0;
+      count[t] = top + 1 > bottom ? prefix[top + 1] - prefix[bottom] : 0.0;
+    }
+  }
+  double base = 0, within = 0;
+  for (double x : lo) base += x;
+  for (std::size_t t = 0; t <= reach; ++t) {
+    const double total = base + static_cast<double>(t);
+    if (total >= total_lo && total <= total_hi) within += count[t];
+  }
+  return std::min(product, within);
+}
+
+double GridOracle::state_bound(const Model& model, std::int64_t width, std::int64_t depth,
+                               double eps, bool draw_leaves) {
+  const bool skip = model.deterministic_reward() && !draw_leaves;
+  // Stored grid states live on levels 1 .. H - 1, or H when the last level is drawn too; they
+  // are expanded on the levels that draw samples.
+  const std::int64_t levels = depth - (skip ? 1 : 0);
+  if (levels <= 0) return 0.0;
+  const double actions = static_cast<double>(model.num_actions());
+  // No more than the vanilla tree's nodes below the root, nor the lattice points within reach,
+  // nor the states within reach where the model counts them (snapping never adds states).
+  const double tree = theory::vanilla_samples(actions, static_cast<double>(width), levels);
+  const double counted = model.reachable_states(levels).value_or(INFINITY);
+  return std::min({tree, reachable_grid_points(model, levels, eps), counted});
+}
+
 double GridOracle::sample_bound(const Model& model, std::int64_t width, std::int64_t depth,
                                 double eps, bool draw_leaves) {
   const bool skip = model.deterministic_reward() && !draw_leaves;
-  // Levels below the root whose nodes draw samples.
   const std::int64_t drawn_levels = depth - (skip ? 1 : 0);
   if (drawn_levels <= 0) return 0.0;
-  const double actions = static_cast<double>(model.num_actions());
-  const double per_node = actions * static_cast<double>(width);
-  const std::int64_t below = drawn_levels - 1;  // expanded levels under the root
-  double tree = theory::vanilla_samples(actions, static_cast<double>(width), below);
-  if (auto nu = model.increment_bound(); nu && below > 0) {
-    // Every state within `below` steps lies within below * nu of the root in each coordinate;
-    // snapping adds at most one grid point per side.
-    double per_coordinate = std::floor(2.0 * static_cast<double>(below) * *nu / eps) + 2;
-    tree = std::min(tree, std::pow(per_coordinate, static_cast<double>(model.dim())));
-  }
-  return per_node * (1.0 + tree);
+  const double per_node = static_cast<double>(model.num_actions()) * static_cast<double>(width);
+  // The root, then each grid state expanded at most once, on levels 1 .. drawn_levels - 1,
+  // i.e. the states stored by an oracle one level shallower.
+  return per_node * (1.0 + state_bound(model, width, depth - 1, eps, draw_leaves));
+}
+
+double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int64_t depth,
+                                double eps, bool draw_leaves, std::uint64_t max_nodes) {
+  const double d = static_cast<double>(model.dim()), a = static_cast<double>(model.num_actions());
+  const double c = static_cast<double>(width), h = static_cast<double>(depth);
+  const double states =
+      std::min(state_bound(model, width, depth, eps, draw_leaves), static_cast<double>(max_nodes));
+  const double per_state = grid_state_bytes(d, a, c, h);
+  // Per call: the sample buffers and the root's children.
+  const double buffers = c * (16 * d + 8) + a * c * 8;
+  return states * per_state + buffers + 1024;
 }
 
 ParamMap GridOracle::params() const {

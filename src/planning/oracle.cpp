@@ -1,6 +1,10 @@
 #include "stablerl/planning/oracle.hpp"
 
+#include <fmt/format.h>
+
 #include <cmath>
+
+#include "stablerl/core/error.hpp"
 
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
@@ -45,6 +49,16 @@ ParamDef reuse_across_steps_param() {
   return ParamDef("reuse_across_steps", ParamType::kBool)
       .def(false)
       .doc("grid oracle: keep stored samples between decisions (beyond the paper)");
+}
+
+void Oracle::check_samples(std::uint64_t drawn) const {
+  if (static_cast<double>(drawn) > sample_limit_) {
+    throw Error("budget", format_double(sample_limit_),
+                fmt::format("at least the {} samples this {} oracle call has drawn so far (the "
+                            "estimate before the run was below the budget); raise the budget or "
+                            "lower C or H",
+                            drawn, kind()));
+  }
 }
 
 void validate_oracle_shape(std::int64_t width, std::int64_t depth, double gamma) {

@@ -29,6 +29,14 @@ void register_builtin_oracles(OracleRegistry& registry) {
        [](const Model& model, const Params& p) {
          return SparseSamplingOracle::sample_count(model, p.integer("C"), p.integer("H"),
                                                    p.flag("draw_leaves"));
+       },
+       [](const Model& model, const Params& p) {
+         // One C-sample buffer of states and rewards and |A| Q values per level.
+         const double d = static_cast<double>(model.dim()),
+                      a = static_cast<double>(model.num_actions());
+         return static_cast<double>(p.integer("H")) *
+                    (static_cast<double>(p.integer("C")) * (d + 1) + a) * 8 +
+                1024;
        }});
   registry.add({"grid",
                 "epsilon-grid oracle (Section 3.2): states snapped to eps Z^d, C samples per (grid "
@@ -48,6 +56,11 @@ void register_builtin_oracles(OracleRegistry& registry) {
                 [](const Model& model, const Params& p) {
                   return GridOracle::sample_bound(model, p.integer("C"), p.integer("H"),
                                                   p.real("eps"), p.flag("draw_leaves"));
+                },
+                [](const Model& model, const Params& p) {
+                  return GridOracle::memory_bound(model, p.integer("C"), p.integer("H"),
+                                                  p.real("eps"), p.flag("draw_leaves"),
+                                                  GridOracleConfig{}.max_nodes);
                 }});
 }
 

@@ -26,7 +26,9 @@ Decision PlannerPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
 }
 
 std::unique_ptr<Policy> PlannerPolicy::clone() const {
-  return std::make_unique<PlannerPolicy>(oracle_->clone(), tau_);
+  auto oracle = oracle_->clone();
+  oracle->set_sample_limit(oracle_->sample_limit());
+  return std::make_unique<PlannerPolicy>(std::move(oracle), tau_);
 }
 
 }  // namespace stablerl

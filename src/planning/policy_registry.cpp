@@ -47,6 +47,7 @@ ResolvedPolicy PolicyRegistry::resolve(const Model& model, const ComponentSpec& 
   r.entry = &e;
   r.params = e.params.resolve(given, "policy " + spec.name, namer);
   if (e.cost) r.samples_per_decision = e.cost(model, r.params, context);
+  if (e.memory) r.memory = e.memory(model, r.params, context);
   return r;
 }
 
@@ -104,8 +105,14 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
            return oracle->cost(m, p);
          },
          [oracle, greedy](const Model& m, const Params& p,
-                          const PolicyContext&) -> std::unique_ptr<Policy> {
-           return std::make_unique<PlannerPolicy>(oracle->make(m, p), greedy ? 0.0 : p.real("tau"));
+                          const PolicyContext& c) -> std::unique_ptr<Policy> {
+           auto o = oracle->make(m, p);
+           o->set_sample_limit(c.budget);
+           o->set_memory_limit(c.memory);
+           return std::make_unique<PlannerPolicy>(std::move(o), greedy ? 0.0 : p.real("tau"));
+         },
+         [oracle](const Model& m, const Params& p, const PolicyContext&) {
+           return MemoryEstimate{0, oracle->memory(m, p)};
          }});
 }
 
@@ -128,7 +135,13 @@ void add_planners(PolicyRegistry& r) {
                .expected_samples_per_decision();
          },
          [](const Model& m, const Params& p, const PolicyContext& c) -> std::unique_ptr<Policy> {
-           return std::make_unique<AdaptivePolicy>(m, AdaptiveConfig::from(p, c.budget));
+           AdaptiveConfig config = AdaptiveConfig::from(p, c.budget);
+           config.memory = c.memory;
+           return std::make_unique<AdaptivePolicy>(m, config);
+         },
+         [](const Model& m, const Params& p, const PolicyContext& c) {
+           return MemoryEstimate{
+               0, AdaptivePolicy(m, AdaptiveConfig::from(p, c.budget)).memory_bound()};
          }});
 }
 
@@ -252,6 +265,10 @@ void add_value_iteration(PolicyRegistry& r) {
                p.flag("average") ? solve_average(*box, {cap})
                                  : solve_discounted(*box, {p.real("gamma"), cap}));
            return std::make_unique<ValueIterationPolicy>(std::move(solution));
+         },
+         [](const Model& m, const Params& p, const PolicyContext&) {
+           return MemoryEstimate{box_memory_bound(*truncate(m, p.integer("cap")), p.integer("cap")),
+                                 0};
          }});
 }
 

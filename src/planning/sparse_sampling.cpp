@@ -52,6 +52,7 @@ double SparseSamplingOracle::node_value(std::size_t level, State s) {
 
 void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
   ++result_.nodes;
+  poll_stop();
   const bool last = level + 1 == depth_;
   const double inv_c = 1.0 / static_cast<double>(width_);
   for (std::size_t a = 0; a < actions_; ++a) {

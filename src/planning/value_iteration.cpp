@@ -110,6 +110,23 @@ BoxMdp build_box(const Model& model, std::int64_t cap) {
 
 }  // namespace detail
 
+double box_memory_bound(const Model& model, std::int64_t cap) {
+  const double d = static_cast<double>(model.dim()), a = static_cast<double>(model.num_actions());
+  const double states = std::pow(static_cast<double>(cap) + 1, d);
+  double outcomes = 1;
+  if (model.has_transitions()) {
+    // Interior states have every outcome that a boundary state has, and more.
+    const std::vector<double> middle(model.dim(), static_cast<double>(cap / 2));
+    Transitions tr;
+    for (std::size_t act = 0; act < model.num_actions(); ++act) {
+      if (model.transitions(middle, act, tr))
+        outcomes = std::max(outcomes, static_cast<double>(tr.size()));
+    }
+  }
+  const double pairs = states * a;
+  return pairs * 24 + pairs * outcomes * 12 + states * 20;
+}
+
 ValueIterationSolution solve_discounted(const Model& model, ValueIterationConfig config) {
   require_in("gamma", config.gamma, 0.0, 1.0, true, true);
   if (config.horizon < 0) {

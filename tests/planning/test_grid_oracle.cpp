@@ -241,3 +241,58 @@ TEST(GridOracle, ReuseAcrossStepsSavesSamplesAndStaysReproducible) {
 
 }  // namespace
 }  // namespace stablerl
+
+namespace stablerl {
+namespace {
+
+// The cost and memory guards rest on these bounds: they must hold on every built-in model, from
+// the empty state and from states along a path, and they should not be far above what a call
+// really draws (the guard would refuse runs that fit).
+TEST(GridOracle, TheSampleAndStateBoundsHoldOnEveryBuiltInModel) {
+  for (const std::string& name : builtin_models().names()) {
+    auto m = builtin_models().create(name);
+    for (auto [c, h] : {std::pair<std::int64_t, std::int64_t>{4, 5}, {8, 7}}) {
+      GridOracleConfig cfg;
+      cfg.width = c;
+      cfg.depth = h;
+      GridOracle oracle(*m, cfg);
+      const double samples = oracle.samples_per_call();
+      const double states = GridOracle::state_bound(*m, c, h, 1.0, false);
+      std::vector<double> s = m->initial_state(), next(m->dim());
+      double most = 0, reward = 0;
+      for (std::uint64_t t = 0; t < 12; ++t) {
+        Rng plan(7, 0, t, Task::kPlanning), env(7, 0, t, Task::kEnvironment);
+        const OracleEstimate& est = oracle.estimate(s, plan);
+        EXPECT_LE(static_cast<double>(est.samples), samples) << name << " C=" << c << " H=" << h;
+        EXPECT_LE(static_cast<double>(oracle.stored_states()), states) << name;
+        most = std::max(most, static_cast<double>(est.samples));
+        m->sample(s, t % m->num_actions(), 1, env, next, {&reward, 1});
+        s = next;
+      }
+      // At the default size the bound is within 8x of what a call draws on every built-in but
+      // reentrant_line (41x: its three stations make ~4000 states reachable in 3 steps, of which
+      // C = 4 samples per action reach ~100); a sound bound cannot see the sampling.
+      if (c == 4)
+        EXPECT_LE(samples, 50 * most) << name << ": bound " << samples << ", drew " << most;
+    }
+  }
+}
+
+TEST(GridOracle, ARuntimeMemoryLimitStopsACallWithAnErrorNamingMemory) {
+  auto m = builtin_models().create("lu_kumar");
+  GridOracleConfig cfg;
+  cfg.width = 10;
+  cfg.depth = 10;
+  GridOracle oracle(*m, cfg);
+  oracle.set_memory_limit(1e5);
+  Rng rng(1);
+  try {
+    oracle.estimate(std::vector<double>{3, 3, 3, 3}, rng);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "memory");
+  }
+}
+
+}  // namespace
+}  // namespace stablerl

@@ -9,8 +9,11 @@
 
 namespace stablerl {
 
-/// Writes what `fill` streams to `path` atomically; throws stablerl::Error on any I/O failure,
-/// leaving an existing file at `path` untouched.
+/// Writes what `fill` streams to `path` atomically; throws stablerl::Error (with the system's
+/// reason) on any I/O failure, leaving an existing file at `path` untouched. A character device
+/// or FIFO at `path` (/dev/stdout, a pipe) is written in place and never replaced; a symbolic
+/// link to a regular file replaces the file, not the link; a directory or other special file is
+/// refused.
 void write_file_atomic(const std::filesystem::path& path,
                        const std::function<void(std::ostream&)>& fill);
 /// Convenience overload for a string.

@@ -43,6 +43,14 @@ struct Transitions {
   std::size_t size() const { return prob.size(); }
 };
 
+/// Per-step bounds on how the state can change: s'_k - s_k lies in [-down[k], up[k]] for every
+/// coordinate and sum_k (s'_k - s_k) in [-total_down, total_up], for every state, action and
+/// outcome. The grid oracle's cost and memory bounds count the lattice points within reach.
+struct StepBounds {
+  std::vector<double> up, down;
+  double total_up = 0, total_down = 0;
+};
+
 /// A Markov decision process given as a generative model.
 class Model {
  public:
@@ -92,6 +100,12 @@ class Model {
   /// A bound nu' on |s'_i - s_i| over every coordinate, state, action and outcome, where the
   /// model has one (Condition 2's bounded increments); the grid oracle's cost bound uses it.
   virtual std::optional<double> increment_bound() const { return std::nullopt; }
+  /// Tighter per-coordinate and total bounds where the model knows them; the default derives
+  /// them from increment_bound() (nullopt without one).
+  virtual std::optional<StepBounds> step_bounds() const;
+  /// An upper bound on the distinct states within `steps` steps of any one state, where the
+  /// model can count them (e.g. the distinct sums of its per-step moves); nullopt otherwise.
+  virtual std::optional<double> reachable_states(std::int64_t) const { return std::nullopt; }
 
   /// The state runs start from unless told otherwise.
   virtual std::vector<double> initial_state() const;

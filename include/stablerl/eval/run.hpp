@@ -45,11 +45,15 @@ struct RunSpec {
   /// delta of the theory figures (Lemma 1); default tau^2 (Theorem 1) for a policy with a
   /// temperature in (0, 1), none otherwise.
   std::optional<double> delta;
+  /// Bytes the run may hold (stored rows, planner tables, value-iteration boxes); default half
+  /// the physical memory. Checked from the parameters before anything is allocated.
+  std::optional<double> memory;
   /// The command that asked for the run, recorded verbatim in summary.json.
   std::string command;
 };
 
-/// The run-level parameters, typed: steps, reps, seed, threads, every, levels, budget, delta.
+/// The run-level parameters, typed: steps, reps, seed, threads, every, levels, budget, delta,
+/// memory.
 const ParamSchema& run_schema();
 /// Resolves run-level parameters against run_schema() into `spec`; errors name fields by namer.
 void apply_run_params(RunSpec& spec, const ParamMap& params, const FieldNamer& namer = {});
@@ -64,6 +68,8 @@ struct TheoryFigures {
   std::optional<std::int64_t> width, depth;  ///< C and H, for planners that have them
   double samples_per_decision = 0;           ///< the cost guard's estimate
   std::optional<theory::Lemma1> lemma1;      ///< at RunSpec::delta (or tau^2)
+  double memory_bytes = 0;                   ///< the memory guard's estimate
+  double memory_limit = 0;                   ///< and the limit it was checked against
 };
 
 /// What a run produced. Move-only: it owns the model and policy it ran.

@@ -29,6 +29,10 @@ struct SimulationConfig {
   void validate(const Model& model) const;
 };
 
+/// Bytes a simulation keeps (the kept trajectory rows, `columns` extra values each, and 16
+/// bytes per step for diagnostics), computed in doubles so that no product overflows.
+double simulation_bytes(const SimulationConfig& config, std::size_t dim, std::size_t columns);
+
 /// One replication: online summaries over all its steps and the kept trajectory rows.
 struct ReplicationResult {
   std::uint64_t steps_done = 0;

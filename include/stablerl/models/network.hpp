@@ -55,6 +55,12 @@ class Network final : public Model, public QueueingModel {
   bool integer_states() const override { return true; }
   const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override;
+  /// From the structure: arrivals, the servers that feed or drain each class, the exits.
+  std::optional<StepBounds> step_bounds() const override;
+  /// The distinct sums of `steps` moves (an arrival, or a service moving a job from class k to
+  /// a next class or out): the counts of each kind of move determine the state (finite buffers
+  /// add lost jobs as moves, so they give nullopt).
+  std::optional<double> reachable_states(std::int64_t steps) const override;
   std::vector<double> initial_state() const override;
   bool valid_state(State s) const override;
 

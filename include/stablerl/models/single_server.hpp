@@ -61,6 +61,8 @@ class SingleServer final : public Model, public QueueingModel {
   bool integer_states() const override { return true; }
   const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override { return 1.0; }
+  /// Each queue moves by one at most; the total rises by the arrivals, falls by one service.
+  std::optional<StepBounds> step_bounds() const override;
   std::vector<double> initial_state() const override;
   bool valid_state(State s) const override;
 

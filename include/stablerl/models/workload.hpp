@@ -43,6 +43,8 @@ class Workload final : public Model, public QueueingModel {
   double max_reward(State s) const override { return reward(s, 0); }
   const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override;
+  /// Queue k gains at most 2 m_k and loses at most 1 (the one served) per slot.
+  std::optional<StepBounds> step_bounds() const override;
   std::vector<double> initial_state() const override;
   bool valid_state(State s) const override;
 

@@ -20,7 +20,7 @@
 // asked once per step, in order.
 
 #include <cstdint>
-#include <map>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -47,6 +47,7 @@ struct AdaptiveConfig {
   double zeta = 1.0;  ///< Lipschitz constant of V* (theory schedule, grid oracle)
   bool draw_leaves = false;
   double budget = 1e8;  ///< samples per decision never exceeded (the run's budget)
+  double memory = std::numeric_limits<double>::infinity();  ///< bytes its oracle may hold
   /// Throws stablerl::Error naming the first parameter out of AdaptivePolicy::schema()'s ranges.
   void validate() const;
   /// The config for resolved parameters (AdaptivePolicy::schema()) and the run's budget.
@@ -77,11 +78,16 @@ class AdaptivePolicy final : public Policy {
   std::vector<std::string> step_columns() const override;
   /// final_delta, halvings, blocked_halvings and the steps after which delta halved.
   PolicyReport report() const override;
+  void set_stop_flag(const std::atomic<bool>* stop) override;
 
   /// What the schedule gives for delta (throws for a theory schedule on an unbounded reward).
   ScheduledParams schedule(double delta) const;
   /// Upper bound of the samples one decision at these parameters draws.
   double samples_at(const ScheduledParams& p) const;
+  /// Upper bound of the bytes its oracle holds at these parameters.
+  double memory_at(const ScheduledParams& p) const;
+  /// The most memory_at over every delta the budget lets the schedule reach.
+  double memory_bound() const;
 
   /// The test of Section 3.3: should delta halve after seeing a state of norm `norm` at t?
   static bool halves(std::uint64_t t, double norm);
@@ -97,8 +103,11 @@ class AdaptivePolicy final : public Policy {
   double delta_;
   std::uint64_t t_ = 0, blocked_ = 0;
   std::vector<std::uint64_t> halved_at_;
-  std::map<std::pair<std::int64_t, std::int64_t>, std::unique_ptr<Oracle>> oracles_;
-  double oracle_eps_ = 0;
+  // The oracle of the current (C, H, eps). delta only falls, so the schedule never returns to
+  // earlier parameters: one oracle at a time is enough.
+  std::unique_ptr<Oracle> oracle_;
+  ScheduledParams oracle_params_{};
+  const std::atomic<bool>* stop_ = nullptr;
 };
 
 }  // namespace stablerl

@@ -23,6 +23,7 @@
 // decisions are no longer independent (the paper's per-step analysis assumes they are).
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -42,6 +43,10 @@ struct GridOracleConfig {
   void validate() const;
 };
 
+/// Points of eps Z^d within `steps` steps of any state, by Model::step_bounds (+inf without
+/// them): the box of per-coordinate ranges cut by the range of the total.
+double reachable_grid_points(const Model& model, std::int64_t steps, double eps);
+
 /// Maps s to the integer coordinates k of its nearest grid point eps k (ties up). Throws
 /// stablerl::Error when a coordinate is not finite or |s_i / eps| >= 2^62.
 void snap_to_grid(State s, double eps, std::int64_t* key);
@@ -56,16 +61,26 @@ class GridOracle final : public Oracle {
 
   std::string kind() const override { return "grid"; }
   const OracleEstimate& estimate(State s, Rng& rng) override;
-  /// An upper bound: min(the vanilla tree's count, C |A| (grid points within H steps)), the
-  /// latter from the model's increment bound when it declares one.
+  /// An upper bound: C |A| (1 + the grid states expanded below the root), those bounded by
+  /// state_bound (the vanilla tree, and the lattice points within reach by the model's step
+  /// bounds when it declares them).
   double samples_per_call() const override;
   /// The same bound for any parameters, without building an oracle.
   static double sample_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
                              bool draw_leaves);
+  /// An upper bound on the grid states one call stores: the vanilla tree's nodes, and the
+  /// lattice points within reach by the model's step bounds.
+  static double state_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
+                            bool draw_leaves);
+  /// An upper bound on the bytes an oracle with these parameters holds (tables and buffers).
+  static double memory_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
+                             bool draw_leaves, std::uint64_t max_nodes);
   ParamMap params() const override;
   std::unique_ptr<Oracle> clone() const override;
   const Model& model() const override { return model_; }
   const GridOracleConfig& config() const { return config_; }
+  /// Stops a call whose tables would outgrow `bytes` with a stablerl::Error naming memory.
+  void set_memory_limit(double bytes) override { memory_limit_ = bytes; }
   /// Grid states stored right now (across calls when reuse_across_steps).
   std::size_t stored_states() const { return points_.size() / dim_; }
 
@@ -115,6 +130,8 @@ class GridOracle final : public Oracle {
   std::vector<std::int64_t> sample_keys_;
   Rng* rng_ = nullptr;
   OracleEstimate result_;
+  double bytes_per_state_ = 0;
+  double memory_limit_ = std::numeric_limits<double>::infinity();
 
   // Per batch: distinct children so far (see sample_children).
   static constexpr std::size_t kCacheSlots = 32;

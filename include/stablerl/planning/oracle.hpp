@@ -3,11 +3,14 @@
 // producing them cost. The vanilla sparse-sampling oracle (Section 3.1) and the epsilon-grid
 // oracle (Section 3.2) implement it; the Boltzmann planner works with either.
 
+#include <atomic>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "stablerl/core/interrupted.hpp"
 #include "stablerl/core/model.hpp"
 #include "stablerl/core/param_spec.hpp"
 
@@ -51,6 +54,28 @@ class Oracle {
   /// A fresh oracle with the same parameters and empty scratch.
   virtual std::unique_ptr<Oracle> clone() const = 0;
   virtual const Model& model() const = 0;
+
+  /// Later estimates poll `stop` as they expand nodes and throw Interrupted once it is set, so
+  /// that a long decision does not hold up Ctrl-C (nullptr: never).
+  void set_stop_flag(const std::atomic<bool>* stop) { stop_ = stop; }
+  /// A call that has drawn more than `limit` samples throws stablerl::Error naming the budget
+  /// (the cost guard's estimate is an upper bound; this catches a model that breaks it).
+  void set_sample_limit(double limit) { sample_limit_ = limit; }
+  double sample_limit() const { return sample_limit_; }
+  /// Oracles that grow tables during a call stop it with an Error naming memory once they
+  /// would hold more than `bytes` (the vanilla oracle's scratch is fixed at construction).
+  virtual void set_memory_limit(double) {}
+
+ protected:
+  void poll_stop() const {
+    if (stop_ && stop_->load(std::memory_order_relaxed)) throw Interrupted();
+  }
+  /// Throws when `drawn` exceeds the sample limit.
+  void check_samples(std::uint64_t drawn) const;
+
+ private:
+  const std::atomic<bool>* stop_ = nullptr;
+  double sample_limit_ = std::numeric_limits<double>::infinity();
 };
 
 }  // namespace stablerl

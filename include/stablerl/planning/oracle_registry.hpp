@@ -21,6 +21,8 @@ struct OracleEntry {
   std::function<std::unique_ptr<Oracle>(const Model&, const Params&)> make;
   /// An upper bound on the samples one call draws at these parameters (+inf if unknown).
   std::function<double(const Model&, const Params&)> cost;
+  /// An upper bound on the bytes one oracle holds at these parameters.
+  std::function<double(const Model&, const Params&)> memory;
 };
 
 /// The name -> oracle table.

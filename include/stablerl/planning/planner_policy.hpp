@@ -20,8 +20,10 @@ class PlannerPolicy final : public Policy {
   Decision decide(State s, Rng& plan_rng, Rng& action_rng) override;
   std::unique_ptr<Policy> clone() const override;
   double expected_samples_per_decision() const override { return oracle_->samples_per_call(); }
+  void set_stop_flag(const std::atomic<bool>* stop) override { oracle_->set_stop_flag(stop); }
 
   const Oracle& oracle() const { return *oracle_; }
+  Oracle& oracle() { return *oracle_; }
   double tau() const { return tau_; }
 
  private:

@@ -6,6 +6,7 @@
 // the reports never need to know which policy ran.
 
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -57,6 +58,8 @@ class Policy {
   virtual std::vector<std::string> step_columns() const { return {}; }
   /// The report on the replication this instance decided, read after its last step.
   virtual PolicyReport report() const { return {}; }
+  /// Planning policies poll `stop` inside a decision and throw Interrupted once it is set.
+  virtual void set_stop_flag(const std::atomic<bool>*) {}
 };
 
 }  // namespace stablerl

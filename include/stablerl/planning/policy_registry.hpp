@@ -9,6 +9,7 @@
 // registry.add({...}) call.
 
 #include <functional>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -25,6 +26,15 @@ struct PolicyContext {
   /// Samples per decision the run allows (its cost-guard budget): policies that pick their own
   /// planning parameters (adaptive) never exceed it.
   double budget = 1e8;
+  /// Bytes one policy instance may hold; planners whose tables grow during a decision stop it
+  /// with an Error naming memory beyond this.
+  double memory = std::numeric_limits<double>::infinity();
+};
+
+/// What a policy will hold: `shared` once (a value-iteration table its clones share) and
+/// `per_instance` for each replication running at a time (a planner's scratch and tables).
+struct MemoryEstimate {
+  double shared = 0, per_instance = 0;
 };
 
 /// A registered policy.
@@ -39,6 +49,8 @@ struct PolicyEntry {
   /// Samples one decision draws (an upper bound), from the parameters alone; empty: none.
   std::function<double(const Model&, const Params&, const PolicyContext&)> cost;
   std::function<std::unique_ptr<Policy>(const Model&, const Params&, const PolicyContext&)> make;
+  /// Bytes it will hold (an upper bound), from the parameters alone; empty: negligible.
+  std::function<MemoryEstimate(const Model&, const Params&, const PolicyContext&)> memory = {};
 };
 
 /// A policy spec checked against its entry and a model, before anything is built.
@@ -46,6 +58,7 @@ struct ResolvedPolicy {
   const PolicyEntry* entry = nullptr;
   Params params;
   double samples_per_decision = 0;  ///< the cost estimate, for the guard
+  MemoryEstimate memory;            ///< the memory estimate, for the guard
   /// Builds it; `model` must outlive the policy.
   std::unique_ptr<Policy> build(const Model& model, const PolicyContext& context) const;
 };

@@ -52,6 +52,12 @@ struct ValueIterationSolution {
   double q_value(State s, std::size_t a) const { return q[index(s) * actions + a]; }
 };
 
+/// An upper bound on the bytes solving a truncated model on {0..cap}^d holds: per (state, action)
+/// its reward, row start and Q value, per transition 12 bytes (the outcome count of an interior
+/// state, the most any state has), per state its values and policy. Computed before anything is
+/// allocated; +inf past 1e300.
+double box_memory_bound(const Model& truncated_model, std::int64_t cap);
+
 /// Solves the discounted problem on a truncated model; throws stablerl::Error if the model has
 /// no explicit transitions, its transitions leave the box, or the box is too large.
 ValueIterationSolution solve_discounted(const Model& truncated_model, ValueIterationConfig config);
