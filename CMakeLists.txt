@@ -87,7 +87,8 @@ target_link_libraries(stablerl_planning PUBLIC stablerl_models PRIVATE fmt::fmt
 
 stablerl_library(stablerl_eval eval
   src/eval/simulate.cpp src/eval/aggregate.cpp src/eval/report.cpp src/eval/stability.cpp
-  src/eval/plot.cpp src/eval/run.cpp src/eval/run_folder.cpp src/eval/experiment.cpp)
+  src/eval/plot.cpp src/eval/run.cpp src/eval/run_folder.cpp src/eval/experiment.cpp
+  src/eval/run_files.cpp)
 target_link_libraries(stablerl_eval PUBLIC stablerl_planning nlohmann_json::nlohmann_json
                       PRIVATE fmt::fmt TBB::tbb tomlplusplus::tomlplusplus)
 

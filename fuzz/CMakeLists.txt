@@ -1,4 +1,5 @@
-# Built only by the `fuzz` preset (clang, libFuzzer): the network parser and what it needs.
+# Built only by the `fuzz` preset (clang, libFuzzer): the network parser and the trajectory
+# reader, each with what it needs.
 file(GLOB STABLERL_NETWORK_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/networks/*.toml)
 set(STABLERL_NETWORKS_CPP ${CMAKE_CURRENT_BINARY_DIR}/builtin_networks.cpp)
 add_custom_command(
@@ -18,3 +19,11 @@ target_compile_options(network_spec_fuzz PRIVATE -fsanitize=fuzzer,address,undef
                                                  -Wall -Wextra -Werror)
 target_link_options(network_spec_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
 target_link_libraries(network_spec_fuzz PRIVATE fmt::fmt tomlplusplus::tomlplusplus)
+
+add_executable(trajectory_fuzz trajectory_fuzz.cpp ${PROJECT_SOURCE_DIR}/src/eval/run_files.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/error.cpp)
+target_include_directories(trajectory_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/include)
+target_compile_options(trajectory_fuzz PRIVATE -fsanitize=fuzzer,address,undefined -g -O1
+                                               -Wall -Wextra -Werror)
+target_link_options(trajectory_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+target_link_libraries(trajectory_fuzz PRIVATE fmt::fmt nlohmann_json::nlohmann_json)

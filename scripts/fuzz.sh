@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer target for the TOML network parser with clang and runs it for the given
-# number of seconds (default 60), starting from the built-in networks and fuzz/corpus (inputs
-# that once found bugs) as the seed corpus.
+# Builds the libFuzzer targets with clang and runs each for the given number of seconds
+# (default 60): the TOML network parser from the built-in networks and fuzz/corpus-network, and
+# the trajectory.csv reader from fuzz/corpus-trajectory (inputs that once found bugs, and
+# typical files), as seed corpora.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-60}"
@@ -9,5 +10,9 @@ cmake --preset fuzz > /dev/null
 cmake --build --preset fuzz
 corpus=$(mktemp -d)
 trap 'rm -rf "$corpus"' EXIT
-cp networks/*.toml fuzz/corpus/* "$corpus"/
-build-fuzz/fuzz/network_spec_fuzz -max_total_time="$seconds" -print_final_stats=1 "$corpus"
+mkdir "$corpus/network" "$corpus/trajectory"
+cp networks/*.toml fuzz/corpus-network/* "$corpus/network/"
+cp fuzz/corpus-trajectory/* "$corpus/trajectory/"
+build-fuzz/fuzz/network_spec_fuzz -max_total_time="$seconds" -print_final_stats=1 "$corpus/network"
+build-fuzz/fuzz/trajectory_fuzz -max_total_time="$seconds" -print_final_stats=1 \
+  "$corpus/trajectory"

@@ -6,6 +6,7 @@
 
 #include <iostream>
 #include <map>
+#include <optional>
 #include <set>
 
 #include "cli_common.hpp"
@@ -78,7 +79,11 @@ int execute(const RunArgs& a, const std::string& command) {
 
   // Everything is checked (cost guard included) before any time is spent.
   RunResult result = prepare_run(spec, namer);
-  if (!a.out.empty()) check_run_folder(a.out, "--out");
+  std::optional<FolderLock> lock;
+  if (!a.out.empty()) {
+    check_run_folder(a.out, "--out");
+    lock.emplace(a.out, "--out");  // a second run into the same folder is refused while we run
+  }
 
   install_stop_handlers();
   std::atomic<std::uint64_t> progress{0};

@@ -209,6 +209,10 @@ std::string equivalent_command(const RunSpec& spec) {
 
 Experiment load_experiment(const fs::path& file, const std::string& out_override,
                            bool plot_override) {
+  std::error_code ec;
+  if (fs::is_directory(file, ec)) {
+    throw Error("experiment file", file.string(), "a TOML file (this is a directory)");
+  }
   toml::table doc;
   try {
     doc = toml::parse_file(file.string());
@@ -313,6 +317,7 @@ Experiment load_experiment(const fs::path& file, const std::string& out_override
 std::string run_experiment(const Experiment& ex, const RunControl& control,
                            const ExperimentHooks& hooks) {
   ensure_directory("out", ex.out);
+  const FolderLock lock(ex.out, "out");  // one experiment at a time writes this folder
   std::string md =
       "| run | policy | time-average sum_k q_k | max sum_k q_k | samples/decision | final delta | "
       "verdict |\n|---|---|---|---|---|---|---|\n";

@@ -19,6 +19,7 @@
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/params.hpp"
+#include "stablerl/eval/run_files.hpp"
 
 namespace stablerl {
 
@@ -33,16 +34,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-nlohmann::json read_json(const fs::path& p) {
-  std::ifstream in(p);
-  if (!in) throw Error("plot: cannot read " + p.string() + " (is this a stablerl run folder?)");
-  try {
-    return nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw Error("plot: " + p.string() + " is not valid JSON: " + e.what());
-  }
-}
-
 // Gnuplot's noenhanced strings still end at a double quote.
 std::string clean(std::string s) {
   std::replace(s.begin(), s.end(), '"', '\'');
@@ -55,58 +46,34 @@ struct Series {
 };
 
 Series read_trajectory(const fs::path& p, std::size_t max_paths) {
-  std::ifstream in(p);
-  if (!in) throw Error("plot: cannot read " + p.string());
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::string> cols;
-  {
-    std::stringstream ss(line);
-    std::string c;
-    while (std::getline(ss, c, ',')) cols.push_back(c);
-  }
-  std::vector<std::size_t> q;
-  std::size_t delta_col = cols.size();
-  for (std::size_t i = 0; i < cols.size(); ++i) {
-    if (cols[i].size() > 1 && cols[i][0] == 'q') q.push_back(i);
-    if (cols[i] == "delta") delta_col = i;
-  }
-  if (cols.size() < 3 || cols[0] != "rep" || cols[1] != "t" || q.empty()) {
-    throw Error("plot: " + p.string() + " does not have a stablerl trajectory header");
-  }
+  const TrajectoryTable tt = read_trajectory_csv(p);
   struct Acc {
     double sum = 0, lo = INFINITY, hi = -INFINITY, n = 0, delta = 0;
     std::vector<double> paths;
   };
-  std::map<double, Acc> by_t;
-  std::vector<std::string> f;
-  while (std::getline(in, line)) {
-    f.clear();
-    std::stringstream ss(line);
-    std::string c;
-    while (std::getline(ss, c, ',')) f.push_back(c);
-    if (f.size() != cols.size()) continue;
-    double rep = parse_double("rep", f[0]), t = parse_double("t", f[1]), l1 = 0;
-    for (std::size_t i : q) l1 += std::fabs(parse_double(cols[i], f[i]));
-    Acc& a = by_t[t];
+  std::map<std::uint64_t, Acc> by_t;
+  const bool has_delta = tt.delta_column < tt.columns.size();
+  for (std::size_t row = 0; row < tt.t.size(); ++row) {
+    Acc& a = by_t[tt.t[row]];
+    const double l1 = tt.l1[row];
     a.sum += l1;
     a.lo = std::min(a.lo, l1);
     a.hi = std::max(a.hi, l1);
     a.n += 1;
-    if (delta_col < cols.size()) a.delta += parse_double("delta", f[delta_col]);
-    if (rep < static_cast<double>(max_paths)) {
+    if (has_delta) a.delta += tt.delta[row];
+    if (tt.rep[row] < max_paths) {  // rep is checked to be an index in [0, 2^31)
       a.paths.resize(max_paths, NAN);
-      a.paths[static_cast<std::size_t>(rep)] = l1;
+      a.paths[tt.rep[row]] = l1;
     }
   }
   Series s;
   s.paths.resize(max_paths);
   for (auto& [t, a] : by_t) {
-    s.t.push_back(t);
+    s.t.push_back(static_cast<double>(t));
     s.mean.push_back(a.sum / a.n);
     s.lo.push_back(a.lo);
     s.hi.push_back(a.hi);
-    if (delta_col < cols.size()) s.delta.push_back(a.delta / a.n);
+    if (has_delta) s.delta.push_back(a.delta / a.n);
     a.paths.resize(max_paths, NAN);
     for (std::size_t r = 0; r < max_paths; ++r) s.paths[r].push_back(a.paths[r]);
   }
@@ -168,20 +135,24 @@ std::string header(const PlotOptions& o, const std::string& png, const std::stri
 
 std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
   o.validate();
-  const nlohmann::json summary = read_json(dir / "summary.json");
+  const std::string summary_file = (dir / "summary.json").string();
+  const nlohmann::json summary = read_json_file(dir / "summary.json");
   const fs::path plots = dir / "plots";
   ensure_directory("plot folder", plots);
-  std::string label = summary["policy"]["name"].get<std::string>();
+  std::string label = json_string(summary, "policy.name", summary_file);
   for (const char* k : {"C", "H", "tau", "eps", "oracle", "schedule"}) {
-    if (summary["policy"]["params"].contains(k)) {
-      label += fmt::format(" {}={}", k, summary["policy"]["params"][k].get<std::string>());
+    const std::string key = std::string("policy.params.") + k;
+    if (summary.contains("policy") && summary["policy"].contains("params") &&
+        summary["policy"]["params"].contains(k)) {
+      label += fmt::format(" {}={}", k, json_string(summary, key, summary_file));
     }
   }
-  const auto& mp = summary["model"]["params"];
-  std::string model = summary["model"]["name"].get<std::string>();
-  if (mp.contains("lambda")) {
-    model += fmt::format(" lambda=({}) mu=({})", mp["lambda"].get<std::string>(),
-                         mp["mu"].get<std::string>());
+  std::string model = json_string(summary, "model.name", summary_file);
+  if (summary.contains("model") && summary["model"].contains("params") &&
+      summary["model"]["params"].contains("lambda")) {
+    model += fmt::format(" lambda=({}) mu=({})",
+                         json_string(summary, "model.params.lambda", summary_file),
+                         json_string(summary, "model.params.mu", summary_file));
   }
   std::vector<fs::path> out;
 
@@ -195,7 +166,9 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
       dat += '\n';
     }
     write_file_atomic(plots / "queues.dat", dat);
-    const std::size_t reps = summary["simulation"]["reps"].get<std::size_t>();
+    const double reps_number = json_number(summary, "simulation.reps", summary_file);
+    const std::size_t reps =
+        reps_number >= 1 && reps_number < 1e12 ? static_cast<std::size_t>(reps_number) : 1;
     std::string gp =
         header(o, "queues.png", fmt::format("Total queue length: {} on {}", label, model));
     gp += "set xlabel 'time step t (slots)'\nset ylabel '||q(t)||_1 (jobs)' noenhanced\n";
@@ -230,12 +203,18 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
     out.push_back(plots / "delta.png");
   }
   if (fs::exists(dir / "diagnostics.json")) {
-    const nlohmann::json d = read_json(dir / "diagnostics.json");
+    const std::string diag_file = (dir / "diagnostics.json").string();
+    const nlohmann::json d = read_json_file(dir / "diagnostics.json");
     std::string tail;
-    for (const auto& t : d["tail"]) {
-      if (t["p"].get<double>() <= 0) continue;  // log scale
-      tail += fmt::format("{} {} {} {}\n", t["b"].get<double>(), t["p"].get<double>(),
-                          std::max(1e-300, t["ci"][0].get<double>()), t["ci"][1].get<double>());
+    for (const auto& t : json_array(d, "tail", diag_file)) {
+      const double p = json_number(t, "p", diag_file + " tail");
+      if (p <= 0) continue;  // log scale
+      const nlohmann::json& ci = json_array(t, "ci", diag_file + " tail");
+      if (ci.size() != 2 || !ci[0].is_number() || !ci[1].is_number()) {
+        throw Error(diag_file + ": a tail entry's 'ci' is not two numbers");
+      }
+      tail += fmt::format("{} {} {} {}\n", json_number(t, "b", diag_file + " tail"), p,
+                          std::max(1e-300, ci[0].get<double>()), ci[1].get<double>());
     }
     if (!tail.empty()) {
       write_file_atomic(plots / "tail.dat", tail);
@@ -253,10 +232,11 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
       out.push_back(plots / "tail.png");
     }
     std::string drift;
-    for (const auto& b : d["drift"]) {
-      double se = b["se"].is_null() ? 0.0 : b["se"].get<double>();
-      drift +=
-          fmt::format("{} {} {}\n", b["mean_level"].get<double>(), b["drift"].get<double>(), se);
+    for (const auto& b : json_array(d, "drift", diag_file)) {
+      const double se =
+          b.is_object() && b.contains("se") && b["se"].is_number() ? b["se"].get<double>() : 0.0;
+      drift += fmt::format("{} {} {}\n", json_number(b, "mean_level", diag_file + " drift"),
+                           json_number(b, "drift", diag_file + " drift"), se);
     }
     if (!drift.empty()) {
       write_file_atomic(plots / "drift.dat", drift);

@@ -4,9 +4,12 @@
 #include <fmt/format.h>
 #include <unistd.h>
 
+#include <signal.h>
+
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <set>
 
 #include "stablerl/core/atomic_file.hpp"
@@ -37,6 +40,49 @@ void remove_quietly(const fs::path& p) {
 }
 
 }  // namespace
+
+FolderLock::FolderLock(const fs::path& dir, std::string_view field) {
+  fs::path name = dir.filename();
+  if (name.empty()) name = dir.parent_path().filename();
+  const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
+  ensure_directory(field, parent);
+  lock_ = parent / fmt::format(".{}.lock", name.string());
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    const int fd = ::open(lock_.c_str(), O_CREAT | O_EXCL | O_WRONLY | O_CLOEXEC, 0644);
+    if (fd >= 0) {
+      const std::string pid = std::to_string(::getpid()) + "\n";
+      const bool ok = ::write(fd, pid.data(), pid.size()) == static_cast<ssize_t>(pid.size());
+      ::close(fd);
+      if (ok) return;
+      break;
+    }
+    if (errno != EEXIST) break;
+    // Held: by a live process (refuse), or left by one that died (take it over, once).
+    std::ifstream in(lock_);
+    long owner = 0;
+    in >> owner;
+    if (owner > 0 && (::kill(static_cast<pid_t>(owner), 0) == 0 || errno == EPERM)) {
+      lock_.clear();
+      throw Error(std::string(field), dir.string(),
+                  fmt::format("a folder no other run is writing (process {} holds it; its lock "
+                              "is {})",
+                              owner, (parent / fmt::format(".{}.lock", name.string())).string()));
+    }
+    std::error_code ignored;
+    fs::remove(lock_, ignored);
+  }
+  const std::string why = std::strerror(errno);
+  const fs::path failed = lock_;
+  lock_.clear();
+  throw Error(std::string(field), dir.string(),
+              fmt::format("a folder whose lock file {} can be created ({})", failed.string(), why));
+}
+
+FolderLock::~FolderLock() {
+  if (lock_.empty()) return;
+  std::error_code ignored;
+  fs::remove(lock_, ignored);
+}
 
 void check_run_folder(const fs::path& dir, std::string_view field) {
   std::error_code ec;
@@ -76,10 +122,15 @@ std::vector<fs::path> write_run_folder(const fs::path& dir, const RunResult& run
     write_trajectory_csv(tmp / "trajectory.csv", *run.model, run.simulation);
     written.push_back(dir / "trajectory.csv");
     if (run.stability) {
-      write_file_atomic(tmp / "diagnostics.json", diagnostics_json(*run.stability).dump(2) + "\n");
+      write_file_atomic(tmp / "diagnostics.json",
+                        diagnostics_json(*run.stability).dump(2) + "\n");  // numbers only
       written.push_back(dir / "diagnostics.json");
     }
-    write_file_atomic(tmp / "summary.json", summary_json(run).dump(2) + "\n");
+    // Paths and commands are bytes, not always UTF-8: invalid sequences become U+FFFD instead
+    // of failing the write after the whole run.
+    write_file_atomic(
+        tmp / "summary.json",
+        summary_json(run).dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
     written.push_back(dir / "summary.json");
     if (options.plot) {
       for (const auto& png : plot_run(tmp, options.plot_options)) {

@@ -3,7 +3,9 @@
 #include <fmt/format.h>
 
 #include <toml++/toml.h>
+#include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -57,36 +59,14 @@ std::string text(const std::string& source, const toml::node& n, const std::stri
   throw Error(fmt::format("{}: '{}' must be a string", at(source, n), key));
 }
 
-// A TOML basic string: backslashes, quotes and control characters escaped, so that any name
-// parsed from a file writes back to the same name (the fuzzer found names with backslashes).
+// A TOML string literal written by toml++ itself, so that every name a file can hold (quotes,
+// backslashes, control characters: the fuzzer found names that a hand-written escaper got
+// wrong) reads back unchanged. Numbers are written by hand as the shortest text that parses back
+// to the same double, which toml++'s writer does not do (it prints 0.4 as 0.40000000000000002).
 std::string quoted(const std::string& x) {
-  std::string out = "\"";
-  for (unsigned char c : x) {
-    switch (c) {
-      case '\\':
-        out += "\\\\";
-        break;
-      case '"':
-        out += "\\\"";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      default:
-        if (c < 0x20 || c == 0x7f) {
-          out += fmt::format("\\u{:04X}", static_cast<unsigned>(c));
-        } else {
-          out += static_cast<char>(c);
-        }
-    }
-  }
-  return out + "\"";
+  std::ostringstream out;
+  out << toml::value<std::string>{x};
+  return out.str();
 }
 
 }  // namespace
@@ -154,21 +134,30 @@ void NetworkSpec::validate() const {
                   "a class that some server can serve (a positive mu)");
     }
   }
-  // Every class must be able to reach the exit; otherwise jobs circulate forever.
+  // Every class must be able to reach the exit; otherwise jobs circulate forever. Backwards
+  // from the classes that leave with positive probability, over the reversed routing edges:
+  // O(K^2) to read the dense rows, then linear in the edges.
+  std::vector<std::vector<std::size_t>> into(k);
+  std::vector<std::size_t> frontier;
   std::vector<bool> exits(k, false);
-  for (bool changed = true; changed;) {
-    changed = false;
-    for (std::size_t i = 0; i < k; ++i) {
-      if (exits[i]) continue;
-      double total = 0;
-      bool reach = false;
-      for (std::size_t j = 0; j < k; ++j) {
-        total += classes[i].route[j];
-        reach |= classes[i].route[j] > 0 && exits[j];
-      }
-      if (reach || total < 1 - 1e-12) {
+  for (std::size_t i = 0; i < k; ++i) {
+    double total = 0;
+    for (std::size_t j = 0; j < k; ++j) {
+      total += classes[i].route[j];
+      if (classes[i].route[j] > 0) into[j].push_back(i);
+    }
+    if (total < 1 - 1e-12) {
+      exits[i] = true;
+      frontier.push_back(i);
+    }
+  }
+  while (!frontier.empty()) {
+    const std::size_t j = frontier.back();
+    frontier.pop_back();
+    for (std::size_t i : into[j]) {
+      if (!exits[i]) {
         exits[i] = true;
-        changed = true;
+        frontier.push_back(i);
       }
     }
   }
@@ -243,6 +232,11 @@ NetworkSpec parse_network_toml(std::string_view text_in, const std::string& sour
     throw Error(fmt::format("{}: a network needs [[server]] tables", source));
   }
   const std::size_t k = classes->size();
+  // Routing is stored as a dense K x K matrix: refuse before allocating it.
+  if (k > NetworkSpec::kMaxClasses) {
+    throw Error(fmt::format("{}: class", source), fmt::format("{} classes", k),
+                fmt::format("at most {} classes", NetworkSpec::kMaxClasses));
+  }
   for (std::size_t i = 0; i < k; ++i) {
     const toml::table& t = *classes->get(i)->as_table();
     const std::string where = fmt::format("[[class]] {}", i + 1);
@@ -329,9 +323,9 @@ std::string NetworkSpec::to_toml() const {
     out += "]\n";
   }
   for (const auto& c : classes) {
-    out += fmt::format(
-        "\n[[class]]\nname = \"{}\"\nlambda = {}\nroute = {}\ncost = {}\ninit = {}\n", c.name,
-        format_double(c.lambda), list(c.route), format_double(c.cost), format_double(c.init));
+    out += fmt::format("\n[[class]]\nname = {}\nlambda = {}\nroute = {}\ncost = {}\ninit = {}\n",
+                       quoted(c.name), format_double(c.lambda), list(c.route),
+                       format_double(c.cost), format_double(c.init));
   }
   for (const auto& s : servers) {
     out += fmt::format("\n[[server]]\nname = {}\nmu = {}\n", quoted(s.name), list(s.mu));
@@ -350,6 +344,11 @@ NetworkSpec load_network(const std::string& name_or_file) {
     if (name == name_or_file)
       return parse_network_toml(body, "networks/" + std::string(name) + ".toml");
   }
+  std::error_code ec;
+  if (std::filesystem::is_directory(name_or_file, ec)) {
+    throw Error("network", name_or_file,
+                "a built-in network name or a TOML file (this is a directory)");
+  }
   std::ifstream in(name_or_file);
   if (!in) {
     std::string names;
@@ -362,29 +361,140 @@ NetworkSpec load_network(const std::string& name_or_file) {
   return parse_network_toml(ss.str(), name_or_file);
 }
 
+namespace {
+
+// Solves (I - R_SS^T) a_S = b for the classes of one strongly connected component S.
+// Small components by Gaussian elimination with partial pivoting (validate() guarantees that
+// jobs leave, so the matrix is nonsingular); large ones by Gauss-Seidel on a = b + R^T a, which
+// converges because R_SS is substochastic with spectral radius below 1.
+void solve_component(const NetworkSpec& spec, const std::vector<std::size_t>& comp,
+                     const std::vector<std::size_t>& position, std::vector<double>& a,
+                     const std::vector<double>& b) {
+  const std::size_t m = comp.size();
+  if (m == 0) return;
+  if (m <= 400) {
+    const auto n = static_cast<unsigned>(m);  // small: keeps the sizes below in plain range
+    std::vector<double> g(static_cast<std::size_t>(n) * (n + 1), 0.0);
+    auto at = [&](std::size_t r, std::size_t c) -> double& { return g[r * (n + 1) + c]; };
+    for (std::size_t r = 0; r < n; ++r) {
+      for (std::size_t c = 0; c < n; ++c) {
+        at(r, c) = (r == c ? 1.0 : 0.0) - spec.classes[comp[c]].route[comp[r]];
+      }
+      at(r, n) = b[comp[r]];
+    }
+    for (std::size_t col = 0; col < n; ++col) {
+      std::size_t pivot = col;
+      for (std::size_t r = col + 1; r < n; ++r) {
+        if (std::fabs(at(r, col)) > std::fabs(at(pivot, col))) pivot = r;
+      }
+      if (pivot != col) {
+        for (std::size_t c = 0; c <= n; ++c) std::swap(at(col, c), at(pivot, c));
+      }
+      for (std::size_t r = 0; r < n; ++r) {
+        if (r == col || at(r, col) == 0) continue;
+        const double f = at(r, col) / at(col, col);
+        for (std::size_t c = col; c <= n; ++c) at(r, c) -= f * at(col, c);
+      }
+    }
+    for (std::size_t r = 0; r < n; ++r) a[comp[r]] = at(r, n) / at(r, r);
+    return;
+  }
+  // Incoming edges within the component, sparse.
+  std::vector<std::vector<std::pair<std::size_t, double>>> in(m);
+  for (std::size_t r = 0; r < m; ++r) {
+    for (std::size_t j = 0; j < spec.num_classes(); ++j) {
+      const double p = spec.classes[comp[r]].route[j];
+      if (p > 0 && position[j] < m && comp[position[j]] == j) in[position[j]].push_back({r, p});
+    }
+  }
+  for (std::size_t r = 0; r < m; ++r) a[comp[r]] = b[comp[r]];
+  // Until no flow changes in its 14th digit (every flow, not only the largest: a small flow far
+  // down a route is as much a result as the first).
+  for (int sweep = 0; sweep < 1000000; ++sweep) {
+    bool settled = true;
+    for (std::size_t r = 0; r < m; ++r) {
+      double x = b[comp[r]];
+      for (const auto& [from, p] : in[r]) x += p * a[comp[from]];
+      settled = settled && std::fabs(x - a[comp[r]]) <= 1e-14 * std::fabs(x);
+      a[comp[r]] = x;
+    }
+    if (settled) return;
+  }
+  throw Error("route", fmt::format("a cycle of {} classes", m),
+              "routing whose flows the iterative solve can settle (jobs leave too rarely)");
+}
+
+}  // namespace
+
 TrafficReport traffic_equations(const NetworkSpec& spec) {
   const std::size_t k = spec.num_classes();
-  // (I - R^T) a = lambda by Gaussian elimination with partial pivoting; validate() guarantees
-  // every class reaches the exit, so the matrix is nonsingular.
-  std::vector<std::vector<double>> m(k, std::vector<double>(k + 1, 0.0));
+  // a = lambda + R^T a, one strongly connected component of the routing graph at a time in
+  // topological order (Tarjan's algorithm, iterative): a chain of K classes costs O(K^2) to read
+  // the dense rows and O(K) to solve, not the O(K^3) of one elimination over all classes.
+  std::vector<std::vector<std::size_t>> out(k);
   for (std::size_t i = 0; i < k; ++i) {
-    for (std::size_t j = 0; j < k; ++j) m[i][j] = (i == j ? 1.0 : 0.0) - spec.classes[j].route[i];
-    m[i][k] = spec.classes[i].lambda;
-  }
-  for (std::size_t col = 0; col < k; ++col) {
-    std::size_t pivot = col;
-    for (std::size_t r = col + 1; r < k; ++r) {
-      if (std::fabs(m[r][col]) > std::fabs(m[pivot][col])) pivot = r;
+    for (std::size_t j = 0; j < k; ++j) {
+      if (spec.classes[i].route[j] > 0) out[i].push_back(j);
     }
-    std::swap(m[col], m[pivot]);
-    for (std::size_t r = 0; r < k; ++r) {
-      if (r == col || m[r][col] == 0) continue;
-      double f = m[r][col] / m[col][col];
-      for (std::size_t c = col; c <= k; ++c) m[r][c] -= f * m[col][c];
+  }
+  const std::size_t none = k;
+  std::vector<std::size_t> index(k, none), low(k, 0), stack, comp_of(k, none);
+  std::vector<bool> on_stack(k, false);
+  std::vector<std::vector<std::size_t>> comps;  // in reverse topological order
+  std::size_t counter = 0;
+  for (std::size_t root = 0; root < k; ++root) {
+    if (index[root] != none) continue;
+    std::vector<std::pair<std::size_t, std::size_t>> call{{root, 0}};
+    index[root] = low[root] = counter++;
+    stack.push_back(root);
+    on_stack[root] = true;
+    while (!call.empty()) {
+      auto& [v, e] = call.back();
+      if (e < out[v].size()) {
+        const std::size_t w = out[v][e++];
+        if (index[w] == none) {
+          index[w] = low[w] = counter++;
+          stack.push_back(w);
+          on_stack[w] = true;
+          call.push_back({w, 0});
+        } else if (on_stack[w]) {
+          low[v] = std::min(low[v], index[w]);
+        }
+        continue;
+      }
+      if (low[v] == index[v]) {
+        std::vector<std::size_t> comp;
+        std::size_t w = none;
+        do {
+          w = stack.back();
+          stack.pop_back();
+          on_stack[w] = false;
+          comp_of[w] = comps.size();
+          comp.push_back(w);
+        } while (w != v);
+        comps.push_back(std::move(comp));
+      }
+      const std::size_t done = v;
+      call.pop_back();
+      if (!call.empty()) low[call.back().first] = std::min(low[call.back().first], low[done]);
+    }
+  }
+  std::vector<double> a(k, 0.0), b(k, 0.0);
+  std::vector<std::size_t> position(k, none);
+  for (std::size_t i = 0; i < k; ++i) b[i] = spec.classes[i].lambda;
+  for (std::size_t c = comps.size(); c-- > 0;) {  // sources first
+    auto& comp = comps[c];
+    std::sort(comp.begin(), comp.end());  // routes mostly run forward: sweeps follow them
+    for (std::size_t r = 0; r < comp.size(); ++r) position[comp[r]] = r;
+    solve_component(spec, comp, position, a, b);
+    for (std::size_t i : comp) {
+      for (std::size_t j : out[i]) {
+        if (comp_of[j] != c) b[j] += spec.classes[i].route[j] * a[i];
+      }
     }
   }
   TrafficReport rep;
-  for (std::size_t i = 0; i < k; ++i) rep.arrival.push_back(m[i][k] / m[i][i]);
+  rep.arrival = a;
   rep.load.assign(spec.num_servers(), 0.0);
   for (std::size_t c = 0; c < k; ++c) {
     std::size_t servers = 0, only = 0;

@@ -74,7 +74,8 @@ ParamDef cost_param() {
 
 ParamDef init_param(bool integral, const std::string& derived_help) {
   ParamDef d("init", ParamType::kDoubleList);
-  d.derived().range(0, INFINITY, false, true).doc("initial state " + derived_help);
+  // Up to 1e15: beyond 2^53 a double no longer counts by ones (q + 1 == q).
+  d.derived().range(0, 1e15).doc("initial state " + derived_help);
   if (integral) d.integral();
   return d;
 }

@@ -18,7 +18,7 @@ ParamSchema RandomWalk::schema() {
               .doc("width of the uniform reward noise, in [0, 1)"),
           ParamDef("init", ParamType::kDouble)
               .def(d.init)
-              .at_least(0)
+              .range(0, 1e15)
               .integral()
               .doc("starting position, a nonnegative integer")};
 }

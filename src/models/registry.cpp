@@ -64,6 +64,9 @@ void register_networks(ModelRegistry& registry) {
   // dedicated model has taken is also registered under its own name.
   auto network_factory = [](const std::string& registry_name) {
     return [registry_name](const Params& m) -> std::unique_ptr<Model> {
+      if (registry_name == "network" && !m.has("spec")) {
+        throw Error("spec", "", "a built-in network name or a TOML file, e.g. spec=lu_kumar");
+      }
       NetworkSpec spec = load_network(registry_name == "network" ? m.text("spec") : registry_name);
       if (m.has("reward")) spec.reward = parse_reward_kind("reward", m.text("reward"));
       if (m.has("init")) {
@@ -86,8 +89,8 @@ void register_networks(ModelRegistry& registry) {
   const ParamSchema network_params{
       reward_param(""), init_param(true, "(jobs per class; default: the spec's)"), buffer_param()};
   ParamSchema any_params{ParamDef("spec", ParamType::kString)
-                             .def(std::string("lu_kumar"))
-                             .doc("a built-in network name or a TOML file path")};
+                             .derived()
+                             .doc("a built-in network name or a TOML file path (required)")};
   any_params.extend(network_params);
   registry.add({"network", "a multiclass queueing network from networks/*.toml or a TOML file",
                 any_params, network_factory("network")});

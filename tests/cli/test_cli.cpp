@@ -1,7 +1,11 @@
 // The stablerl command as a user meets it: exit status, messages and files.
 
 #include <gtest/gtest.h>
+#include <spawn.h>
 #include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
 
 #include <array>
 #include <cmath>
@@ -18,15 +22,67 @@ struct Outcome {
   std::string output;  // stdout and stderr together
 };
 
-Outcome run(const std::string& args) {
-  std::string cmd = std::string(STABLERL_BIN) + " " + args + " 2>&1";
-  FILE* pipe = popen(cmd.c_str(), "r");
+// Splits a command line into words the way a shell would for these tests' needs: blanks
+// separate words, single quotes group (and '' is an empty word). The command then starts with an
+// argv vector and no shell, as stablerl starts its own helpers.
+std::vector<std::string> words(const std::string& line) {
+  std::vector<std::string> out;
+  std::string cur;
+  bool in_word = false, quoted = false;
+  for (char c : line) {
+    if (quoted) {
+      if (c == '\'') {
+        quoted = false;
+      } else {
+        cur += c;
+      }
+    } else if (c == '\'') {
+      quoted = in_word = true;
+    } else if (c == ' ') {
+      if (in_word) out.push_back(cur);
+      cur.clear();
+      in_word = false;
+    } else {
+      cur += c;
+      in_word = true;
+    }
+  }
+  if (in_word) out.push_back(cur);
+  return out;
+}
+
+Outcome run_argv(const std::vector<std::string>& args, const char* cwd = nullptr) {
+  std::vector<std::string> all{STABLERL_BIN};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  int fds[2];
+  if (::pipe(fds) != 0) return {-1, "pipe failed"};
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  if (cwd) posix_spawn_file_actions_addchdir_np(&actions, cwd);
+  posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
+  posix_spawn_file_actions_adddup2(&actions, fds[1], STDERR_FILENO);
+  posix_spawn_file_actions_addclose(&actions, fds[0]);
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, STABLERL_BIN, &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  ::close(fds[1]);
   std::string out;
   std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) out.append(buf.data(), n);
-  int status = pclose(pipe);
+  for (ssize_t n; (n = ::read(fds[0], buf.data(), buf.size())) > 0;) {
+    out.append(buf.data(), static_cast<std::size_t>(n));
+  }
+  ::close(fds[0]);
+  if (rc != 0) return {-1, "spawn failed"};
+  int status = 0;
+  ::waitpid(pid, &status, 0);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+Outcome run(const std::string& args) {
+  return run_argv(words(args));
 }
 
 std::filesystem::path fresh_dir(const std::string& name) {
@@ -342,6 +398,179 @@ TEST(Cli, HelpAndVersionExitZero) {
   EXPECT_EQ(run("run --help").status, 0);
   EXPECT_EQ(run("--version").status, 0);
   EXPECT_EQ(run("").status, 2);
+}
+
+// A stablerl process running in the background, for the signal tests.
+struct Background {
+  pid_t pid = 0;
+  int out = -1;
+  std::string read_all() {
+    std::string text;
+    std::array<char, 4096> buf{};
+    for (ssize_t n; (n = ::read(out, buf.data(), buf.size())) > 0;) {
+      text.append(buf.data(), static_cast<std::size_t>(n));
+    }
+    ::close(out);
+    return text;
+  }
+  int wait() {
+    int status = 0;
+    ::waitpid(pid, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+};
+
+Background start(const std::string& args) {
+  std::vector<std::string> all{STABLERL_BIN};
+  for (auto& w : words(args)) all.push_back(w);
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  int fds[2];
+  EXPECT_EQ(::pipe(fds), 0);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
+  posix_spawn_file_actions_adddup2(&actions, fds[1], STDERR_FILENO);
+  posix_spawn_file_actions_addclose(&actions, fds[0]);
+  Background b;
+  EXPECT_EQ(posix_spawn(&b.pid, STABLERL_BIN, &actions, nullptr, argv.data(), environ), 0);
+  posix_spawn_file_actions_destroy(&actions);
+  ::close(fds[1]);
+  b.out = fds[0];
+  return b;
+}
+
+// Waits until `path` exists (the run has started), at most ~20 s.
+bool wait_for(const std::filesystem::path& path) {
+  for (int i = 0; i < 400 && !std::filesystem::exists(path); ++i) ::usleep(50000);
+  return std::filesystem::exists(path);
+}
+
+nlohmann::json read_summary(const std::filesystem::path& dir) {
+  std::ifstream in(dir / "summary.json");
+  return nlohmann::json::parse(in);
+}
+
+TEST(Cli, SigintAndSigtermWritePartialResultsAndExitWith128PlusTheSignal) {
+  for (int sig : {SIGINT, SIGTERM}) {
+    auto dir = fresh_dir("stablerl_cli_signal");
+    const auto lock = dir.parent_path() / ".stablerl_cli_signal.lock";
+    Background b = start("run --policy sparse-sampling --steps 1e7 --reps 2 --every 1000 --out " +
+                         dir.string());
+    ASSERT_TRUE(wait_for(lock));  // the run holds its folder: it is simulating
+    ::usleep(300000);
+    ::kill(b.pid, sig);
+    const std::string text = b.read_all();
+    EXPECT_EQ(b.wait(), 128 + sig) << text;
+    nlohmann::json j = read_summary(dir);
+    EXPECT_TRUE(j["interrupted"].get<bool>());
+    EXPECT_GT(j["results"]["decisions"].get<double>(), 0);
+    EXPECT_FALSE(std::filesystem::exists(lock)) << "the lock outlived the run";
+    for (const auto& e : std::filesystem::directory_iterator(dir.parent_path())) {
+      EXPECT_EQ(e.path().filename().string().find(".stablerl_cli_signal.tmp"), std::string::npos);
+    }
+    std::filesystem::remove_all(dir);
+  }
+}
+
+TEST(Cli, AStopInsideALongDecisionEndsItInsteadOfWaiting) {
+  // One decision of (|A| C)^(H-1) = 4^29 samples would take days: the oracle polls the stop
+  // flag, so the run ends at once with that decision dropped.
+  auto dir = fresh_dir("stablerl_cli_long_decision");
+  Background b = start(
+      "run --policy sparse-sampling --C 2 --H 30 --budget 1e19 --steps 5 "
+      "--reps 1 --out " +
+      dir.string());
+  ASSERT_TRUE(wait_for(dir.parent_path() / ".stablerl_cli_long_decision.lock"));
+  ::usleep(300000);
+  ::kill(b.pid, SIGINT);
+  const std::string text = b.read_all();
+  EXPECT_EQ(b.wait(), 130) << text;
+  EXPECT_EQ(read_summary(dir)["results"]["decisions"], 0);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, ASecondRunIntoABusyFolderIsRefused) {
+  auto dir = fresh_dir("stablerl_cli_busy");
+  Background a = start("run --policy sparse-sampling --steps 1e7 --reps 1 --out " + dir.string());
+  ASSERT_TRUE(wait_for(dir.parent_path() / ".stablerl_cli_busy.lock"));
+  Outcome b = run("run --steps 10 --out " + dir.string());
+  EXPECT_EQ(b.status, 2) << b.output;
+  EXPECT_NE(b.output.find("holds it"), std::string::npos) << b.output;
+  ::kill(a.pid, SIGINT);
+  a.read_all();
+  EXPECT_EQ(a.wait(), 130);
+  std::filesystem::remove_all(dir);
+}
+
+TEST(Cli, FolderNamesAreDataNeverShellCode) {
+  // The old plot ran gnuplot through the shell with the folder name quoted by hand.
+  auto base = fresh_dir("stablerl_cli_shell");
+  std::filesystem::create_directories(base);
+  const std::string evil = "x';touch PWNED;'y";
+  Outcome o = run_argv({"run", "--steps", "50", "--reps", "2", "--plot", "--quiet", "--out", evil},
+                       base.c_str());
+  ASSERT_EQ(o.status, 0) << o.output;
+  EXPECT_TRUE(std::filesystem::exists(base / evil / "plots" / "queues.png"));
+  Outcome p = run_argv({"plot", evil}, base.c_str());
+  EXPECT_EQ(p.status, 0) << p.output;
+  EXPECT_FALSE(std::filesystem::exists(base / "PWNED"));
+  EXPECT_FALSE(std::filesystem::exists("PWNED"));
+  // The scripts name their files relative to plots/, so they still work after the folder moved
+  // into place (and a user can rerun them there).
+  std::ifstream gp(base / evil / "plots" / "queues.gp");
+  std::string script(std::istreambuf_iterator<char>(gp), {});
+  EXPECT_EQ(script.find(evil), std::string::npos);
+  // A name that is not UTF-8 is bytes like any other: summary.json is still written.
+  const std::string latin1 = "caf\xe9";
+  Outcome l = run_argv({"run", "--steps", "20", "--quiet", "--out", latin1}, base.c_str());
+  EXPECT_EQ(l.status, 0) << l.output;
+  EXPECT_TRUE(std::filesystem::exists(base / latin1 / "summary.json"));
+  std::filesystem::remove_all(base);
+}
+
+TEST(Cli, SolveAndNetworkShowPrintWhatTheyComputed) {
+  Outcome s = run("solve two_queue --cap 20 --average");
+  ASSERT_EQ(s.status, 0) << s.output;
+  EXPECT_NE(s.output.find("average reward per step"), std::string::npos) << s.output;
+  // The policy table goes to any file, a pipe or /dev/stdout without replacing it.
+  Outcome table = run("solve two_queue --cap 3 --out /dev/stdout");
+  ASSERT_EQ(table.status, 0) << table.output;
+  EXPECT_NE(table.output.find("q1,q2,action,action_name,value"), std::string::npos) << table.output;
+  EXPECT_TRUE(std::filesystem::is_character_file("/dev/null"));
+  EXPECT_EQ(run("solve two_queue --cap 3 --out /dev/null").status, 0);
+  EXPECT_TRUE(std::filesystem::is_character_file("/dev/null"));
+  EXPECT_EQ(run("solve two_queue --cap 3 --out /tmp").status, 2);
+  EXPECT_EQ(run("solve random_walk --cap 3").status, 2);
+  Outcome show = run("network show lu_kumar");
+  ASSERT_EQ(show.status, 0) << show.output;
+  EXPECT_NE(show.output.find("0.933333"), std::string::npos) << show.output;  // station loads
+  EXPECT_NE(show.output.find("[[class]]"), std::string::npos);
+  EXPECT_EQ(run("network show /tmp").status, 2);
+  EXPECT_NE(run("network show /tmp").output.find("directory"), std::string::npos);
+}
+
+TEST(Cli, SmallRefusalsNameTheFlagAndLargeValuesAreNotSilentlyChanged) {
+  const std::vector<std::pair<std::string, std::string>> refused{
+      {"run --init 1e300,0", "--init[1]"}, {"run --threads 4294967296", "--threads"},
+      {"run --model network", "spec"},     {"run --model network --spec /tmp", "directory"},
+      {"run --seed -1", "--seed"},         {"run --steps 9e18", "--memory"},
+      {"experiment /tmp", "directory"},
+  };
+  for (const auto& [args, field] : refused) {
+    Outcome o = run(args + " --out ''");
+    if (args.rfind("experiment", 0) == 0) o = run(args);
+    EXPECT_EQ(o.status, 2) << args << "\n" << o.output;
+    EXPECT_NE(o.output.find(field), std::string::npos) << args << "\n" << o.output;
+  }
+  // Seeds are unsigned 64-bit; a temperature whose square underflows still runs.
+  auto dir = fresh_dir("stablerl_cli_seed");
+  Outcome o =
+      run("run --seed 9223372036854775808 --tau 1e-200 --steps 20 --quiet --out " + dir.string());
+  ASSERT_EQ(o.status, 0) << o.output;
+  EXPECT_EQ(read_summary(dir)["seed"].get<std::uint64_t>(), 9223372036854775808ull);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 
@@ -250,6 +253,31 @@ TEST(Experiment, EveryShippedExperimentFileValidates) {
     if (e.path().extension() != ".toml") continue;
     EXPECT_NO_THROW(load_experiment(e.path())) << e.path();
   }
+}
+
+}  // namespace
+}  // namespace stablerl
+
+namespace stablerl {
+namespace {
+
+TEST(RunFolder, ALockHeldByALiveProcessRefusesAndOneLeftByADeadProcessIsTakenOver) {
+  const fs::path dir = fs::temp_directory_path() / "stablerl_lock_test";
+  const fs::path lock = fs::temp_directory_path() / ".stablerl_lock_test.lock";
+  fs::remove(lock);
+  {
+    FolderLock held(dir, "--out");
+    EXPECT_TRUE(fs::exists(lock));
+    EXPECT_THROW(FolderLock(dir, "--out"), Error);  // this very process holds it
+  }
+  EXPECT_FALSE(fs::exists(lock));
+  // A pid that no longer runs: a child that has exited and been reaped.
+  const pid_t child = ::fork();
+  if (child == 0) ::_exit(0);
+  ::waitpid(child, nullptr, 0);
+  std::ofstream(lock) << child << "\n";
+  EXPECT_NO_THROW(FolderLock(dir, "--out"));
+  EXPECT_FALSE(fs::exists(lock));
 }
 
 }  // namespace

@@ -20,7 +20,10 @@ struct Case {
 
 std::vector<Case> cases() {
   std::vector<Case> out;
-  for (const std::string& name : builtin_models().names()) out.push_back({name, {}});
+  for (const std::string& name : builtin_models().names()) {
+    // `network` has no default spec: it must be named.
+    out.push_back({name, name == "network" ? ParamMap{{"spec", "criss_cross_bh"}} : ParamMap{}});
+  }
   out.push_back({"two_queue", {{"slot_order", "arrivals-first"}, {"reward", "linear"}}});
   out.push_back({"two_queue", {{"buffer", "4"}, {"init", "4,3"}}});
   out.push_back({"single_server", {{"lambda", "0.2,0.1,0.4,0.05"}, {"mu", "1,0.5,0.9,0.3"}}});

@@ -72,6 +72,59 @@ TEST(Network, NamesWithEscapesRoundTrip) {
   EXPECT_EQ(again.name, spec.name);
   EXPECT_EQ(again.servers[0].name, "s\\\\1");
   EXPECT_EQ(again.to_toml(), spec.to_toml());
+  // Class names too (they were written unescaped: a"b did not read back).
+  NetworkSpec quoted = parse_network_toml(
+      "[[class]]\nname = \"a\\\"b\"\nlambda = 0.1\n[[class]]\nname = 'c\\d'\n[[server]]\n"
+      "mu = [0.5, 0.5]\n",
+      "class-names.toml");
+  NetworkSpec back = parse_network_toml(quoted.to_toml(), "again.toml");
+  EXPECT_EQ(back.classes[0].name, "a\"b");
+  EXPECT_EQ(back.classes[1].name, "c\\d");
+}
+
+std::string error_of(const std::string& toml);
+
+TEST(Network, ValidationAndTrafficEquationsScaleToThousandsOfClasses) {
+  // 5000 chained classes: the old fixed-point check took K passes of K^2 (past 60 s); the
+  // backward search and the component-by-component solve are near-linear in the edges.
+  const std::size_t n = 5000;
+  std::string toml;
+  for (std::size_t k = 1; k <= n; ++k) {
+    toml += k == 1 ? "[[class]]\nlambda = 0.01\n" : "[[class]]\n";
+    if (k < n) toml += "next = " + std::to_string(k + 1) + "\n";
+  }
+  toml += "[[server]]\nmu = [";
+  for (std::size_t k = 0; k < n; ++k) toml += k ? ", 0.5" : "0.5";
+  toml += "]\n";
+  NetworkSpec chain = parse_network_toml(toml, "chain.toml");
+  TrafficReport t = traffic_equations(chain);
+  for (std::size_t k = 0; k < n; k += 997) EXPECT_NEAR(t.arrival[k], 0.01, 1e-15) << k;
+  EXPECT_NEAR(t.load[0], n * 0.01 / 0.5, 1e-9);
+  // One class more is refused before the 5001 x 5001 routing matrix is allocated.
+  EXPECT_NE(error_of(toml + "[[class]]\n").find("at most 5000 classes"), std::string::npos);
+}
+
+TEST(Network, TrafficEquationsOfALargeRingMatchTheClosedForm) {
+  // k -> k+1 (mod n) with probability 0.9, else exit; arrivals at class 1 only. Then
+  // a_k = 0.9^(k-1) a_1 and a_1 = lambda / (1 - 0.9^n). n = 500 takes the iterative path.
+  const std::size_t n = 500;
+  NetworkSpec ring;
+  ring.name = "ring";
+  for (std::size_t k = 0; k < n; ++k) {
+    NetworkClass c;
+    c.name = "k" + std::to_string(k + 1);
+    c.lambda = k == 0 ? 0.1 : 0.0;
+    c.route.assign(n, 0.0);
+    c.route[(k + 1) % n] = 0.9;
+    ring.classes.push_back(c);
+  }
+  ring.servers.push_back({"s1", std::vector<double>(n, 1.0)});
+  ring.validate();
+  TrafficReport t = traffic_equations(ring);
+  const double a1 = 0.1 / (1 - std::pow(0.9, static_cast<double>(n)));
+  for (std::size_t k = 0; k < n; k += 37) {
+    EXPECT_NEAR(t.arrival[k] / (std::pow(0.9, static_cast<double>(k)) * a1), 1.0, 1e-12) << k;
+  }
 }
 
 TEST(Network, TwoQueueNetworkHasTheSingleServerTransitions) {

@@ -250,6 +250,7 @@ namespace {
 // really draws (the guard would refuse runs that fit).
 TEST(GridOracle, TheSampleAndStateBoundsHoldOnEveryBuiltInModel) {
   for (const std::string& name : builtin_models().names()) {
+    if (name == "network") continue;  // needs a spec; every built-in spec is listed on its own
     auto m = builtin_models().create(name);
     for (auto [c, h] : {std::pair<std::int64_t, std::int64_t>{4, 5}, {8, 7}}) {
       GridOracleConfig cfg;

@@ -205,6 +205,10 @@ TEST(QueueingRules, TieBreakingIsTheDocumentedParameter) {
 
 TEST(ModelRegistry, DefaultsComeFromTheSchemaAndEveryModelRecordsThem) {
   for (const auto& e : builtin_models().entries()) {
+    if (e.name == "network") {
+      EXPECT_THROW(builtin_models().create(e.name), Error);  // no default spec: it must be named
+      continue;
+    }
     auto m = builtin_models().create(e.name);
     const ParamMap recorded = m->params();
     for (const auto& d : e.params.defs()) {

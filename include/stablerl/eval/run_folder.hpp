@@ -24,6 +24,22 @@ struct RunFolderOptions {
 /// Call it before a long run so that a bad --out fails fast.
 void check_run_folder(const std::filesystem::path& dir, std::string_view field);
 
+/// Holds a folder for one process: the lock file .NAME.lock beside it records the owner's pid.
+/// A second holder is refused while the owner lives; the lock of a process that died is taken
+/// over. Released (the file removed) on destruction.
+class FolderLock {
+ public:
+  /// Throws stablerl::Error naming `field` when a live process holds `dir`.
+  FolderLock(const std::filesystem::path& dir, std::string_view field);
+  ~FolderLock();
+  FolderLock(const FolderLock&) = delete;
+  FolderLock& operator=(const FolderLock&) = delete;
+  const std::filesystem::path& path() const { return lock_; }
+
+ private:
+  std::filesystem::path lock_;
+};
+
 /// Writes the run into `dir` as one unit; returns the paths written (inside `dir`).
 std::vector<std::filesystem::path> write_run_folder(const std::filesystem::path& dir,
                                                     const RunResult& run,

@@ -60,6 +60,9 @@ struct NetworkSpec {
   /// output queues sharing an output of a switch; actions that violate a group do not exist.
   std::vector<std::vector<std::size_t>> exclusive;
 
+  /// Routing is a dense K x K matrix; larger networks are refused before it is allocated.
+  static constexpr std::size_t kMaxClasses = 5000;
+
   std::size_t num_classes() const { return classes.size(); }
   std::size_t num_servers() const { return servers.size(); }
   /// B of uniformized time: `uniformization`, or the sum of every rate when it is 0.
