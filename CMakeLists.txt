@@ -25,6 +25,7 @@ find_package(TBB CONFIG REQUIRED)
 find_package(absl CONFIG REQUIRED)
 find_package(tomlplusplus CONFIG REQUIRED)
 find_path(PCG_INCLUDE_DIR pcg_random.hpp REQUIRED)
+find_path(BOOST_MATH_INCLUDE_DIR boost/math/distributions/students_t.hpp REQUIRED)
 
 if(STABLERL_FUZZ)
   add_subdirectory(fuzz)
@@ -91,6 +92,7 @@ stablerl_library(stablerl_eval eval
   src/eval/run_files.cpp)
 target_link_libraries(stablerl_eval PUBLIC stablerl_planning nlohmann_json::nlohmann_json
                       PRIVATE fmt::fmt TBB::tbb tomlplusplus::tomlplusplus)
+target_include_directories(stablerl_eval SYSTEM PRIVATE ${BOOST_MATH_INCLUDE_DIR})
 
 add_library(stablerl_all INTERFACE)
 add_library(stablerl::stablerl ALIAS stablerl_all)

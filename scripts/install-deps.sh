@@ -6,7 +6,7 @@ packages=(
   build-essential cmake ninja-build
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libtomlplusplus-dev nlohmann-json3-dev libfmt-dev libabsl-dev libtbb-dev
-  libpcg-cpp-dev gnuplot-nox
+  libpcg-cpp-dev libboost-math-dev gnuplot-nox
   clang libclang-rt-14-dev
 )
 missing=()

@@ -96,7 +96,11 @@ nlohmann::json diagnostics_json(const StabilityReport& r) {
                  {"slope_ci", {g.slope_lo, g.slope_hi}},
                  {"mean_level", g.mean_level},
                  {"rise_over_window", g.rise_over_window},
-                 {"rise_threshold", g.rise_threshold}};
+                 {"rise_threshold", g.rise_threshold},
+                 {"step_scale", g.step_scale},
+                 {"window", {{"from", g.from}, {"to", g.to}}},
+                 {"method", g.method},
+                 {"unit", "||s|| (the model's norm, Euclidean by default) per step"}};
   j["envelope"] = {{"max_norm_over_log2t", r.envelope.max_norm_over_log2t},
                    {"at_t", r.envelope.at_t}};
   j["verdict"] = r.verdict;

@@ -1,25 +1,25 @@
 #include "stablerl/eval/stability.hpp"
 
 #include <fmt/format.h>
+#include <boost/math/distributions/students_t.hpp>
 
 #include <algorithm>
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/params.hpp"
 
 namespace stablerl {
 
+double student_t_quantile(double p, double df) {
+  if (!(df > 0)) throw Error("df", format_double(df), "degrees of freedom > 0");
+  if (!(p > 0 && p < 1)) throw Error("p", format_double(p), "a probability in (0, 1)");
+  return boost::math::quantile(boost::math::students_t_distribution<double>(df), p);
+}
+
 double student_t975(std::size_t df) {
-  static const double table[] = {12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306,
-                                 2.262,  2.228, 2.201, 2.179, 2.160, 2.145, 2.131, 2.120,
-                                 2.110,  2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-                                 2.060,  2.056, 2.052, 2.048, 2.045, 2.042};
   if (df < 1) throw Error("df", std::to_string(df), "an integer >= 1");
-  if (df <= 30) return table[df - 1];
-  if (df <= 40) return 2.042 + (2.021 - 2.042) * (static_cast<double>(df) - 30) / 10;
-  if (df <= 60) return 2.021 + (2.000 - 2.021) * (static_cast<double>(df) - 40) / 20;
-  if (df <= 120) return 2.000 + (1.980 - 2.000) * (static_cast<double>(df) - 60) / 60;
-  return 1.960;
+  return student_t_quantile(0.975, static_cast<double>(df));
 }
 
 namespace {
@@ -164,10 +164,112 @@ std::vector<DriftBin> drift_by_level(const std::vector<std::span<const double>>&
   return out;
 }
 
+// The trend of ||s_t|| over the window [half, steps) (the last 90% of the run), by batch means.
+// Each replication's window is cut into B batches; their means y_rb at the batch midpoints x_b are
+// nearly independent once a batch is long against the chain's autocorrelation time, so a regression
+// over all R B batch means (one intercept per replication, a common slope) has R B - R - 1 degrees
+// of freedom instead of the R - 1 of comparing the R per-replication slopes. That is what gives the
+// test power at practical lengths (two_queue at load 0.95 under longest-queue, mean level 3.4, is
+// judged stable by 2e5 x 4 steps; across replications it was still inconclusive at 2e5 x 4).
+// The batches are checked: while the residuals' lag-1 autocorrelation exceeds 0.2, neighbouring
+// batches merge (halving B, down to 8), the batch-size rule of Law and Carson. Where even 8
+// batches stay correlated (a process with long memory, such as a null-recurrent or growing walk,
+// whose deviations from a line are themselves a walk), the interval falls back to the
+// across-replication Student-t interval, which needs no independence within a replication.
+struct BatchFit {
+  double slope = 0, se = 0, df = 0;
+  std::vector<double> rep_slope, rep_se;  // each replication on its own batches (df B - 2)
+  std::size_t batches = 0;
+  bool independent = false;  // the lag-1 check passed
+};
+
+BatchFit batch_fit(const std::vector<std::span<const double>>& norms, std::size_t half,
+                   std::size_t steps) {
+  const std::size_t window = steps - half, reps = norms.size();
+  std::size_t b = std::min<std::size_t>(32, window / 16);
+  BatchFit fit;
+  if (b < 4) return fit;
+  // Batch means at the finest size; merging halves them pairwise.
+  std::vector<std::vector<double>> y(reps, std::vector<double>(b));
+  const double len = static_cast<double>(window) / static_cast<double>(b);
+  for (std::size_t r = 0; r < reps; ++r) {
+    for (std::size_t k = 0; k < b; ++k) {
+      const auto lo = half + static_cast<std::size_t>(std::floor(len * static_cast<double>(k)));
+      const auto hi = half + static_cast<std::size_t>(std::floor(len * static_cast<double>(k + 1)));
+      double sum = 0;
+      for (std::size_t t = lo; t < hi; ++t) sum += norms[r][t];
+      y[r][k] = sum / static_cast<double>(hi - lo);
+    }
+  }
+  while (true) {
+    const double bb = static_cast<double>(b), xm = (bb - 1) / 2;
+    double sxx = 0;
+    for (std::size_t k = 0; k < b; ++k)
+      sxx += (static_cast<double>(k) - xm) * (static_cast<double>(k) - xm);
+    double sxy = 0;
+    std::vector<double> ym(reps, 0.0);
+    fit.rep_slope.assign(reps, 0.0);
+    fit.rep_se.assign(reps, 0.0);
+    for (std::size_t r = 0; r < reps; ++r) {
+      for (double v : y[r]) ym[r] += v / bb;
+      double rs = 0;
+      for (std::size_t k = 0; k < b; ++k) rs += (static_cast<double>(k) - xm) * (y[r][k] - ym[r]);
+      sxy += rs;
+      fit.rep_slope[r] = rs / sxx;
+    }
+    const double slope = sxy / (static_cast<double>(reps) * sxx);
+    // Residuals of the pooled fit and of each replication's own fit; lag-1 autocorrelation of
+    // the pooled ones.
+    double ss = 0, lag = 0, var = 0;
+    for (std::size_t r = 0; r < reps; ++r) {
+      double own = 0, own_lag = 0, prev = 0, own_prev = 0;
+      for (std::size_t k = 0; k < b; ++k) {
+        const double e = y[r][k] - ym[r] - slope * (static_cast<double>(k) - xm);
+        ss += e * e;
+        var += e * e;
+        if (k) lag += e * prev;
+        prev = e;
+        const double o = y[r][k] - ym[r] - fit.rep_slope[r] * (static_cast<double>(k) - xm);
+        own += o * o;
+        if (k) own_lag += o * own_prev;
+        own_prev = o;
+      }
+      // A replication's own interval allows for correlated batches: the AR(1) variance factor
+      // (1 + rho) / (1 - rho) of its residuals' lag-1 autocorrelation. A growing replication's
+      // deviations from its line form a walk (rho near 1), yet its slope stands far outside
+      // even the widened interval; a null-recurrent one's does not.
+      const double rho = own > 0 ? std::clamp(own_lag / own, 0.0, 0.99) : 0.0;
+      fit.rep_se[r] = std::sqrt(own / (bb - 2) / sxx * (1 + rho) / (1 - rho));
+    }
+    const double rho = var > 0 ? lag / var : 0.0;
+    fit.batches = b;
+    fit.df = static_cast<double>(reps) * bb - static_cast<double>(reps) - 1;
+    fit.slope = slope;
+    fit.se = fit.df > 0 ? std::sqrt(ss / fit.df / (static_cast<double>(reps) * sxx)) : 0.0;
+    fit.independent = rho <= 0.2;
+    if (fit.independent || b <= 8) break;
+    // Merge neighbouring batches (b is even from 32 down).
+    for (auto& row : y) {
+      for (std::size_t k = 0; k < b / 2; ++k) row[k] = (row[2 * k] + row[2 * k + 1]) / 2;
+      row.resize(b / 2);
+    }
+    b /= 2;
+  }
+  // Slopes per batch index, back to per step.
+  const double per_step = static_cast<double>(window) / static_cast<double>(fit.batches);
+  fit.slope /= per_step;
+  fit.se /= per_step;
+  for (auto& x : fit.rep_slope) x /= per_step;
+  for (auto& x : fit.rep_se) x /= per_step;
+  return fit;
+}
+
 Growth growth(const std::vector<std::span<const double>>& norms, std::size_t half,
-              std::size_t steps, double threshold) {
+              std::size_t steps, double threshold, BatchFit& fit, std::vector<double>& levels) {
   const std::size_t window = steps - half;
-  std::vector<double> slopes, means;
+  // Across replications: each replication's least-squares slope over the window.
+  std::vector<double> slopes;
+  levels.clear();
   const double tm = (static_cast<double>(half) + static_cast<double>(steps - 1)) / 2;
   double sxx = 0;
   for (std::size_t t = half; t < steps; ++t)
@@ -177,17 +279,34 @@ Growth growth(const std::vector<std::span<const double>>& norms, std::size_t hal
     for (std::size_t t = half; t < steps; ++t) ym += n[t] / static_cast<double>(window);
     for (std::size_t t = half; t < steps; ++t) sxy += (static_cast<double>(t) - tm) * (n[t] - ym);
     slopes.push_back(sxy / sxx);
-    means.push_back(ym);
+    levels.push_back(ym);
   }
-  const Ci slope = t_interval(slopes);
-  const Ci level = t_interval(means);
+  const Ci across = t_interval(slopes);
+  const Ci level = t_interval(levels);
+  // The chain's own scale: the mean one-step change |n_{t+1} - n_t| over the window.
+  double moves = 0, count = 0;
+  for (const auto& n : norms) {
+    for (std::size_t t = half; t + 1 < steps; ++t) moves += std::fabs(n[t + 1] - n[t]);
+    count += static_cast<double>(steps - half - 1);
+  }
+  fit = batch_fit(norms, half, steps);
   Growth g;
-  g.slope = slope.mean;
-  g.slope_lo = slope.lo;
-  g.slope_hi = slope.hi;
   g.mean_level = level.mean;
-  g.rise_over_window = level.mean > 0 ? slope.mean * static_cast<double>(window) / level.mean : 0.0;
   g.rise_threshold = threshold;
+  g.step_scale = count > 0 ? moves / count : 0.0;
+  if (fit.independent && fit.df >= 1) {
+    const double q = student_t_quantile(0.975, fit.df);
+    g.slope = fit.slope;
+    g.slope_lo = fit.slope - q * fit.se;
+    g.slope_hi = fit.slope + q * fit.se;
+    g.method = fmt::format("batch means ({} batches per replication)", fit.batches);
+  } else {
+    g.slope = across.mean;
+    g.slope_lo = across.lo;
+    g.slope_hi = across.hi;
+    g.method = "across replications (batch means stayed correlated)";
+  }
+  g.rise_over_window = level.mean > 0 ? g.slope * static_cast<double>(window) / level.mean : 0.0;
   return g;
 }
 
@@ -206,12 +325,33 @@ Envelope envelope(const std::vector<std::span<const double>>& norms, std::size_t
   return e;
 }
 
-void decide(StabilityReport& rep, double span) {
+constexpr double kDriftFraction = 0.005;
+
+void decide(StabilityReport& rep, double span, const BatchFit& fit,
+            const std::vector<double>& levels) {
   const Growth& g = rep.growth;
   const double lo = g.mean_level > 0 ? g.slope_lo * span / g.mean_level : 0.0;
   const double hi = g.mean_level > 0 ? g.slope_hi * span / g.mean_level : 0.0;
-  const std::string ci =
-      fmt::format("{:.3g} per step, 95% CI [{:.3g}, {:.3g}]", g.slope, g.slope_lo, g.slope_hi);
+  const std::string ci = fmt::format("{:.3g} per step, 95% CI [{:.3g}, {:.3g}] ({})", g.slope,
+                                     g.slope_lo, g.slope_hi, g.method);
+  // Replications one by one (Bonferroni over R): one that grows linearly makes the run
+  // unstable, whatever the others do.
+  const std::size_t reps = levels.size();
+  if (fit.batches >= 8 && reps >= 1) {
+    const double q = student_t_quantile(1 - 0.025 / static_cast<double>(reps),
+                                        static_cast<double>(fit.batches) - 2);
+    for (std::size_t r = 0; r < reps; ++r) {
+      const double low = fit.rep_slope[r] - q * fit.rep_se[r];
+      if (levels[r] > 0 && low * span / levels[r] > g.rise_threshold) {
+        rep.verdict = "unstable";
+        rep.reason = fmt::format(
+            "replication {}: ||s|| grows at {:.3g} per step (lower bound {:.3g}), +{:.0f}% of "
+            "its mean level {:.3g} over the last 90% of the run",
+            r, fit.rep_slope[r], low, 100 * fit.rep_slope[r] * span / levels[r], levels[r]);
+        return;
+      }
+    }
+  }
   if (rep.replications < 2) {
     rep.verdict = "inconclusive";
     rep.reason =
@@ -219,24 +359,34 @@ void decide(StabilityReport& rep, double span) {
         "--reps 2 or more";
   } else if (g.mean_level == 0) {
     rep.verdict = "stable";
-    rep.reason = "the state stayed at 0 throughout the second half of every replication";
+    rep.reason = "the state stayed at 0 throughout the trend window of every replication";
   } else if (hi < g.rise_threshold) {
     rep.verdict = "stable";
     rep.reason = fmt::format(
-        "no growth: ||s|| trends at {}; over the second half even the upper bound is a "
-        "{:+.1f}% change of its mean level {:.3g}",
+        "no growth: ||s|| trends at {}; over the last 90% of the run even the upper bound is "
+        "a {:+.1f}% change of its mean level {:.3g}",
         ci, 100 * hi, g.mean_level);
+  } else if (hi < 2 * g.rise_threshold && g.slope_hi < kDriftFraction * g.step_scale) {
+    // A low level makes the relative rise noisy: then also accept a slope bound tied to the
+    // chain's own scale, below 0.5% of the typical one-step change of ||s||. A system that is
+    // unstable (linear growth) or null recurrent (sqrt(t) growth, a rise of ~95% of its level)
+    // fails the rise condition whatever its slope.
+    rep.verdict = "stable";
+    rep.reason = fmt::format(
+        "no growth: ||s|| trends at {}; even the upper bound is below {:.1f}% of its typical "
+        "one-step change {:.3g}, and a {:+.1f}% change of its mean level {:.3g} at most",
+        ci, 100 * kDriftFraction, g.step_scale, 100 * hi, g.mean_level);
   } else if (lo > g.rise_threshold) {
     rep.verdict = "unstable";
     rep.reason = fmt::format(
-        "||s|| grows at {} (over the second half +{:.0f}% of its mean "
+        "||s|| grows at {} (over the last 90% of the run +{:.0f}% of its mean "
         "level {:.3g})",
         ci, 100 * g.slope * span / g.mean_level, g.mean_level);
   } else {
     rep.verdict = "inconclusive";
     rep.reason = fmt::format(
         "||s|| trends at {}, which cannot be told apart from a {:.0f}% "
-        "rise over the second half; run longer or with more replications",
+        "rise over the last 90% of the run; run longer or with more replications",
         ci, 100 * g.rise_threshold);
   }
 }
@@ -263,12 +413,19 @@ StabilityReport diagnose(const std::vector<std::span<const double>>& norms,
   rep.tail = tails(norms, half, steps, options.tail_levels);
   rep.return_times = return_times(lyapunov, half, steps, options.return_levels);
   rep.drift = drift_by_level(lyapunov, steps, options.drift_bins);
-  rep.growth = growth(norms, half, steps, options.rise_threshold);
+  BatchFit fit;
+  std::vector<double> levels;
+  // The trend is read over the last 90% of the run (the first 10% is warm-up): a longer window
+  // than the tails' second half, because the rise's uncertainty falls like 1/sqrt(window).
+  const std::size_t from = steps / 10;
+  rep.growth = growth(norms, from, steps, options.rise_threshold, fit, levels);
+  rep.growth.from = from;
+  rep.growth.to = steps;
   rep.envelope = envelope(norms, steps);
   rep.slope = rep.growth.slope;
   rep.slope_lo = rep.growth.slope_lo;
   rep.slope_hi = rep.growth.slope_hi;
-  decide(rep, static_cast<double>(steps - half));
+  decide(rep, static_cast<double>(steps - from), fit, levels);
   return rep;
 }
 

@@ -4,7 +4,9 @@
 
 #include <cmath>
 
+#include "stablerl/core/error.hpp"
 #include "stablerl/eval/report.hpp"
+#include "stablerl/eval/run.hpp"
 #include "stablerl/eval/stability.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
@@ -73,32 +75,75 @@ TEST(Stability, OneReplicationIsInconclusive) {
   EXPECT_EQ(diagnose_walks(w).verdict, "inconclusive");
 }
 
-TEST(Stability, TwoQueueAtLoadPointNineFive) {
-  // lambda = (0.7, 0.155), mu = (0.9, 0.9): load 0.95. Uniform random serves queue 1 at rate
-  // 0.45 < 0.7; longest-queue and c-mu are work-conserving, hence stable.
-  auto m = builtin_models().create("two_queue", {{"lambda", "0.7,0.155"}});
-  auto verdict = [&](const std::string& policy, std::uint64_t steps) {
-    SimulationConfig c;
-    c.steps = steps;
-    c.reps = 8;
-    c.every = 0;
-    auto res = simulate(*m, *builtin_policies().create(*m, policy), c);
-    auto rep = diagnose_result(res);
-    return rep ? rep->verdict + ": " + rep->reason : std::string("none");
-  };
-  EXPECT_EQ(verdict("random", 20000).rfind("unstable", 0), 0u) << verdict("random", 20000);
-  // Heavy traffic mixes slowly (relaxation time ~ 1/(1 - rho)^2 = 400 slots), so the trend's
-  // confidence interval needs long runs to fall below the 25% rise threshold.
-  for (const char* p : {"longest-queue", "cmu"}) {
-    std::string v = verdict(p, 400000);
-    EXPECT_EQ(v.rfind("stable", 0), 0u) << p << ": " << v;
-  }
+std::string verdict_of(const std::string& model, const std::string& policy, std::uint64_t steps,
+                       std::uint64_t reps, std::uint64_t seed = 1) {
+  RunSpec spec;
+  spec.model = model;
+  spec.policy = policy;
+  spec.simulation.steps = steps;
+  spec.simulation.reps = reps;
+  spec.simulation.seed = seed;
+  spec.simulation.every = 0;
+  RunResult r = run(spec);
+  return r.stability ? r.stability->verdict + ": " + r.stability->reason : std::string("none");
 }
 
-TEST(Stability, StudentQuantiles) {
-  EXPECT_DOUBLE_EQ(student_t975(1), 12.706);
-  EXPECT_DOUBLE_EQ(student_t975(7), 2.365);
-  EXPECT_DOUBLE_EQ(student_t975(1000), 1.96);
+TEST(Stability, TwoQueueAtLoadPointNineFiveIsDecidedAtPracticalLengths) {
+  // lambda = (0.7, 0.155), mu = (0.9, 0.9): load 0.95, mean ||s|| about 3.4. Longest-queue and
+  // c-mu are work-conserving, hence stable; uniform random serves queue 1 at 0.45 < 0.7 and
+  // grows at 0.25 jobs per step. Across replications alone (3 degrees of freedom) the stable
+  // runs were inconclusive at 2e5 x 4; batch means decide them.
+  const std::string m = "two_queue(lambda=[0.7,0.155])";
+  for (std::uint64_t seed : {1u, 2u, 3u, 4u}) {
+    for (const char* p : {"longest-queue", "cmu"}) {
+      const std::string v = verdict_of(m, p, 200000, 4, seed);
+      EXPECT_EQ(v.rfind("stable", 0), 0u) << p << " seed " << seed << ": " << v;
+    }
+  }
+  const std::string v = verdict_of(m, "random", 200000, 4);
+  EXPECT_EQ(v.rfind("unstable", 0), 0u) << v;
+}
+
+TEST(Stability, AStaticPriorityJustAboveLoadOneIsUnstable) {
+  // lambda = (0.75, 0.168), mu = 0.9: load 1.02, so any policy grows, at about 2% of the
+  // arrival rate (0.018 jobs per step): slow, but linear.
+  const std::string v = verdict_of("two_queue(lambda=[0.75,0.168])", "priority:1,2", 1000000, 4);
+  EXPECT_EQ(v.rfind("unstable", 0), 0u) << v;
+}
+
+TEST(Stability, OneGrowingReplicationMakesTheRunUnstable) {
+  // The truncated optimum on lu_kumar idles at the box edge, which absorbs: in this run three
+  // replications grow at ~0.3 per slot and one stays near 10. Across replications the slope
+  // interval was [0.002, 0.386] against a mean level of 29,000: inconclusive. One by one, the
+  // growing replications are plain.
+  const std::string v =
+      verdict_of("lu_kumar(reward=linear)", "value-iteration(cap=20)", 200000, 4, 26);
+  EXPECT_EQ(v.rfind("unstable: replication", 0), 0u) << v;
+}
+
+// The quantiles come from Boost.Math; check them independently: closed forms for 1 and 2
+// degrees of freedom, and the CDF integrated numerically (Simpson on the density) elsewhere.
+double t_cdf_numeric(double x, double df) {
+  const double c = std::exp(std::lgamma((df + 1) / 2) - std::lgamma(df / 2)) / std::sqrt(df * M_PI);
+  auto density = [&](double t) { return c * std::pow(1 + t * t / df, -(df + 1) / 2); };
+  const int n = 200000;  // even
+  double sum = density(0) + density(x);
+  for (int i = 1; i < n; ++i) sum += (i % 2 ? 4 : 2) * density(x * i / n);
+  return 0.5 + sum * x / n / 3;
+}
+
+TEST(Stability, StudentQuantilesAgreeWithAnIndependentComputation) {
+  EXPECT_NEAR(student_t975(1), std::tan(M_PI * 0.475), 1e-12);  // Cauchy
+  EXPECT_NEAR(student_t975(2), 0.95 / std::sqrt(2 * 0.975 * 0.025), 1e-12);
+  for (std::size_t df : {3u, 7u, 30u, 120u, 121u, 1000u}) {
+    EXPECT_NEAR(t_cdf_numeric(student_t975(df), static_cast<double>(df)), 0.975, 1e-9) << df;
+  }
+  // The old table jumped from 1.980 at 120 to 1.960 at 121 and said 1.96 at 1000.
+  EXPECT_NEAR(student_t975(1000), 1.9623, 1e-4);
+  EXPECT_GT(student_t975(121), 1.979);
+  // Bonferroni over 4 replications, df 6.
+  EXPECT_NEAR(t_cdf_numeric(student_t_quantile(1 - 0.025 / 4, 6), 6), 1 - 0.025 / 4, 1e-9);
+  EXPECT_THROW(student_t975(0), Error);
 }
 
 }  // namespace

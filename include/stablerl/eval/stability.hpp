@@ -5,16 +5,21 @@
 // over the second half of the run, Theorem 3's envelope ||s_t|| / ln^2 t, and a verdict. Every
 // figure is a typed field; report.hpp turns a report into diagnostics.json.
 //
-// The growth test fits ||s_t|| = a + b t by least squares over the second half of each
-// replication and treats the R slopes as independent (replications are), so the 95% interval is
-// the Student-t interval of their mean. Within one replication the steps are autocorrelated,
-// which is why one replication alone gets no verdict. The verdict compares the implied rise over
-// the window, b (T/2), with the window's mean level m:
-//   stable        upper bound of b (T/2) / m below `rise_threshold` (default 0.25);
-//   unstable      lower bound above it;
+// The growth test estimates the slope b of ||s_t|| over the last 90% of the run (T' steps) by
+// batch means within
+// replications (stability.cpp explains the batch sizes and the fallback to the across-replication
+// interval when batches stay correlated). The verdict compares the implied rise over the window,
+// b T', with the window's mean level m:
+//   unstable      some replication's own rise is above `rise_threshold` (default 0.25) even at
+//                 its lower bound (Bonferroni over the replications), or the pooled lower bound
+//                 is above it;
+//   stable        the pooled upper bound of b T' / m is below the threshold, or below twice it
+//                 while b's upper bound is also below 0.5% of the mean one-step change of
+//                 ||s|| (a growth rate tied to the chain's own scale, which keeps the test's
+//                 power where the level is low and the relative rise noisy);
 //   inconclusive  otherwise, or with fewer than 2 replications.
-// A null-recurrent system (zero drift) grows like sqrt(t): its rise over the second half is
-// about 0.36 of its level, so it is never called stable with enough replications.
+// A null-recurrent system (zero drift) grows like sqrt(t): its rise over the window is about
+// 0.95 of its level, so it is never called stable with enough replications.
 
 #include <cstddef>
 #include <span>
@@ -49,12 +54,18 @@ struct DriftBin {
   double se = 0;  ///< NaN with a single step in the bin
 };
 
-/// The least-squares trend of ||s_t|| over the second half.
+/// The trend of ||s_t|| (the model's norm, Euclidean unless the model says otherwise) over the
+/// last 90% of the run (the first 10% is warm-up): its slope per step with a 95% interval, by batch
+/// means within replications or, where those stay correlated, across replications (`method` says
+/// which).
 struct Growth {
-  double slope = 0, slope_lo = 0, slope_hi = 0;  ///< per step, 95% interval
+  double slope = 0, slope_lo = 0, slope_hi = 0;  ///< of ||s_t|| per step, 95% interval
   double mean_level = 0;                         ///< mean of ||s_t|| over the window
   double rise_over_window = 0;                   ///< slope (T/2) / mean_level
   double rise_threshold = 0;
+  double step_scale = 0;  ///< the mean one-step change |n_{t+1} - n_t| over the window
+  std::string method;
+  std::size_t from = 0, to = 0;  ///< the trend window [from, to): the last 90% of the run
 };
 
 /// Theorem 3's envelope: the largest ||s_t|| / ln^2 t (t >= 3) and where it was reached.
@@ -82,7 +93,9 @@ StabilityReport diagnose(const std::vector<std::span<const double>>& norms,
                          const std::vector<std::span<const double>>& lyapunov,
                          const StabilityOptions& options = {});
 
-/// The 0.975 quantile of Student's t with df degrees of freedom (df >= 1).
+/// The 0.975 quantile of Student's t with df degrees of freedom (df >= 1), from Boost.Math.
 double student_t975(std::size_t df);
+/// The p quantile of Student's t with df > 0 degrees of freedom.
+double student_t_quantile(double p, double df);
 
 }  // namespace stablerl
