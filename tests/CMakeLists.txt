@@ -5,13 +5,19 @@ add_executable(stablerl_tests
   core/test_params.cpp core/test_param_spec.cpp core/test_rng.cpp core/test_theory.cpp
   core/test_atomic_file.cpp
   models/test_single_server.cpp models/test_model_consistency.cpp models/test_network.cpp
+  models/test_workload.cpp
   planning/test_boltzmann.cpp planning/test_sparse_sampling.cpp planning/test_oracle_vs_vi.cpp
   planning/test_baselines.cpp planning/test_value_iteration.cpp planning/test_grid_oracle.cpp planning/test_adaptive.cpp
   planning/test_policy_registry.cpp
   eval/test_simulate.cpp eval/test_report.cpp eval/test_stability.cpp eval/test_run.cpp)
 target_link_libraries(stablerl_tests PRIVATE stablerl_eval GTest::gtest GTest::gtest_main)
+target_include_directories(stablerl_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(stablerl_tests PRIVATE STABLERL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-gtest_discover_tests(stablerl_tests DISCOVERY_TIMEOUT 60)
+# Suites named *Slow (long simulations) carry the label `slow`: `ctest -LE slow` is the quick
+# loop, `ctest` runs everything.
+gtest_discover_tests(stablerl_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-*Slow.*")
+gtest_discover_tests(stablerl_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "*Slow.*"
+                     PROPERTIES LABELS slow)
 
 # The command itself: exit codes, error messages and files, by running build/stablerl.
 add_executable(stablerl_cli_tests cli/test_cli.cpp)

@@ -6,6 +6,7 @@
 #include "stablerl/eval/simulate.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
+#include "stats.hpp"
 
 namespace stablerl {
 namespace {
@@ -123,7 +124,9 @@ TEST(Simulate, LongestQueueTimeAverageMatchesTheExactStationaryMean) {
   for (const auto& r : res.reps) mean += r.time_avg_l1 / c.reps;
   for (const auto& r : res.reps) var += (r.time_avg_l1 - mean) * (r.time_avg_l1 - mean);
   double se = std::sqrt(var / (c.reps - 1) / c.reps);
-  EXPECT_NEAR(mean, exact, 4 * se) << "exact stationary mean " << exact;
+  // 8 replications: the Student t for 7 degrees of freedom at 0.1% two-sided, not a normal 4.
+  EXPECT_NEAR(mean, exact, testing::t_multiplier(c.reps, 1, 0.001) * se)
+      << "exact stationary mean " << exact;
 }
 
 TEST(Simulate, BadConfigurationNamesTheField) {

@@ -49,7 +49,18 @@ TEST(Stability, NegativeDriftIsStableWithTheGeometricTail) {
   for (const DriftBin& bin : r.drift) {
     if (bin.from >= 1 && bin.count > 1000) EXPECT_NEAR(bin.drift, -0.4, 4 * bin.se);
   }
-  for (const ReturnTimes& ret : r.return_times) EXPECT_LE(ret.never_returned, 8u);
+  // Excursions above b: from b + 1 back to b is one passage down, of mean 1 / (q - p) = 2.5
+  // and variance 4 p q / (q - p)^3 = 13.125 (a skip-free walk). At the end a replication is
+  // above 3 with probability (3/7)^4 = 0.034, so more than 3 of 8 open excursions has
+  // probability below 1e-4.
+  o.return_levels = {3};
+  StabilityReport ret = diagnose_walks(w, o);
+  ASSERT_EQ(ret.return_times.size(), 1u);
+  const ReturnTimes& rt = ret.return_times[0];
+  ASSERT_GT(rt.excursions, 1000u);
+  const double se = std::sqrt(13.125 / static_cast<double>(rt.excursions));
+  EXPECT_NEAR(rt.mean, 2.5, 4 * se) << rt.excursions << " excursions";
+  EXPECT_LE(rt.never_returned, 3u);
 }
 
 TEST(Stability, PositiveDriftIsUnstableWithTheRightSlope) {
@@ -88,7 +99,7 @@ std::string verdict_of(const std::string& model, const std::string& policy, std:
   return r.stability ? r.stability->verdict + ": " + r.stability->reason : std::string("none");
 }
 
-TEST(Stability, TwoQueueAtLoadPointNineFiveIsDecidedAtPracticalLengths) {
+TEST(StabilitySlow, TwoQueueAtLoadPointNineFiveIsDecidedAtPracticalLengths) {
   // lambda = (0.7, 0.155), mu = (0.9, 0.9): load 0.95, mean ||s|| about 3.4. Longest-queue and
   // c-mu are work-conserving, hence stable; uniform random serves queue 1 at 0.45 < 0.7 and
   // grows at 0.25 jobs per step. Across replications alone (3 degrees of freedom) the stable
@@ -104,14 +115,14 @@ TEST(Stability, TwoQueueAtLoadPointNineFiveIsDecidedAtPracticalLengths) {
   EXPECT_EQ(v.rfind("unstable", 0), 0u) << v;
 }
 
-TEST(Stability, AStaticPriorityJustAboveLoadOneIsUnstable) {
+TEST(StabilitySlow, AStaticPriorityJustAboveLoadOneIsUnstable) {
   // lambda = (0.75, 0.168), mu = 0.9: load 1.02, so any policy grows, at about 2% of the
   // arrival rate (0.018 jobs per step): slow, but linear.
   const std::string v = verdict_of("two_queue(lambda=[0.75,0.168])", "priority:1,2", 1000000, 4);
   EXPECT_EQ(v.rfind("unstable", 0), 0u) << v;
 }
 
-TEST(Stability, OneGrowingReplicationMakesTheRunUnstable) {
+TEST(StabilitySlow, OneGrowingReplicationMakesTheRunUnstable) {
   // The truncated optimum on lu_kumar idles at the box edge, which absorbs: in this run three
   // replications grow at ~0.3 per slot and one stays near 10. Across replications the slope
   // interval was [0.002, 0.386] against a mean level of 29,000: inconclusive. One by one, the

@@ -84,7 +84,7 @@ TEST(Network, NamesWithEscapesRoundTrip) {
 
 std::string error_of(const std::string& toml);
 
-TEST(Network, ValidationAndTrafficEquationsScaleToThousandsOfClasses) {
+TEST(NetworkSlow, ValidationAndTrafficEquationsScaleToThousandsOfClasses) {
   // 5000 chained classes: the old fixed-point check took K passes of K^2 (past 60 s); the
   // backward search and the component-by-component solve are near-linear in the edges.
   const std::size_t n = 5000;
@@ -240,7 +240,7 @@ TEST(Network, SwitchActionsAreMatchingsAndMaxWeightPicksTheHeaviest) {
             std::string::npos);
 }
 
-TEST(Network, CrissCrossClassOnePriorityMatchesTheClosedForm) {
+TEST(NetworkSlow, CrissCrossClassOnePriorityMatchesTheClosedForm) {
   // Station 1 with strict priority to class 1 is a work-conserving M/M/1 (mu_1 = mu_3) and
   // class-1 departures are Poisson, so E[jobs] = rho_1/(1-rho_1) + rho_2/(1-rho_2).
   for (const char* name : {"criss_cross_il", "criss_cross_bl"}) {

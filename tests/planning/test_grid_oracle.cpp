@@ -12,6 +12,7 @@
 #include "stablerl/planning/policy_registry.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 #include "stablerl/planning/value_iteration.hpp"
+#include "stats.hpp"
 
 namespace stablerl {
 namespace {
@@ -181,6 +182,7 @@ TEST(GridOracle, AgainstValueIterationOnTwoQueue) {
   const double bound = std::pow(0.9, h) / (1 - 0.9);  // gamma^H V_max, R in [0, 1]
   GridOracle grid(*m, {200, h, 0.9, 1.0, false, false});
   int clear = 0;
+  const double t = testing::t_multiplier(seeds, 8);  // 4 states x 2 actions, df 5
   for (const std::vector<double>& s :
        std::vector<std::vector<double>>{{0, 0}, {3, 0}, {0, 5}, {6, 2}}) {
     std::vector<std::vector<double>> q(2);
@@ -195,12 +197,12 @@ TEST(GridOracle, AgainstValueIterationOnTwoQueue) {
       double var = 0;
       for (double v : q[a]) var += (v - mean[a]) * (v - mean[a]) / (seeds - 1);
       se[a] = std::sqrt(var / seeds);
-      EXPECT_LE(std::fabs(mean[a] - exact.q_value(s, a)), bound + 3 * se[a] + 1e-12)
+      EXPECT_LE(std::fabs(mean[a] - exact.q_value(s, a)), bound + t * se[a] + 1e-12)
           << s[0] << "," << s[1] << " a=" << a;
     }
     // The truncated tails gamma^H E[V*(s_H)] of the two actions lie in [0, bound], so they
-    // move the gap by at most `bound`: where the exact gap exceeds that plus 4 standard errors
-    // of the estimated gap, the greedy action must be the optimal one in every seed.
+    // move the gap by at most `bound`: where the exact gap exceeds that plus t standard
+    // deviations of the estimated gap, the greedy action must be the optimal one in every seed.
     std::size_t best = exact.policy[exact.index(s)];
     double gap = std::fabs(exact.q_value(s, 0) - exact.q_value(s, 1));
     double gap_var = 0, gap_mean = 0;
@@ -209,7 +211,7 @@ TEST(GridOracle, AgainstValueIterationOnTwoQueue) {
       double d = q[best][i] - q[1 - best][i] - gap_mean;
       gap_var += d * d / (seeds - 1);
     }
-    if (gap > bound + 4 * std::sqrt(gap_var)) {
+    if (gap > bound + t * std::sqrt(gap_var)) {
       ++clear;
       for (int i = 0; i < seeds; ++i) EXPECT_GT(q[best][i], q[1 - best][i]);
     }

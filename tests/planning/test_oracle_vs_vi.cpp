@@ -10,6 +10,7 @@
 #include "stablerl/planning/planner_policy.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 #include "stablerl/planning/value_iteration.hpp"
+#include "stats.hpp"
 
 namespace stablerl {
 namespace {
@@ -20,7 +21,9 @@ const std::vector<std::vector<double>> kStates{{0, 0}, {2, 1}, {5, 3}, {1, 6}};
 
 struct ErrorStats {
   double mean_abs = 0;            // mean over states and actions of |mean_seeds(Qhat) - Qref|
-  double max_excess = -INFINITY;  // max over (s, a) of |mean error| - (bound + 3 SE)
+  double max_excess = -INFINITY;  // max over (s, a) of |mean error| - (bound + t SE)
+  double min_error = INFINITY;    // min over (s, a) of (mean error + t SE): below 0 means the
+                                  // estimate is significantly below the reference
 };
 
 ErrorStats oracle_error(const Model& m, const ValueIterationSolution& ref, std::int64_t c,
@@ -40,12 +43,15 @@ ErrorStats oracle_error(const Model& m, const ValueIterationSolution& ref, std::
         sum_sq[a] += e * e;
       }
     }
+    // t for 9 degrees of freedom, 1% family-wise over the 8 (state, action) cells.
+    const double t = testing::t_multiplier(kSeeds, 2 * kStates.size());
     for (std::size_t a = 0; a < 2; ++a) {
       double mean = sum[a] / kSeeds;
       double var = std::max(0.0, (sum_sq[a] - kSeeds * mean * mean) / (kSeeds - 1));
       double se = std::sqrt(var / kSeeds);
       st.mean_abs += std::fabs(mean);
-      st.max_excess = std::max(st.max_excess, std::fabs(mean) - (bound + 3 * se));
+      st.max_excess = std::max(st.max_excess, std::fabs(mean) - (bound + t * se));
+      st.min_error = std::min(st.min_error, mean + t * se);
       ++cells;
     }
   }
@@ -64,15 +70,22 @@ class OracleVsValueIteration : public ::testing::Test {
   ValueIterationSolution exact_;
 };
 
-TEST_F(OracleVsValueIteration, ErrorWithinTruncationBoundAndShrinksWithCAndH) {
-  const double v_max = 1 / (1 - kGamma);
+TEST_F(OracleVsValueIteration, NeverBelowTheExactHStepValuesAndCloserToQStarWithCAndH) {
+  // The oracle estimates the H-step values Q^H; the max over noisy estimates only biases it
+  // upward (Jensen), so its mean never falls significantly below Q^H, at any (C, H). An oracle
+  // that returned 0 (or dropped a level) would: the H-step values here are 0.2 to 6, far
+  // above t standard errors.
+  auto box = truncate(*model_, 40);
   double previous = INFINITY;
   for (auto [c, h] : std::vector<std::pair<int, int>>{{2, 2}, {4, 4}, {8, 6}}) {
-    // |Q* - E Qhat| <= gamma^H V_max: the look-ahead drops sum_{t>=H} gamma^t R, R in [0, 1].
-    ErrorStats st = oracle_error(*model_, exact_, c, h, std::pow(kGamma, h) * v_max);
-    EXPECT_LE(st.max_excess, 0.0) << "C=" << c << " H=" << h;
-    EXPECT_LT(st.mean_abs, previous) << "C=" << c << " H=" << h;
-    previous = st.mean_abs;
+    ValueIterationSolution finite = solve_discounted(*box, {kGamma, 40, 0, 1, h});
+    for (const auto& s : kStates) ASSERT_GT(finite.q_value(s, 0), 0.2);
+    ErrorStats st = oracle_error(*model_, finite, c, h, 0.0);
+    EXPECT_GE(st.min_error, 0.0) << "C=" << c << " H=" << h;
+    // Against Q* itself the error is the truncation gamma^H E V(s_H) plus noise: it shrinks.
+    ErrorStats star = oracle_error(*model_, exact_, c, h, 0.0);
+    EXPECT_LT(star.mean_abs, previous) << "C=" << c << " H=" << h;
+    previous = star.mean_abs;
   }
 }
 
@@ -87,7 +100,7 @@ TEST_F(OracleVsValueIteration, MatchesTheExactFiniteHorizonValuesAndSharpensWith
   EXPECT_LT(fine.mean_abs, coarse.mean_abs);
   EXPECT_LT(fine.mean_abs, 0.05);  // H-step values are about 3; 16 samples per node
   // At H = 2 the leaf level's Q is R(x), the same for every action, so V^1 has no max bias
-  // and the oracle is unbiased: within 3 standard errors of the exact 2-step values.
+  // and the oracle is unbiased: within t standard errors of the exact 2-step values.
   ValueIterationSolution two = solve_discounted(*box, {kGamma, 40, 0, 1, 2});
   EXPECT_LE(oracle_error(*model_, two, 3, 2, 0.0).max_excess, 0.0);
 }

@@ -1,11 +1,13 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "exact_dp.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/random_walk.hpp"
 #include "stablerl/models/registry.hpp"
+#include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 
 namespace stablerl {
@@ -74,6 +76,53 @@ TEST(SparseSampling, SkippingTheLeafLevelGivesTheSameEstimateInDistribution) {
   SparseSamplingOracle skip(*m, {5, 1, 0.9, false}), draw(*m, {5, 1, 0.9, true});
   Rng r1(8), r2(8);
   EXPECT_EQ(skip.estimate(s, r1).q, draw.estimate(s, r2).q);
+}
+
+// Two-sample Kolmogorov-Smirnov distance between the empirical laws of a and b.
+double ks_distance(std::vector<double> a, std::vector<double> b) {
+  std::sort(a.begin(), a.end());
+  std::sort(b.begin(), b.end());
+  double d = 0;
+  std::size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    const double x = std::min(a[i], b[j]);
+    while (i < a.size() && a[i] == x) ++i;
+    while (j < b.size() && b[j] == x) ++j;
+    d = std::max(d, std::fabs(static_cast<double>(i) / static_cast<double>(a.size()) -
+                              static_cast<double>(j) / static_cast<double>(b.size())));
+  }
+  return d;
+}
+
+TEST(SparseSampling, SkippingTheLeafLevelKeepsTheEstimatesLawAtDepthThree) {
+  // At H > 1 the skipped draws shift the random stream, so estimates differ seed by seed; their
+  // law must not. 600 independent calls of each: the two-sample KS distance stays below its
+  // 0.1% critical value 1.95 sqrt(2 / n) (conservative for these discrete laws), and the means
+  // agree within 3.3 standard errors of their difference, for both oracles.
+  auto m = builtin_models().create("two_queue");
+  const std::vector<double> s{2, 1};
+  const std::size_t n = 600;
+  auto laws = [&](Oracle& skip, Oracle& draw) {
+    std::vector<double> a, b;
+    for (std::size_t i = 0; i < n; ++i) {
+      Rng r1(1, i, 0, Task::kPlanning), r2(2, i, 0, Task::kPlanning);
+      a.push_back(skip.estimate(s, r1).q[0]);
+      b.push_back(draw.estimate(s, r2).q[0]);
+    }
+    return std::make_pair(a, b);
+  };
+  SparseSamplingOracle vskip(*m, {3, 3, 0.9, false}), vdraw(*m, {3, 3, 0.9, true});
+  GridOracle gskip(*m, {3, 4, 0.9, 1.0, false, false}), gdraw(*m, {3, 4, 0.9, 1.0, true, false});
+  for (auto [skip, draw] : {std::pair<Oracle*, Oracle*>{&vskip, &vdraw}, {&gskip, &gdraw}}) {
+    auto [a, b] = laws(*skip, *draw);
+    EXPECT_LT(ks_distance(a, b), 1.95 * std::sqrt(2.0 / n)) << skip->kind();
+    double ma = 0, mb = 0, va = 0, vb = 0;
+    for (std::size_t i = 0; i < n; ++i) ma += a[i] / n, mb += b[i] / n;
+    for (std::size_t i = 0; i < n; ++i) va += (a[i] - ma) * (a[i] - ma) / (n - 1);
+    for (std::size_t i = 0; i < n; ++i) vb += (b[i] - mb) * (b[i] - mb) / (n - 1);
+    EXPECT_NEAR(ma, mb, 3.3 * std::sqrt((va + vb) / n)) << skip->kind();
+    EXPECT_GT(va, 0) << "the estimates vary: the test compares laws, not constants";
+  }
 }
 
 TEST(SparseSampling, SameStreamSameEstimate) {

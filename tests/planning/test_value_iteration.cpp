@@ -56,16 +56,62 @@ TEST(ValueIteration, BellmanFixedPointSymmetryAndBounds) {
   }
 }
 
+// P(the total number of jobs reaches `cap` by slot t), t = 0..T-1, for two_queue under any
+// work-conserving policy: with equal service rates the total is then the one-dimensional chain
+// n' = n - S + A, S ~ Bernoulli(0.9) when n > 0, A ~ Binomial(2, 0.3) (service first).
+std::vector<double> total_hits_cap(int start, int cap, int horizon) {
+  std::vector<double> p(static_cast<std::size_t>(cap) + 1, 0.0), next(p.size());
+  p[static_cast<std::size_t>(start)] = 1;
+  std::vector<double> hit;
+  const double arrivals[3] = {0.49, 0.42, 0.09};
+  for (int t = 0; t < horizon; ++t) {
+    hit.push_back(p[static_cast<std::size_t>(cap)]);
+    std::fill(next.begin(), next.end(), 0.0);
+    next[static_cast<std::size_t>(cap)] = p[static_cast<std::size_t>(cap)];  // absorbing
+    for (int n = 0; n < cap; ++n) {
+      const double mass = p[static_cast<std::size_t>(n)];
+      if (mass == 0) continue;
+      for (int served = 0; served <= (n > 0 ? 1 : 0); ++served) {
+        const double ps = n > 0 ? (served ? 0.9 : 0.1) : 1.0;
+        for (int a = 0; a <= 2; ++a) {
+          const int m = std::min(n - served + a, cap);
+          next[static_cast<std::size_t>(m)] += mass * ps * arrivals[a];
+        }
+      }
+    }
+    p.swap(next);
+  }
+  return hit;
+}
+
 TEST(ValueIteration, CapDoesNotMatterNearTheOrigin) {
   auto m = builtin_models().create("two_queue");
   ValueIterationSolution small = solve_discounted(*truncate(*m, 25), {0.9, 25});
   ValueIterationSolution large = solve_discounted(*truncate(*m, 40), {0.9, 40});
-  // The two boxes differ only once a queue reaches 25, which takes at least 25 - q_max slots
-  // (at most one arrival per queue per slot); rewards lie in [0, 1], so the values differ by
-  // at most gamma^(25 - q_max) V_max.
+  // The optimal policy is work-conserving (checked here on the box), so the total number of
+  // jobs follows the chain of total_hits_cap whatever the split. The two boxes differ only once
+  // a queue, hence the total, has reached 25; a path that first does so at slot t changes the
+  // value by at most gamma^t V_max, so |V_25 - V_40| <= V_max sum_t (1 - gamma) gamma^t
+  // P(total hit 25 by t) (summation by parts). That bound is 9e-13 at the origin (the values
+  // differ by 0 there) and 2.3e-5 at (12, 3) (they differ by 4.2e-9), where gamma^(25 - q_max)
+  // V_max said 0.7 and 1.1.
+  for (double x = 0; x < 25; ++x) {
+    for (double y = 0; y < 25; ++y) {
+      if ((x == 0) != (y == 0)) {
+        const std::vector<double> s{x, y};
+        EXPECT_EQ(small.policy[small.index(s)], x > 0 ? 0u : 1u) << x << "," << y;
+      }
+    }
+  }
   for (auto s : std::vector<std::vector<double>>{{0, 0}, {2, 1}, {4, 4}, {12, 3}}) {
-    double bound = std::pow(0.9, 25 - std::max(s[0], s[1])) * 10;
-    EXPECT_LE(std::fabs(small.value(s) - large.value(s)), bound);
+    const std::vector<double> hit = total_hits_cap(static_cast<int>(s[0] + s[1]), 25, 3000);
+    double bound = 0;
+    for (std::size_t t = 0; t < hit.size(); ++t) {
+      bound += 10 * (1 - 0.9) * std::pow(0.9, static_cast<double>(t)) * hit[t];
+    }
+    const double diff = std::fabs(small.value(s) - large.value(s));
+    // Plus what value iteration's own stopping rule leaves (its certified sup-norm bounds).
+    EXPECT_LE(diff, bound + small.error_bound + large.error_bound) << s[0] << "," << s[1];
   }
 }
 
