@@ -18,6 +18,25 @@ option(STABLERL_BUILD_EXAMPLES "Build the programs in examples/" ${PROJECT_IS_TO
 option(STABLERL_INSTALL "Generate the install rules and the CMake package" ${PROJECT_IS_TOP_LEVEL})
 option(STABLERL_FUZZ "Build only the libFuzzer targets in fuzz/ (needs clang)" OFF)
 
+# The Python module builds wherever its Debian packages are (pybind11-dev, python3-dev,
+# python3-numpy, python3-pytest; scripts/install-deps.sh installs them), always against
+# /usr/bin/python3, whose numpy and pytest those are.
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3)
+endif()
+set(PYBIND11_FINDPYTHON ON)
+find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
+find_package(pybind11 CONFIG QUIET)
+set(STABLERL_PYTHON_DEFAULT OFF)
+if(Python3_FOUND AND pybind11_FOUND AND NOT STABLERL_FUZZ)
+  set(STABLERL_PYTHON_DEFAULT ${PROJECT_IS_TOP_LEVEL})
+endif()
+option(STABLERL_PYTHON "Build the Python module stablerl" ${STABLERL_PYTHON_DEFAULT})
+if(STABLERL_PYTHON)
+  # The static libraries end up inside a shared module.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
+
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)
 find_package(fmt CONFIG REQUIRED)
@@ -89,7 +108,7 @@ target_link_libraries(stablerl_planning PUBLIC stablerl_models PRIVATE fmt::fmt
 stablerl_library(stablerl_eval eval
   src/eval/simulate.cpp src/eval/aggregate.cpp src/eval/report.cpp src/eval/stability.cpp
   src/eval/plot.cpp src/eval/run.cpp src/eval/run_folder.cpp src/eval/experiment.cpp
-  src/eval/run_files.cpp)
+  src/eval/run_files.cpp src/eval/env.cpp)
 target_link_libraries(stablerl_eval PUBLIC stablerl_planning nlohmann_json::nlohmann_json
                       PRIVATE fmt::fmt TBB::tbb tomlplusplus::tomlplusplus)
 target_include_directories(stablerl_eval SYSTEM PRIVATE ${BOOST_MATH_INCLUDE_DIR})
@@ -138,6 +157,9 @@ if(STABLERL_BUILD_TESTS)
 endif()
 if(STABLERL_BUILD_EXAMPLES)
   add_subdirectory(examples)
+endif()
+if(STABLERL_PYTHON)
+  add_subdirectory(python)
 endif()
 if(STABLERL_BUILD_BENCH AND NOT STABLERL_SANITIZE)
   find_package(benchmark CONFIG REQUIRED)

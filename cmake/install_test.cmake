@@ -15,4 +15,13 @@ if(NOT out MATCHES "verdict")
   message(FATAL_ERROR "the installed example printed no verdict:\n${out}")
 endif()
 message(STATUS "installed package builds and runs:\n${out}")
+# The Python package, where it was built: importable from the prefix alone.
+file(GLOB site "${WORK}/prefix/lib/python3*/dist-packages")
+if(site)
+  execute_process(COMMAND "${CMAKE_COMMAND}" -E env "PYTHONPATH=${site}" PYTHONDONTWRITEBYTECODE=1
+                          /usr/bin/python3 -c
+                          "import stablerl; m = stablerl.make_model('two_queue'); print(stablerl.__version__, m)"
+                  OUTPUT_VARIABLE py COMMAND_ERROR_IS_FATAL ANY)
+  message(STATUS "installed Python package imports: ${py}")
+endif()
 file(REMOVE_RECURSE "${WORK}")

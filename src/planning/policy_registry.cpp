@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/memory.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/planning/adaptive_policy.hpp"
 #include "stablerl/planning/oracle_registry.hpp"
@@ -54,7 +55,17 @@ ResolvedPolicy PolicyRegistry::resolve(const Model& model, const ComponentSpec& 
 std::unique_ptr<Policy> PolicyRegistry::create(const Model& model, const std::string& spec,
                                                const ParamMap& extra,
                                                const PolicyContext& context) const {
-  return resolve(model, parse_component_spec(spec, "policy"), extra, context).build(model, context);
+  const ResolvedPolicy r = resolve(model, parse_component_spec(spec, "policy"), extra, context);
+  // The guards run before anything is built, here as in the run API.
+  if (r.samples_per_decision > context.budget) {
+    throw Error("budget", format_double(context.budget),
+                fmt::format("at least the {:.3g} samples per decision that policy {} on {} "
+                            "would draw; lower C or H, or raise the budget",
+                            r.samples_per_decision, spec, model.name()));
+  }
+  check_memory("memory", r.memory.shared + r.memory.per_instance, context.memory,
+               "policy " + spec + " on " + model.name());
+  return r.build(model, context);
 }
 
 std::optional<std::string> needs_queueing(const Model& model) {

@@ -74,7 +74,7 @@ class PolicyRegistry {
   /// without the needed capabilities throw stablerl::Error. Builds nothing.
   ResolvedPolicy resolve(const Model& model, const ComponentSpec& spec, const ParamMap& extra = {},
                          const PolicyContext& context = {}, const FieldNamer& namer = {}) const;
-  /// resolve() then build().
+  /// resolve(), the cost and memory guards (context.budget, context.memory), then build().
   std::unique_ptr<Policy> create(const Model& model, const std::string& spec,
                                  const ParamMap& extra = {},
                                  const PolicyContext& context = {}) const;
