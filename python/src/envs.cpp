@@ -8,6 +8,7 @@
 #include "bindings.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/env.hpp"
+#include "stablerl/models/queueing.hpp"
 
 namespace stablerl::py {
 namespace {
@@ -98,8 +99,16 @@ void bind_envs(pyb::module_& m) {
                            "an action in [0, " + std::to_string(e.model->num_actions()) + ")");
              }
              const double reward = e.env.step(static_cast<std::size_t>(action));
-             return pyb::make_tuple(state_array(*e.model, e.env.state()), reward,
-                                    e.env.truncated());
+             // The class each server worked on (-1: idle), for queueing models.
+             pyb::tuple served;
+             if (const QueueingModel* q = e.model->queueing()) {
+               served = pyb::tuple(q->num_servers());
+               for (std::size_t s = 0; s < q->num_servers(); ++s) {
+                 served[s] = q->served_class(static_cast<std::size_t>(action), s);
+               }
+             }
+             return pyb::make_tuple(state_array(*e.model, e.env.state()), reward, e.env.truncated(),
+                                    served);
            })
       .def_property_readonly("t", [](const EnvCore& e) { return e.env.t(); });
 

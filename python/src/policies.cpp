@@ -10,6 +10,7 @@
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/memory.hpp"
 #include "stablerl/models/queueing.hpp"
+#include "stablerl/models/registry.hpp"
 #include "stablerl/planning/oracle_registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
 #include "stablerl/planning/value_iteration.hpp"
@@ -50,6 +51,14 @@ class CallablePolicy final : public Policy {
   std::shared_ptr<pyb::object> fn_;
   std::string name_;
 };
+
+// A Model object, or a model spec string ("two_queue(lambda=[0.7,0.155])").
+ModelPtr as_model(const pyb::object& x) {
+  if (pyb::isinstance<pyb::str>(x)) {
+    return ModelPtr(builtin_models().create(parse_component_spec(x.cast<std::string>(), "model")));
+  }
+  return x.cast<ModelPtr>();
+}
 
 pyb::dict params_dict(const ParamMap& m) {
   pyb::dict out;
@@ -107,7 +116,9 @@ void bind_policies(pyb::module_& m) {
 
   m.def(
       "make_policy",
-      [](const ModelPtr& model, const pyb::object& spec, const pyb::object& params, double budget) {
+      [](const pyb::object& model_or_name, const pyb::object& spec, const pyb::object& params,
+         double budget) {
+        const ModelPtr model = as_model(model_or_name);
         if (PyCallable_Check(spec.ptr()) && !pyb::isinstance<pyb::str>(spec)) {
           const std::string name = pyb::hasattr(spec, "__name__")
                                        ? std::string(pyb::str(spec.attr("__name__")))
@@ -154,7 +165,8 @@ void bind_policies(pyb::module_& m) {
           "distinct_states, nodes}.");
   m.def(
       "make_oracle",
-      [](const ModelPtr& model, const std::string& spec, const pyb::object& params) {
+      [](const pyb::object& model_or_name, const std::string& spec, const pyb::object& params) {
+        const ModelPtr model = as_model(model_or_name);
         ComponentSpec c = parse_component_spec(spec, "oracle");
         for (const auto& [k, v] : to_param_map(params, "params")) c.params[k] = v;
         return OracleHandle{model, std::shared_ptr<Oracle>(builtin_oracles().create(*model, c))};
@@ -164,7 +176,8 @@ void bind_policies(pyb::module_& m) {
 
   m.def(
       "solve",
-      [](const ModelPtr& model, std::int64_t cap, double gamma, bool average) {
+      [](const pyb::object& model_or_name, std::int64_t cap, double gamma, bool average) {
+        const ModelPtr model = as_model(model_or_name);
         auto box = truncate(*model, cap);
         ValueIterationSolution sol;
         {

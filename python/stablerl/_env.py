@@ -56,7 +56,8 @@ class Env(_EnvBase):
 
     ``reset(seed=None, options=None) -> (obs, info)``; ``options={"init": [...]}`` starts from a
     given state. ``step(action) -> (obs, reward, terminated, truncated, info)``; observations are
-    int64 queue lengths (float64 for continuous models); ``info`` holds the step ``t``.
+    int64 queue lengths (float64 for continuous models); ``info`` holds the step ``t`` and, for
+    queueing models, ``served``: the class (0-based) each server worked on, -1 when idle.
     """
 
     metadata = {"render_modes": []}
@@ -78,8 +79,8 @@ class Env(_EnvBase):
         return obs, {"t": 0}
 
     def step(self, action):
-        obs, reward, truncated = self._core.step(int(action))
-        return obs, reward, False, truncated, {"t": self._core.t}
+        obs, reward, truncated, served = self._core.step(int(action))
+        return obs, reward, False, truncated, {"t": self._core.t, "served": served}
 
     def close(self):
         pass

@@ -18,6 +18,7 @@ def test_env_follows_the_gymnasium_protocol():
     assert env.action_space.contains(env.action_space.sample())
     for t in range(3):
         obs, reward, terminated, truncated, info = env.step(0)
+        assert info["served"] == (0,) and info["t"] == t + 1
         assert terminated is False
         assert truncated == (t == 2)
         assert 0 < reward <= 1

@@ -23,6 +23,13 @@ def test_policies_by_name_spec_and_params():
         stablerl.make_policy(stablerl.make_model("random_walk"), "cmu")  # a capability
 
 
+def test_a_model_may_be_named_where_an_object_is_taken():
+    p = stablerl.make_policy("two_queue(lambda=[0.7,0.155])", "cmu")
+    assert p.model.params["lambda"] == "0.7,0.155"
+    assert stablerl.solve("two_queue", 5)["value"].shape == (6, 6)
+    assert stablerl.make_oracle("lu_kumar", "vanilla").kind == "vanilla"
+
+
 def test_oracles_show_what_the_planner_sees():
     m = stablerl.make_model("two_queue", params={"reward": "linear"})
     o = stablerl.make_oracle(m, "grid", params={"C": 20, "H": 6})
