@@ -108,7 +108,8 @@ target_link_libraries(stablerl_planning PUBLIC stablerl_models PRIVATE fmt::fmt
 stablerl_library(stablerl_eval eval
   src/eval/simulate.cpp src/eval/aggregate.cpp src/eval/report.cpp src/eval/stability.cpp
   src/eval/plot.cpp src/eval/run.cpp src/eval/run_folder.cpp src/eval/experiment.cpp
-  src/eval/run_files.cpp src/eval/env.cpp)
+  src/eval/run_files.cpp src/eval/env.cpp src/eval/settings.cpp src/eval/sweep.cpp
+  src/eval/sweep_merge.cpp)
 target_link_libraries(stablerl_eval PUBLIC stablerl_planning nlohmann_json::nlohmann_json
                       PRIVATE fmt::fmt TBB::tbb tomlplusplus::tomlplusplus)
 target_include_directories(stablerl_eval SYSTEM PRIVATE ${BOOST_MATH_INCLUDE_DIR})
@@ -126,7 +127,18 @@ target_link_libraries(stablerl_bench_kernels PUBLIC stablerl_eval PRIVATE fmt::f
 
 add_executable(stablerl apps/cli/main.cpp apps/cli/cli_common.cpp apps/cli/cmd_run.cpp
   apps/cli/cmd_theory.cpp apps/cli/cmd_bench.cpp apps/cli/cmd_plot.cpp
-  apps/cli/cmd_experiment.cpp apps/cli/cmd_network.cpp apps/cli/cmd_list.cpp)
+  apps/cli/cmd_experiment.cpp apps/cli/cmd_network.cpp apps/cli/cmd_list.cpp
+  apps/cli/cmd_sweep.cpp)
+# Sweeps across MPI ranks where OpenMPI is installed (libopenmpi-dev); without it sweeps run in
+# one process and `mpirun stablerl sweep` is refused.
+find_package(MPI COMPONENTS CXX QUIET)
+option(STABLERL_MPI "Distribute sweeps over MPI ranks" ${MPI_CXX_FOUND})
+if(STABLERL_MPI)
+  target_sources(stablerl PRIVATE apps/cli/cell_source_mpi.cpp)
+  target_link_libraries(stablerl PRIVATE MPI::MPI_CXX)
+else()
+  target_sources(stablerl PRIVATE apps/cli/cell_source_local.cpp)
+endif()
 stablerl_warnings(stablerl)
 target_link_libraries(stablerl PRIVATE stablerl_eval stablerl_bench_kernels CLI11::CLI11 fmt::fmt
                       tomlplusplus::tomlplusplus)

@@ -9,6 +9,7 @@ packages=(
   libpcg-cpp-dev libboost-math-dev gnuplot-nox
   clang libclang-rt-14-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
+  libopenmpi-dev openmpi-bin
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -20,11 +20,17 @@ gtest_discover_tests(stablerl_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "*Slow.*"
                      PROPERTIES LABELS slow)
 
 # The command itself: exit codes, error messages and files, by running build/stablerl.
-add_executable(stablerl_cli_tests cli/test_cli.cpp)
+add_executable(stablerl_cli_tests cli/test_cli.cpp cli/test_sweep.cpp)
 target_link_libraries(stablerl_cli_tests PRIVATE stablerl_eval GTest::gtest GTest::gtest_main)
-target_compile_definitions(stablerl_cli_tests PRIVATE STABLERL_BIN="$<TARGET_FILE:stablerl>")
+target_compile_definitions(stablerl_cli_tests PRIVATE STABLERL_BIN="$<TARGET_FILE:stablerl>"
+                           STABLERL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(STABLERL_MPI AND MPIEXEC_EXECUTABLE)
+  target_compile_definitions(stablerl_cli_tests PRIVATE STABLERL_MPIRUN="${MPIEXEC_EXECUTABLE}")
+endif()
 add_dependencies(stablerl_cli_tests stablerl)
-gtest_discover_tests(stablerl_cli_tests DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(stablerl_cli_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-*Slow.*")
+gtest_discover_tests(stablerl_cli_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "*Slow.*"
+                     PROPERTIES LABELS slow)
 
 # The installed package works from outside the tree: install, find_package, build, run.
 if(STABLERL_INSTALL)

@@ -63,5 +63,6 @@ Runner add_experiment_command(CLI::App& app);
 Runner add_network_command(CLI::App& app);
 Runner add_solve_command(CLI::App& app);
 Runner add_list_command(CLI::App& app);
+Runner add_sweep_command(CLI::App& app);
 
 }  // namespace stablerl::cli

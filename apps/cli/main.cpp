@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   Runner network = add_network_command(app);
   Runner solve = add_solve_command(app);
   Runner list = add_list_command(app);
+  Runner sweep = add_sweep_command(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -53,6 +54,7 @@ int main(int argc, char** argv) {
     if (app.got_subcommand("network")) return network();
     if (app.got_subcommand("solve")) return solve();
     if (app.got_subcommand("list")) return list();
+    if (app.got_subcommand("sweep")) return sweep();
   } catch (const stablerl::Error& e) {
     std::cerr << "error: " << e.what() << "\n";
     return 2;

@@ -7,169 +7,20 @@
 #include <map>
 #include <set>
 
+#include "settings.hpp"
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/run_folder.hpp"
+#include "stablerl/eval/sweep.hpp"
 #include "stablerl/models/registry.hpp"
 
 namespace stablerl {
 namespace fs = std::filesystem;
+using detail::Classified;
+using detail::Settings;
+using detail::where;
 
 namespace {
-
-// A key's text value and where it was written.
-struct Setting {
-  std::string value;
-  std::int64_t line = 0;
-  bool from_defaults = false;
-};
-using Settings = std::map<std::string, Setting>;
-
-std::string where(const fs::path& file, std::int64_t line) {
-  return fmt::format("{}:{}", file.string(), line);
-}
-
-std::string normalised(std::string key) {
-  for (char& c : key) c = c == '-' ? '_' : c;
-  return key;
-}
-
-std::string value_text(const fs::path& file, const std::string& key, const toml::node& v) {
-  if (auto s = v.as_string()) return s->get();
-  if (auto i = v.as_integer()) return std::to_string(i->get());
-  if (auto f = v.as_floating_point()) return format_double(f->get());
-  if (auto b = v.as_boolean()) return b->get() ? "true" : "false";
-  if (auto arr = v.as_array()) {
-    std::string out;
-    for (std::size_t k = 0; k < arr->size(); ++k) {
-      const toml::node& item = *arr->get(k);
-      if (item.is_array() || item.is_table()) break;
-      out += (k ? "," : "") + value_text(file, key, item);
-      if (k + 1 == arr->size()) return out;
-    }
-  }
-  throw Error(
-      fmt::format("{}: key '{}' has a value of an unsupported type (allowed: string, "
-                  "number, boolean, or an array of them)",
-                  where(file, v.source().begin.line), key));
-}
-
-// `set`: model parameters as "key=value" strings, kept one per line.
-std::string set_text(const fs::path& file, const toml::node& v) {
-  std::vector<std::string> items;
-  if (auto s = v.as_string()) items.push_back(s->get());
-  if (auto arr = v.as_array()) {
-    for (const auto& item : *arr) {
-      // A non-string entry fails the check below as an item without '='.
-      items.push_back(item.is_string() ? item.as_string()->get() : std::string());
-    }
-  }
-  if (items.empty()) items.push_back("");
-  for (const auto& kv : items) {
-    const auto eq = kv.find('=');
-    if (eq == std::string::npos || eq == 0 || kv.find('\n') != std::string::npos) {
-      throw Error(fmt::format("{}: 'set' takes \"key=value\" strings, e.g. set = [\"p=0.8\"]",
-                              where(file, v.source().begin.line)));
-    }
-  }
-  return fmt::format("{}", fmt::join(items, "\n"));
-}
-
-void read_settings(const fs::path& file, const toml::table& table, bool defaults, Settings& out,
-                   const std::string& context) {
-  for (const auto& [k, v] : table) {
-    const std::string key(k.str());
-    const std::int64_t line = v.source().begin.line;
-    if (key == "name" && !defaults) continue;
-    if (key == "out" || key == "quiet") {
-      throw Error(
-          fmt::format("{}: key '{}' in {} is set by the experiment (use the top-level "
-                      "'out')",
-                      where(file, line), key, context));
-    }
-    out[normalised(key)] = {key == "set" ? set_text(file, v) : value_text(file, key, v), line,
-                            defaults};
-  }
-}
-
-struct Classified {
-  RunSpec spec;
-  std::set<std::string> used;  // keys some component took
-  std::map<std::string, std::int64_t> lines;
-  bool plot = false;
-};
-
-// Sorts each key to the run, the model or the policy; a key nothing takes is an error for a
-// [[run]] key and a note for a [defaults] key (checked over all runs afterwards).
-Classified classify(const fs::path& file, const std::string& run_name, const Settings& settings) {
-  Classified c;
-  auto text = [&](const char* key, const std::string& fallback) {
-    auto it = settings.find(key);
-    if (it == settings.end()) return fallback;
-    c.used.insert(key);
-    return it->second.value;
-  };
-  c.spec.model = text("model", "two_queue");
-  c.spec.policy = text("policy", "sparse-sampling");
-  const ComponentSpec model = parse_component_spec(c.spec.model, "model");
-  const ComponentSpec policy = parse_component_spec(c.spec.policy, "policy");
-  const ParamSchema& model_params = builtin_models().entry(model.name).params;
-  const ParamSchema& policy_params = builtin_policies().entry(policy.name).params;
-  ParamMap run_params;
-  for (const auto& [key, s] : settings) {
-    c.lines[key] = s.line;
-    if (key == "model" || key == "policy") continue;
-    if (key == "plot") {
-      c.plot = s.value == "true";
-      c.used.insert(key);
-      continue;
-    }
-    if (key == "set") {
-      std::size_t start = 0;
-      while (start <= s.value.size()) {
-        const std::size_t end = std::min(s.value.find('\n', start), s.value.size());
-        const std::string kv = s.value.substr(start, end - start);
-        const auto eq = kv.find('=');
-        c.spec.model_params[normalised(kv.substr(0, eq))] = kv.substr(eq + 1);
-        start = end + 1;
-      }
-      c.used.insert(key);
-      continue;
-    }
-    bool taken = false;
-    if (run_schema().find(key)) {
-      run_params[key] = s.value;
-      taken = true;
-    }
-    if (model_params.find(key)) {
-      c.spec.model_params[key] = s.value;
-      taken = true;
-    }
-    if (policy_params.find(key)) {
-      c.spec.policy_params[key] = s.value;
-      taken = true;
-    }
-    if (taken) {
-      c.used.insert(key);
-    } else if (!s.from_defaults) {
-      throw Error(fmt::format(
-          "{}: unknown key '{}' in run '{}'; allowed: model, policy, plot, set, {}, the "
-          "parameters of model {} ({}) and of policy {} ({})",
-          where(file, s.line), key, run_name, fmt::join(run_schema().names(), ", "), model.name,
-          fmt::join(model_params.names(), ", "), policy.name,
-          policy_params.names().empty()
-              ? "none"
-              : fmt::format("{}", fmt::join(policy_params.names(), ", "))));
-    }
-  }
-  const FieldNamer namer = [&](std::string_view key) {
-    auto it = c.lines.find(std::string(key));
-    const std::string at = it == c.lines.end() ? file.string() : where(file, it->second);
-    return fmt::format("{}: run '{}': {}", at, run_name, key);
-  };
-  apply_run_params(c.spec, run_params, namer);
-  return c;
-}
 
 bool valid_run_name(const std::string& name) {
   if (name.empty() || name == "." || name == ".." || name == "summary.md" ||
@@ -203,7 +54,10 @@ std::string equivalent_command(const RunSpec& spec) {
   if (spec.budget != defaults.budget) add("budget", format_double(spec.budget));
   if (spec.delta) add("delta", format_double(*spec.delta));
   std::string out;
-  for (const auto& a : args) out += (out.empty() ? "" : " ") + quote_argument(a);
+  for (const auto& a : args) {
+    if (!out.empty()) out += ' ';
+    out += quote_argument(a);
+  }
   return out;
 }
 
@@ -244,7 +98,7 @@ Experiment load_experiment(const fs::path& file, const std::string& out_override
     } else if (key == "defaults") {
       if (!v.is_table())
         throw Error(fmt::format("{}: 'defaults' must be a table", where(file, line)));
-      read_settings(file, *v.as_table(), true, defaults, "[defaults]");
+      detail::read_settings(file, *v.as_table(), true, defaults, "[defaults]");
     } else if (key == "run") {
       runs = v.as_array();
       if (!runs || !runs->is_array_of_tables()) {
@@ -279,10 +133,10 @@ Experiment load_experiment(const fs::path& file, const std::string& out_override
       }
     }
     Settings settings = defaults;
-    read_settings(file, t, false, settings, "run '" + *name + "'");
+    detail::read_settings(file, t, false, settings, "run '" + *name + "'");
     Classified c = [&] {
       try {
-        return classify(file, *name, settings);
+        return detail::classify(file, *name, settings);
       } catch (const Error& e) {
         if (std::string(e.what()).rfind(file.string(), 0) == 0) throw;
         throw Error(fmt::format("{}: run '{}': {}", where(file, line), *name, e.what()));
@@ -324,10 +178,12 @@ std::string run_experiment(const Experiment& ex, const RunControl& control,
   std::string csv = "run,policy,mean_l1,se_l1,max_l1,samples_per_decision,final_delta,verdict\n";
   for (const auto& r : ex.runs) {
     if (hooks.before) hooks.before(r);
-    RunResult result = run(r.spec, control);
-    RunFolderOptions options;
-    options.plot = ex.plot && !result.simulation.interrupted;
-    write_run_folder(ex.out / r.name, result, options);
+    // The sweep engine's cell runner: an experiment is a list of named cells.
+    const CellOutcome outcome = run_into_folder(r.spec, ex.out / r.name, {}, ex.plot, control);
+    if (outcome.state == CellState::kFailed) {
+      throw Error(fmt::format("run '{}' failed: {}", r.name, outcome.error));
+    }
+    const RunResult& result = *outcome.result;
     if (hooks.after) hooks.after(r, result);
     const Aggregate& a = result.aggregate;
     std::string delta = "-";

@@ -81,10 +81,19 @@ Series read_trajectory(const fs::path& p, std::size_t max_paths) {
   return s;
 }
 
+std::string header(const PlotOptions& o, const std::string& png, const std::string& title) {
+  return fmt::format(
+      "set terminal pngcairo size {},{} enhanced font 'sans,10'\n"
+      "set output '{}'\nset title \"{}\" noenhanced\nset grid\nset key top left box opaque\n",
+      o.width, o.height, png, clean(title));
+}
+
+}  // namespace
+
 // Runs gnuplot on `script` inside `folder` (the scripts name their files relative to it, so they
 // stay valid wherever the folder moves). No shell: gnuplot is started with an argv vector, so a
 // folder name is only ever data.
-void render(const fs::path& folder, const std::string& script) {
+void render_gnuplot(const fs::path& folder, const std::string& script) {
   int out[2];
   if (::pipe(out) != 0) throw Error("plot: cannot create a pipe for gnuplot");
   posix_spawn_file_actions_t actions;
@@ -123,15 +132,6 @@ void render(const fs::path& folder, const std::string& script) {
     throw Error("plot: gnuplot failed on " + (folder / script).string() + ": " + text);
   }
 }
-
-std::string header(const PlotOptions& o, const std::string& png, const std::string& title) {
-  return fmt::format(
-      "set terminal pngcairo size {},{} enhanced font 'sans,10'\n"
-      "set output '{}'\nset title \"{}\" noenhanced\nset grid\nset key top left box opaque\n",
-      o.width, o.height, png, clean(title));
-}
-
-}  // namespace
 
 std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
   o.validate();
@@ -182,7 +182,7 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
     }
     gp += "\n";
     write_file_atomic(plots / "queues.gp", gp);
-    render(plots, "queues.gp");
+    render_gnuplot(plots, "queues.gp");
     out.push_back(plots / "queues.png");
   }
   if (!s.delta.empty()) {
@@ -199,7 +199,7 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
         "||s_t|| >= ln^2 t)' noenhanced\n",
         "delta.dat");
     write_file_atomic(plots / "delta.gp", gp);
-    render(plots, "delta.gp");
+    render_gnuplot(plots, "delta.gp");
     out.push_back(plots / "delta.png");
   }
   if (fs::exists(dir / "diagnostics.json")) {
@@ -228,7 +228,7 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
           "with 95% CI across replications'\n",
           "tail.dat");
       write_file_atomic(plots / "tail.gp", gp);
-      render(plots, "tail.gp");
+      render_gnuplot(plots, "tail.gp");
       out.push_back(plots / "tail.png");
     }
     std::string drift;
@@ -250,7 +250,7 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
           "+- 1 standard error'\n",
           "drift.dat");
       write_file_atomic(plots / "drift.gp", gp);
-      render(plots, "drift.gp");
+      render_gnuplot(plots, "drift.gp");
       out.push_back(plots / "drift.png");
     }
   }

@@ -8,6 +8,7 @@
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/memory.hpp"
+#include "stablerl/core/version.hpp"
 #include "stablerl/eval/report.hpp"
 #include "stablerl/models/registry.hpp"
 
@@ -183,6 +184,24 @@ TheoryFigures theory_figures(const Model& model, const Policy& policy, const Res
 
 void validate_run(const RunSpec& spec, const FieldNamer& namer) {
   resolve_parts(spec, namer);
+}
+
+RunEstimate estimate_run(const RunSpec& spec, const FieldNamer& namer) {
+  const Parts parts = resolve_parts(spec, namer);
+  RunEstimate e;
+  e.samples_per_decision = parts.policy.samples_per_decision;
+  e.memory_bytes = parts.memory_bytes;
+  const SimulationConfig& c = spec.simulation;
+  e.decisions = static_cast<double>(c.steps) * static_cast<double>(c.reps);
+  // threads is left out: results do not depend on it.
+  e.fingerprint = fmt::format(
+      "stablerl {}\nmodel {}\npolicy {}\nsteps {} reps {} seed {} every {} levels {}\n"
+      "initial {}\nbudget {} delta {}\n",
+      version(), format_component_spec(parts.model->name(), parts.model->params()),
+      format_component_spec(parts.policy.entry->name, parts.policy.params.texts()), c.steps, c.reps,
+      c.seed, c.every, format_double_list(c.levels), format_double_list(c.initial_state),
+      format_double(spec.budget), spec.delta ? format_double(*spec.delta) : std::string("-"));
+  return e;
 }
 
 RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer) {

@@ -24,7 +24,7 @@ namespace {
 // The entries a run folder may hold; anything else means the folder is not ours to replace.
 bool is_run_entry(const fs::path& name) {
   static const std::set<std::string> known{"summary.json", "trajectory.csv", "diagnostics.json",
-                                           "plots"};
+                                           "plots", "cell.json"};
   return known.count(name.string()) > 0;
 }
 

@@ -2,6 +2,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/network.hpp"
 #include "stablerl/models/random_walk.hpp"
@@ -36,6 +39,20 @@ SingleServerParams single_server_params(const Params& m) {
   p.slot_order = parse_slot_order("slot_order", m.text("slot_order"));
   p.init = m.list_or("init", {});
   p.buffer = m.integer("buffer");
+  if (m.has("load")) {
+    // Scale lambda so that sum_k lambda_k / mu_k is the given load.
+    double rho = 0;
+    for (std::size_t k = 0; k < p.lambda.size() && k < p.mu.size(); ++k)
+      rho += p.lambda[k] / p.mu[k];
+    const double f = m.real("load") / rho;
+    for (double& l : p.lambda) {
+      l *= f;
+      if (l > 1) {
+        throw Error("load", m.texts().at("load"),
+                    "a load whose arrival probabilities stay at most 1 per slot");
+      }
+    }
+  }
   return p;
 }
 
@@ -59,6 +76,30 @@ void register_single_server(ModelRegistry& registry) {
                 }});
 }
 
+// Multiplies every external arrival rate by one factor so that the largest station load is
+// `load`. Classes several servers share are not in the station loads (traffic_equations).
+void scale_to_load(NetworkSpec& spec, double load) {
+  const TrafficReport t = traffic_equations(spec);
+  double top = 0;
+  for (double l : t.load) top = std::max(top, l);
+  if (!(top > 0)) {
+    throw Error("load", format_double(load),
+                "no load target for this network: no station has dedicated classes with work");
+  }
+  const double f = load / top;
+  for (auto& c : spec.classes) c.lambda *= f;
+  if (spec.time == TimeModel::kSlotted) {
+    for (const auto& c : spec.classes) {
+      if (c.lambda > 1) {
+        throw Error("load", format_double(load),
+                    fmt::format("a load whose arrival probabilities stay at most 1 per slot (class "
+                                "{} would need {})",
+                                c.name, format_double(c.lambda)));
+      }
+    }
+  }
+}
+
 void register_networks(ModelRegistry& registry) {
   // "network" loads any spec (a built-in name or a TOML file); every built-in whose name no
   // dedicated model has taken is also registered under its own name.
@@ -69,6 +110,7 @@ void register_networks(ModelRegistry& registry) {
       }
       NetworkSpec spec = load_network(registry_name == "network" ? m.text("spec") : registry_name);
       if (m.has("reward")) spec.reward = parse_reward_kind("reward", m.text("reward"));
+      if (m.has("load")) scale_to_load(spec, m.real("load"));
       if (m.has("init")) {
         const std::vector<double>& init = m.list("init");
         if (init.size() != spec.num_classes()) {
@@ -87,7 +129,12 @@ void register_networks(ModelRegistry& registry) {
     };
   };
   const ParamSchema network_params{
-      reward_param(""), init_param(true, "(jobs per class; default: the spec's)"), buffer_param()};
+      reward_param(""), init_param(true, "(jobs per class; default: the spec's)"), buffer_param(),
+      ParamDef("load", ParamType::kDouble)
+          .derived()
+          .range(0, INFINITY, true, true)
+          .doc("scale every arrival rate so that the largest station load (traffic equations) "
+               "is this (default: the spec's rates)")};
   ParamSchema any_params{ParamDef("spec", ParamType::kString)
                              .derived()
                              .doc("a built-in network name or a TOML file path (required)")};

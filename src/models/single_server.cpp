@@ -33,7 +33,12 @@ ParamSchema SingleServer::schema(const SingleServerParams& d) {
           reward_param(to_string(d.reward)),
           slot_order_param(),
           init_param(true, "(queue lengths; default all 0)"),
-          buffer_param()};
+          buffer_param(),
+          ParamDef("load", ParamType::kDouble)
+              .derived()
+              .range(0, INFINITY, true, true)
+              .doc("scale lambda so that sum_k lambda_k / mu_k is this (default: lambda as "
+                   "given)")};
 }
 
 SingleServer::SingleServer(SingleServerParams p, std::string registry_name)

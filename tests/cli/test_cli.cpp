@@ -15,81 +15,11 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_harness.hpp"
+
 namespace {
 
-struct Outcome {
-  int status;
-  std::string output;  // stdout and stderr together
-};
-
-// Splits a command line into words the way a shell would for these tests' needs: blanks
-// separate words, single quotes group (and '' is an empty word). The command then starts with an
-// argv vector and no shell, as stablerl starts its own helpers.
-std::vector<std::string> words(const std::string& line) {
-  std::vector<std::string> out;
-  std::string cur;
-  bool in_word = false, quoted = false;
-  for (char c : line) {
-    if (quoted) {
-      if (c == '\'') {
-        quoted = false;
-      } else {
-        cur += c;
-      }
-    } else if (c == '\'') {
-      quoted = in_word = true;
-    } else if (c == ' ') {
-      if (in_word) out.push_back(cur);
-      cur.clear();
-      in_word = false;
-    } else {
-      cur += c;
-      in_word = true;
-    }
-  }
-  if (in_word) out.push_back(cur);
-  return out;
-}
-
-Outcome run_argv(const std::vector<std::string>& args, const char* cwd = nullptr) {
-  std::vector<std::string> all{STABLERL_BIN};
-  all.insert(all.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (auto& a : all) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  int fds[2];
-  if (::pipe(fds) != 0) return {-1, "pipe failed"};
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  if (cwd) posix_spawn_file_actions_addchdir_np(&actions, cwd);
-  posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
-  posix_spawn_file_actions_adddup2(&actions, fds[1], STDERR_FILENO);
-  posix_spawn_file_actions_addclose(&actions, fds[0]);
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, STABLERL_BIN, &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  ::close(fds[1]);
-  std::string out;
-  std::array<char, 4096> buf{};
-  for (ssize_t n; (n = ::read(fds[0], buf.data(), buf.size())) > 0;) {
-    out.append(buf.data(), static_cast<std::size_t>(n));
-  }
-  ::close(fds[0]);
-  if (rc != 0) return {-1, "spawn failed"};
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
-
-Outcome run(const std::string& args) {
-  return run_argv(words(args));
-}
-
-std::filesystem::path fresh_dir(const std::string& name) {
-  auto dir = std::filesystem::temp_directory_path() / name;
-  std::filesystem::remove_all(dir);
-  return dir;
-}
+using namespace stablerl::testing;
 
 TEST(Cli, RunWritesSummaryAndTrajectory) {
   auto dir = fresh_dir("stablerl_cli_run");
@@ -269,12 +199,6 @@ TEST(Cli, PlotWritesPngsOfTheRequestedSize) {
   std::filesystem::remove_all(dir);
 }
 
-std::filesystem::path write_file(const std::string& name, const std::string& text) {
-  auto p = std::filesystem::temp_directory_path() / name;
-  std::ofstream(p) << text;
-  return p;
-}
-
 TEST(Cli, ExperimentRunsEveryRunAndTabulatesThem) {
   auto dir = fresh_dir("stablerl_cli_experiment");
   auto file = write_file("stablerl_exp_ok.toml",
@@ -398,58 +322,6 @@ TEST(Cli, HelpAndVersionExitZero) {
   EXPECT_EQ(run("run --help").status, 0);
   EXPECT_EQ(run("--version").status, 0);
   EXPECT_EQ(run("").status, 2);
-}
-
-// A stablerl process running in the background, for the signal tests.
-struct Background {
-  pid_t pid = 0;
-  int out = -1;
-  std::string read_all() {
-    std::string text;
-    std::array<char, 4096> buf{};
-    for (ssize_t n; (n = ::read(out, buf.data(), buf.size())) > 0;) {
-      text.append(buf.data(), static_cast<std::size_t>(n));
-    }
-    ::close(out);
-    return text;
-  }
-  int wait() {
-    int status = 0;
-    ::waitpid(pid, &status, 0);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-};
-
-Background start(const std::string& args) {
-  std::vector<std::string> all{STABLERL_BIN};
-  for (auto& w : words(args)) all.push_back(w);
-  std::vector<char*> argv;
-  for (auto& a : all) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  int fds[2];
-  EXPECT_EQ(::pipe(fds), 0);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
-  posix_spawn_file_actions_adddup2(&actions, fds[1], STDERR_FILENO);
-  posix_spawn_file_actions_addclose(&actions, fds[0]);
-  Background b;
-  EXPECT_EQ(posix_spawn(&b.pid, STABLERL_BIN, &actions, nullptr, argv.data(), environ), 0);
-  posix_spawn_file_actions_destroy(&actions);
-  ::close(fds[1]);
-  b.out = fds[0];
-  return b;
-}
-
-// Waits until `path` exists (the run has started), at most ~20 s.
-bool wait_for(const std::filesystem::path& path) {
-  for (int i = 0; i < 400 && !std::filesystem::exists(path); ++i) ::usleep(50000);
-  return std::filesystem::exists(path);
-}
-
-nlohmann::json read_summary(const std::filesystem::path& dir) {
-  std::ifstream in(dir / "summary.json");
-  return nlohmann::json::parse(in);
 }
 
 TEST(Cli, SigintAndSigtermWritePartialResultsAndExitWith128PlusTheSignal) {

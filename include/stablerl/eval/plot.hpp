@@ -5,6 +5,7 @@
 // so a figure can be restyled without rerunning the simulation.
 
 #include <filesystem>
+#include <string>
 #include <vector>
 
 namespace stablerl {
@@ -14,6 +15,10 @@ struct PlotOptions {
   int height = 560;  ///< pixels, in [150, 4000]
   void validate() const;
 };
+
+/// Runs gnuplot on the script `script` (a file name inside `folder`) with `folder` as its
+/// working directory, without a shell; throws stablerl::Error with gnuplot's output on failure.
+void render_gnuplot(const std::filesystem::path& folder, const std::string& script);
 
 /// Renders every plot the folder's files allow; returns the PNG paths. Throws stablerl::Error
 /// when the folder lacks summary.json or trajectory.csv, or gnuplot is missing or fails.

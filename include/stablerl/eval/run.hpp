@@ -97,6 +97,19 @@ RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer = {});
 /// The checks of prepare_run without building the policy (value iteration, say, would solve
 /// its box): what an experiment runs on every spec before the first run starts.
 void validate_run(const RunSpec& spec, const FieldNamer& namer = {});
+/// What validate_run learns about a run without simulating it.
+struct RunEstimate {
+  double samples_per_decision = 0;  ///< the cost guard's estimate
+  double memory_bytes = 0;          ///< the memory guard's estimate
+  double decisions = 0;             ///< steps x reps
+  /// Every value that determines the results, canonical (model and policy with all their
+  /// resolved parameters, the run's steps, reps, seed, every, levels, budget and delta, and
+  /// the version), so that equal texts mean equal results: sweeps key cells by its hash.
+  std::string fingerprint;
+};
+/// validate_run, returning the estimates and the fingerprint.
+RunEstimate estimate_run(const RunSpec& spec, const FieldNamer& namer = {});
+
 /// Simulates a prepared run and fills simulation, aggregate and stability.
 void simulate_run(RunResult& run, const RunControl& control = {});
 /// prepare_run then simulate_run.

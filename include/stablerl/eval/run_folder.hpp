@@ -6,7 +6,9 @@
 // nothing but a run's files, so a mistyped --out cannot wipe unrelated data.
 
 #include <filesystem>
+#include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "stablerl/eval/plot.hpp"
@@ -17,6 +19,8 @@ namespace stablerl {
 struct RunFolderOptions {
   bool plot = false;  ///< render the PNG plots into plots/ (gnuplot)
   PlotOptions plot_options;
+  /// Further files written into the folder with the run's (name, content): a sweep's cell.json.
+  std::vector<std::pair<std::string, std::string>> extras;
 };
 
 /// Throws stablerl::Error naming `field` unless a run could later be written to `dir`: it does
