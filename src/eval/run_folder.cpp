@@ -126,6 +126,13 @@ std::vector<fs::path> write_run_folder(const fs::path& dir, const RunResult& run
                         diagnostics_json(*run.stability).dump(2) + "\n");  // numbers only
       written.push_back(dir / "diagnostics.json");
     }
+    for (const auto& [name, content] : options.extras) {
+      if (!is_run_entry(name) || name.find('/') != std::string::npos) {
+        throw Error("internal: a run folder cannot hold '" + name + "'");
+      }
+      write_file_atomic(tmp / name, content);
+      written.push_back(dir / name);
+    }
     // Paths and commands are bytes, not always UTF-8: invalid sequences become U+FFFD instead
     // of failing the write after the whole run.
     write_file_atomic(

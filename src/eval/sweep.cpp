@@ -56,12 +56,6 @@ std::vector<Axis> read_axes(const fs::path& file, const toml::table& table) {
       throw Error(fmt::format("{}: '{}' cannot be an axis", where(file, a.line), a.key));
     }
     for (const auto& item : *arr) a.values.push_back(detail::value_text(file, a.key, item));
-    std::set<std::string> seen;
-    for (const auto& x : a.values) {
-      if (!seen.insert(x).second) {
-        throw Error(fmt::format("{}: axis '{}' lists '{}' twice", where(file, a.line), a.key, x));
-      }
-    }
     axes.push_back(std::move(a));
   }
   return axes;
@@ -110,6 +104,18 @@ std::vector<std::vector<std::size_t>> dimensions(const fs::path& file,
     if (!zipped[i]) all.push_back({i});
   }
   all.insert(all.end(), dims.begin(), dims.end());
+  // A value (a tuple of values, for a zip group) listed twice would give the same cells twice.
+  for (const auto& dim : all) {
+    std::set<std::vector<std::string>> seen;
+    for (std::size_t i = 0; i < axes[dim[0]].values.size(); ++i) {
+      std::vector<std::string> tuple;
+      for (std::size_t a : dim) tuple.push_back(axes[a].values[i]);
+      if (!seen.insert(tuple).second) {
+        throw Error(fmt::format("{}: axis '{}' lists '{}' twice", where(file, axes[dim[0]].line),
+                                axes[dim[0]].key, axes[dim[0]].values[i]));
+      }
+    }
+  }
   return all;
 }
 
@@ -176,6 +182,12 @@ Sweep load_sweep(const fs::path& file, const std::string& out_override) {
   sw.out = out.empty() ? fs::path("out") / "sweeps" / file.stem() : fs::path(out);
   for (const auto& a : axes) sw.axes.push_back(a.key);
   const auto dims = dimensions(file, axes, zip);
+  for (const auto& d : dims) {
+    if (d.size() < 2) continue;
+    std::vector<std::string> group;
+    for (std::size_t a : d) group.push_back(axes[a].key);
+    sw.zipped.push_back(std::move(group));
+  }
   std::size_t total = 1;
   for (const auto& d : dims) {
     total *= axes[d[0]].values.size();

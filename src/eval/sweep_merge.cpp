@@ -110,6 +110,17 @@ std::string clean(std::string s) {
   return s;
 }
 
+// Whether `axis` moves with the policy axis (its values then add nothing to a series' name).
+bool zipped_with_policy(const Sweep& sweep, const std::string& axis) {
+  for (const auto& g : sweep.zipped) {
+    if (std::count(g.begin(), g.end(), "policy") && std::count(g.begin(), g.end(), axis) &&
+        axis != "policy") {
+      return true;
+    }
+  }
+  return false;
+}
+
 // One point of a chart: a (model, series, load) over its seeds.
 struct Point {
   std::vector<double> means, ses, reps;
@@ -130,7 +141,7 @@ std::vector<fs::path> charts(const Sweep& sweep, const std::vector<CellFigures>&
         has_model ? axis_value(c, "model") : parse_component_spec(c.spec.model, "model").name;
     std::string series;
     for (const auto& [k, v] : c.axes) {
-      if (k == "model" || k == "load" || k == "seed") continue;
+      if (k == "model" || k == "load" || k == "seed" || zipped_with_policy(sweep, k)) continue;
       if (!series.empty()) series += ", ";
       series += k == "policy" ? v : fmt::format("{}={}", k, v);
     }

@@ -51,6 +51,11 @@ TEST(Sweep, SmokeRunsSkipsWhatIsDoneAndListsItsCells) {
   ASSERT_EQ(a.status, 0) << a.output;
   EXPECT_EQ(lines_of(out / "results.csv"), 13u);  // a header and 12 cells
   EXPECT_NE(a.output.find("12 cells (0 done already)"), std::string::npos) << a.output;
+  std::size_t described = 0;  // every cell folder says which cell it is
+  for (const auto& e : fs::directory_iterator(out / "cells")) {
+    described += fs::exists(e.path() / "cell.json") && fs::exists(e.path() / "summary.json");
+  }
+  EXPECT_EQ(described, 12u);
   const std::string first = slurp(out / "results.csv");
   Outcome b = run("sweep " + file + " --out " + out.string());
   ASSERT_EQ(b.status, 0) << b.output;

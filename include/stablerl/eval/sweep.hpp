@@ -52,6 +52,7 @@ struct Sweep {
   std::filesystem::path file, out;
   bool plot = false;
   std::vector<std::string> axes;
+  std::vector<std::vector<std::string>> zipped;  ///< the zip groups, by axis name
   std::vector<SweepCell> cells;
   /// A hash of every cell's key: what OUT/sweep.json records.
   std::string fingerprint() const;
