@@ -101,9 +101,10 @@ stablerl_library(stablerl_planning planning
   src/planning/boltzmann.cpp src/planning/oracle.cpp src/planning/sparse_sampling.cpp
   src/planning/planner_policy.cpp src/planning/rules.cpp src/planning/value_iteration.cpp
   src/planning/grid_oracle.cpp src/planning/adaptive_policy.cpp src/planning/average_cost.cpp
-  src/planning/oracle_registry.cpp src/planning/policy_registry.cpp)
+  src/planning/oracle_registry.cpp src/planning/policy_registry.cpp src/planning/box_mdp.cpp
+  src/planning/box_sweep.cpp src/planning/anderson.cpp)
 target_link_libraries(stablerl_planning PUBLIC stablerl_models PRIVATE fmt::fmt
-                      absl::flat_hash_set)
+                      absl::flat_hash_set TBB::tbb)
 
 stablerl_library(stablerl_eval eval
   src/eval/simulate.cpp src/eval/aggregate.cpp src/eval/report.cpp src/eval/stability.cpp

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <chrono>
 #include <cmath>
 #include <iostream>
 
@@ -77,7 +78,7 @@ int show(const ShowArgs& a) {
 struct SolveArgs {
   std::string model;
   std::vector<std::string> set;
-  std::string cap = "20", gamma = "0.9", out, memory;
+  std::string cap = "20", gamma = "0.9", out, memory, tolerance = "1e-6", check_cap;
   bool average = false;
 };
 
@@ -97,12 +98,51 @@ int solve(const SolveArgs& a) {
   ValueIterationSolution sol;
   const std::vector<double> init = box->initial_state();
   if (a.average) {
-    sol = solve_average(*box, {cap});
+    AverageConfig config;
+    config.cap = cap;
+    config.tolerance = parse_double("--tolerance", a.tolerance);
+    require_in("--tolerance", config.tolerance, 0.0, 1.0, false, false);
+    const std::int64_t check_cap =
+        a.check_cap.empty() ? cap / 2 : parse_int("--check-cap", a.check_cap);
+    if (check_cap < 0 || check_cap >= cap) {
+      throw Error("--check-cap", std::to_string(check_cap),
+                  fmt::format("0 (no check) or a cap below --cap {}", cap));
+    }
     const bool linear = !model->reward_bounds().bounded();
-    std::cout << fmt::format("average reward per step (optimal, cap {}): {:.8g}\n", cap, sol.gain);
-    if (linear)
+    auto report = [&](const ValueIterationSolution& s, double seconds) {
       std::cout << fmt::format(
-          "average holding cost (= average number of jobs when c = 1): {:.8g}\n", -sol.gain);
+          "cap {:<5} optimal average reward per step in [{:.10g}, {:.10g}] (certified), {} "
+          "sweeps, {:.3g} s\n",
+          s.cap, s.gain_lower, s.gain_upper, s.iterations, seconds);
+    };
+    auto timed = [&](std::int64_t c, const ValueIterationSolution* warm) {
+      const auto t0 = std::chrono::steady_clock::now();
+      AverageConfig cc = config;
+      cc.cap = c;
+      cc.warm_start = warm;
+      ValueIterationSolution s = solve_average(c == cap ? *box : *truncate(*model, c), cc);
+      report(s, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      return s;
+    };
+    ValueIterationSolution small;
+    if (check_cap > 0) small = timed(check_cap, nullptr);
+    sol = timed(cap, check_cap > 0 ? &small : nullptr);
+    std::cout << fmt::format("average reward per step (optimal, cap {}): {:.8g}\n", cap, sol.gain);
+    if (linear) {
+      std::cout << fmt::format(
+          "average holding cost (= average number of jobs when c = 1): {:.8g} in [{:.8g}, "
+          "{:.8g}]\n",
+          -sol.gain, -sol.gain_upper, -sol.gain_lower);
+    }
+    if (check_cap > 0) {
+      const double change = sol.gain - small.gain;
+      std::cout << fmt::format(
+          "cap convergence: from cap {} to cap {} the gain changed by {:+.3g} ({:+.3g}%); {}\n",
+          check_cap, cap, change, 100 * change / std::max(std::fabs(sol.gain), 1e-300),
+          std::fabs(change) <= 1e-3 * std::max(1.0, std::fabs(sol.gain))
+              ? "the cap is large enough at 0.1%"
+              : "the cap still matters: raise --cap until the change is small");
+    }
   } else {
     double gamma = parse_double("--gamma", a.gamma);
     sol = solve_discounted(*box, {gamma, cap});
@@ -155,6 +195,13 @@ Runner add_solve_command(CLI::App& app) {
   cmd->add_option("--cap", args->cap, "every buffer capped at M")->capture_default_str();
   cmd->add_option("--gamma", args->gamma, "discount (discounted objective)")->capture_default_str();
   cmd->add_flag("--average", args->average, "average reward (relative value iteration)");
+  cmd->add_option("--tolerance", args->tolerance,
+                  "average: stop when the certified interval of the gain is narrower than this "
+                  "times |gain|")
+      ->capture_default_str();
+  cmd->add_option("--check-cap", args->check_cap,
+                  "average: also solve at this smaller cap (default --cap / 2, 0 for none), "
+                  "report the change, and start the large solve from it");
   cmd->add_option("--out", args->out, "write the policy table as CSV to this file");
   cmd->add_option("--memory", args->memory,
                   "bytes the solver may hold, checked before it starts (default half the "

@@ -1,7 +1,17 @@
 #pragma once
-// Internal: a truncated model's finite MDP on the box {0..M}^d as CSR tables, built once from the
-// explicit transitions and shared by the discounted and average-cost solvers.
+// Internal: a truncated model's finite MDP on the box {0..M}^d, shared by the discounted and
+// average-reward solvers.
+//
+// Transitions are held as templates: lists of (index offset, probability) pairs, one list per
+// (pattern, action). For a translation-invariant model (Model::translation_invariant) a
+// state's pattern is where each coordinate sits relative to the boundary, (2w + 1)^d patterns in
+// all for a boundary width w, so the box of criss-cross at cap 130 (2.2 million states) needs 27
+// patterns instead of 80 million stored transitions, and a sweep reads them from cache. Any
+// other model gets one pattern per state (the classic stored tables). Entries that every action
+// of a pattern shares (arrivals, the part of the self-loop common to all) are held once, so a
+// backup over all actions costs the shared part once plus each action's own moves.
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -11,23 +21,49 @@ namespace stablerl::detail {
 
 struct BoxMdp {
   std::size_t dim = 0, actions = 0, side = 0, states = 0;
-  std::vector<std::size_t> row_start;  ///< row = state * actions + a
-  std::vector<std::uint32_t> target;
-  std::vector<double> prob, reward;
+  /// The boundary width w of the patterns; 0 when every state is its own pattern.
+  int width = 0;
+  std::size_t patterns = 0;
+  /// Index stride of each coordinate (row-major, the first coordinate slowest).
+  std::vector<std::size_t> stride;
+  /// Entries of pattern p: shared by all actions in [start[p (A + 1)], start[p (A + 1) + 1]),
+  /// action a's own in [start[p (A + 1) + 1 + a], start[p (A + 1) + 2 + a]).
+  std::vector<std::size_t> start;
+  std::vector<std::int64_t> offset;  ///< target index minus state index
+  std::vector<double> prob;
+  /// R(x, a) at [x] when every action has the same reward (reward_per_action false), else at
+  /// [x * A + a].
+  std::vector<double> reward;
+  bool reward_per_action = false;
+  /// Planes of the first coordinate per slab: no move changes that coordinate by more, so slabs
+  /// of one parity never touch each other, and a sweep runs them in parallel with a result that
+  /// does not depend on the number of threads.
+  std::size_t slab_planes = 1;
 
+  std::size_t num_slabs() const { return (side + slab_planes - 1) / slab_planes; }
+  double reward_of(std::size_t i, std::size_t a) const {
+    return reward[reward_per_action ? i * actions + a : i];
+  }
   /// Index of an in-box integer state; throws stablerl::Error outside.
   std::size_t index(State s) const;
   void decode(std::size_t index, std::vector<double>& x) const;
-  /// sum_j p_j v[target_j] for one row.
-  double expect(std::size_t row, const std::vector<double>& v) const {
-    double acc = 0;
-    for (std::size_t e = row_start[row]; e < row_start[row + 1]; ++e) acc += prob[e] * v[target[e]];
-    return acc;
+  /// The pattern class of one coordinate value: values below w and above M - w are their own
+  /// classes, the interior is class w.
+  std::size_t coordinate_class(std::size_t v) const {
+    const std::size_t w = static_cast<std::size_t>(width), m = side - 1;
+    if (v < w) return v;
+    if (v + w > m) return 2 * w - (m - v);
+    return w;
   }
 };
 
-/// Builds the tables; throws stablerl::Error (naming `cap`) when the box is too large, and when
-/// the model has no explicit transitions or leaves the box.
+/// Builds the box; templates when the model is translation invariant and the box is wide enough
+/// (M >= 2w), else one pattern per state. Throws stablerl::Error (naming `cap`) when the box is
+/// too large, and when the model has no explicit transitions or leaves the box.
 BoxMdp build_box(const Model& truncated_model, std::int64_t cap);
+
+/// Bytes build_box and a solver's value, policy and reward arrays will hold, before anything is
+/// allocated (+inf past 1e300).
+double box_bytes(const Model& truncated_model, std::int64_t cap, bool with_q);
 
 }  // namespace stablerl::detail

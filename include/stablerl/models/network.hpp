@@ -52,6 +52,7 @@ class Network final : public Model, public QueueingModel {
   double max_reward(State s) const override { return reward(s, 0); }
   bool transitions(State s, std::size_t a, Transitions& out) const override;
   bool has_transitions() const override { return true; }
+  bool translation_invariant() const override { return true; }
   bool integer_states() const override { return true; }
   const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override;

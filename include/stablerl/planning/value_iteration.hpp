@@ -24,7 +24,12 @@ struct ValueIterationConfig {
   /// 0: the infinite-horizon discounted problem. H >= 1: exactly H backups from V = 0, i.e.
   /// the H-step finite-horizon values that a depth-H oracle estimates.
   std::int64_t horizon = 0;
+  /// Keep Q*(x, a) in the solution (only for boxes of at most kMaxStoredQValues pairs).
+  bool store_q = true;
 };
+
+/// Above this many (state, action) pairs a solution holds V and the policy but not Q.
+inline constexpr std::size_t kMaxStoredQValues = std::size_t{1} << 25;
 
 /// V*, Q* and an optimal action on the box, indexed by state (row-major, first coordinate
 /// slowest).
@@ -33,8 +38,10 @@ struct ValueIterationSolution {
   std::int64_t cap = 0;
   double gamma = 0;
   std::vector<double> v;              ///< V*(x)
-  std::vector<double> q;              ///< Q*(x, a) at [index(x) * actions + a]
+  /// Q*(x, a) at [index(x) * actions + a]; empty for boxes past kMaxStoredQValues pairs.
+  std::vector<double> q;
   std::vector<std::uint32_t> policy;  ///< argmax_a Q*(x, a), lowest index among ties
+  /// Sweeps over the box (each visits every state once).
   std::int64_t iterations = 0;
   /// gamma / (1 - gamma) * last sup-norm change: bounds |V - V*| (0 for a finite horizon).
   double error_bound = 0;
@@ -42,6 +49,10 @@ struct ValueIterationSolution {
   /// step; for a linear reward -g is the average holding cost), and v holds the bias h with
   /// h(0) = 0. NaN for discounted solutions.
   double gain = std::numeric_limits<double>::quiet_NaN();
+  /// Certified bounds on the optimal gain of the truncated MDP: min and max over the box of
+  /// (T h - h) for the h returned (Odoni's bounds); gain is their midpoint.
+  double gain_lower = std::numeric_limits<double>::quiet_NaN();
+  double gain_upper = std::numeric_limits<double>::quiet_NaN();
 
   std::size_t num_states() const { return v.size(); }
   /// Index of an in-box integer state; throws stablerl::Error outside the box.
@@ -65,16 +76,37 @@ ValueIterationSolution solve_discounted(const Model& truncated_model, ValueItera
 /// Settings of the average-reward solvers.
 struct AverageConfig {
   std::int64_t cap = 50;
-  double tolerance = 1e-9;  ///< stop when the span of T h - h falls below this
-  std::int64_t max_iterations = 1000000;
-  /// Relative value iteration runs on P' = (1 - a) I + a P, r' = a r, which is aperiodic and has
-  /// the same optimal policies and gain a g: a guard against periodic chains.
+  /// Stop when the certified interval [min (T h - h), max (T h - h)] is narrower than
+  /// tolerance * max(1, |gain|).
+  double tolerance = 1e-9;
+  std::int64_t max_iterations = 10000000;  ///< sweeps
+  /// Sweeps run on P' = (1 - a) I + a P, r' = a r, which is aperiodic and has the same optimal
+  /// policies and gain a g: a guard against periodic chains.
   double aperiodicity = 0.9;
+  /// Modified policy iteration: policy-evaluation sweeps after each improving sweep (0: plain
+  /// relative value iteration). Evaluation sweeps cost one action per state, not all of them.
+  std::int64_t evaluation_sweeps = 10;
+  /// Anderson acceleration: how many past iterates are mixed into the next (0: off). Changes
+  /// only the number of sweeps, never the certified bounds.
+  std::int64_t acceleration_depth = 5;
+  /// Optional start: a solution of the same model at a smaller cap, extended to this box by
+  /// linear extrapolation along each coordinate. Changes only the number of sweeps.
+  const ValueIterationSolution* warm_start = nullptr;
+  /// Keep Q (see ValueIterationConfig::store_q).
+  bool store_q = true;
 };
 
 /// Average-reward optimum on the truncated box by relative value iteration (reference state 0),
-/// the objective of the published queueing tables. Same requirements as solve_discounted.
+/// the objective of the published queueing tables: Gauss-Seidel sweeps, parallel and
+/// independent of the thread count, with modified policy iteration, stopped by certified
+/// bounds on the gain. Same requirements as solve_discounted.
 ValueIterationSolution solve_average(const Model& truncated_model, AverageConfig config);
+
+/// A policy's average reward with certified bounds (min and max of T_pi h - h).
+struct GainBounds {
+  double gain = 0, lower = 0, upper = 0;
+  std::int64_t sweeps = 0;
+};
 
 /// A stationary deterministic policy on the box, as a function of the state.
 using BoxPolicy = std::function<std::size_t(State)>;
@@ -83,6 +115,9 @@ using BoxPolicy = std::function<std::size_t(State)>;
 /// action fixed); for a linear reward its negative is the average holding cost.
 double evaluate_average(const Model& truncated_model, AverageConfig config,
                         const BoxPolicy& policy);
+/// The same with its certified interval.
+GainBounds evaluate_average_bounds(const Model& truncated_model, AverageConfig config,
+                                   const BoxPolicy& policy);
 /// Discounted value V^pi(s) of `policy` at every box state (iterative evaluation).
 std::vector<double> evaluate_discounted(const Model& truncated_model, ValueIterationConfig config,
                                         const BoxPolicy& policy);
