@@ -8,8 +8,6 @@
 #include <cmath>
 #include <limits>
 #include <utility>
-#include <cstdlib>
-#include <string>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/params.hpp"
@@ -262,7 +260,6 @@ BoxMdp build_box(const Model& model, std::int64_t cap) {
   box.slab_planes = std::max<std::size_t>(
       {b.max_dx0(), 1, (kMinSlabStates + plane - 1) / plane});
   box.slab_planes = std::min(box.slab_planes, box.side);
-  if (getenv("SLAB")) box.slab_planes = std::min<std::size_t>(box.side, std::stoul(getenv("SLAB")));
   return box;
 }
 
