@@ -69,6 +69,9 @@ Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_
     if (!ok) continue;
     compact_[a] = static_cast<long>(actions_++);
     choices_.insert(choices_.end(), per.begin(), per.end());
+    for (std::size_t s = 0; s < servers; ++s) {
+      ahead_.push_back(static_cast<int>(std::count(per.begin(), per.begin() + s, per[s])));
+    }
   }
   for (const auto& c : spec_.classes) cost_.push_back(c.cost);
   for (const auto& c : spec_.classes) {
@@ -172,7 +175,10 @@ void Network::apply(State s, std::size_t a, const Outcome& o, double* out) const
       return;
     }
     const std::size_t server = (e - k_) / k_, k = (e - k_) % k_;
-    if (choice(a, server) == static_cast<int>(k) && out[k] > 0) {
+    // Each server works on its own job: the token moves one only if the class holds more jobs
+    // than the servers before this one on it are already serving.
+    if (choice(a, server) == static_cast<int>(k) &&
+        out[k] > ahead_[a * spec_.num_servers() + server]) {
       out[k] -= 1;
       add(o.target[0]);
     }
@@ -331,6 +337,21 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
   };
   serve(0, 1.0);
   return true;
+}
+
+int Network::boundary_width() const {
+  std::size_t w = 1;
+  const auto b = step_bounds();
+  for (std::size_t k = 0; k < k_; ++k) {
+    if (spec_.time == TimeModel::kSlotted) {
+      w = std::max({w, static_cast<std::size_t>(b->up[k]), static_cast<std::size_t>(b->down[k])});
+    } else {
+      std::size_t serving = 0;
+      for (std::size_t s = 0; s < spec_.num_servers(); ++s) serving += spec_.servers[s].mu[k] > 0;
+      w = std::max(w, serving);
+    }
+  }
+  return static_cast<int>(w);
 }
 
 std::unique_ptr<Model> Network::truncated(std::int64_t cap) const {

@@ -111,14 +111,12 @@ class Builder {
   std::size_t max_dx0_ = 0;
 };
 
-// The largest per-step change of any coordinate, which sets the boundary width.
-int boundary_width(const Model& model) {
-  const auto b = model.step_bounds();
-  if (!b) return 0;
-  double w = 1;
-  for (std::size_t k = 0; k < b->up.size(); ++k) w = std::max({w, b->up[k], b->down[k]});
-  if (!(w <= 64)) return 0;
-  return static_cast<int>(std::ceil(w));
+// The model's boundary width where it claims one and the box is wide enough for the patterns
+// (M >= 2w), else 0: one pattern per state.
+int pattern_width(const Model& model, std::int64_t cap) {
+  const int w = model.integer_states() ? model.boundary_width() : 0;
+  if (w < 1 || w > 64 || cap < 2 * static_cast<std::int64_t>(w)) return 0;
+  return w;
 }
 
 bool same_moves(const Moves& a, const Moves& b) {
@@ -217,11 +215,6 @@ void fill_rewards(const Model& model, BoxMdp& box) {
   for (std::size_t i = 0; i < n; ++i) box.reward[i] = all[i * actions];
 }
 
-bool use_patterns(const Model& model, std::int64_t cap, int width) {
-  return model.translation_invariant() && model.integer_states() && width > 0 &&
-         cap >= 2 * static_cast<std::int64_t>(width);
-}
-
 }  // namespace
 
 BoxMdp build_box(const Model& model, std::int64_t cap) {
@@ -235,8 +228,8 @@ BoxMdp build_box(const Model& model, std::int64_t cap) {
   box.actions = model.num_actions();
   box.side = static_cast<std::size_t>(cap) + 1;
   const double states_d = std::pow(static_cast<double>(box.side), static_cast<double>(box.dim));
-  const int width = boundary_width(model);
-  const bool patterns = use_patterns(model, cap, width);
+  const int width = pattern_width(model, cap);
+  const bool patterns = width > 0;
   // Templates need a value, a reward and a policy entry per state; stored tables also their
   // rows. 2^32 states is far past what a sweep can visit in minutes.
   const double limit = patterns ? 4e9 : kMaxEntries / 4 / static_cast<double>(box.actions);
@@ -269,8 +262,8 @@ double box_bytes(const Model& model, std::int64_t cap, bool with_q) {
   // Two value arrays (a finite horizon needs both), the policy, the rewards.
   double bytes = states * (16 + 4 + 8 * a);
   if (with_q) bytes += states * a * 8;
-  if (use_patterns(model, cap, boundary_width(model))) {
-    const double patterns = std::pow(2.0 * boundary_width(model) + 1, d);
+  if (const int w = pattern_width(model, cap); w > 0) {
+    const double patterns = std::pow(2.0 * w + 1, d);
     return bytes + patterns * a * 64 * 16;
   }
   double outcomes = 1;

@@ -3,7 +3,7 @@
 // average-reward solvers.
 //
 // Transitions are held as templates: lists of (index offset, probability) pairs, one list per
-// (pattern, action). For a translation-invariant model (Model::translation_invariant) a
+// (pattern, action). For a translation-invariant model (Model::boundary_width) a
 // state's pattern is where each coordinate sits relative to the boundary, (2w + 1)^d patterns in
 // all for a boundary width w, so the box of criss-cross at cap 130 (2.2 million states) needs 27
 // patterns instead of 80 million stored transitions, and a sweep reads them from cache. Any
@@ -57,7 +57,7 @@ struct BoxMdp {
   }
 };
 
-/// Builds the box; templates when the model is translation invariant and the box is wide enough
+/// Builds the box; templates when the model has a boundary width w and the box is wide enough
 /// (M >= 2w), else one pattern per state. Throws stablerl::Error (naming `cap`) when the box is
 /// too large, and when the model has no explicit transitions or leaves the box.
 BoxMdp build_box(const Model& truncated_model, std::int64_t cap);

@@ -89,12 +89,13 @@ class Model {
   virtual bool transitions(State s, std::size_t a, Transitions& out) const;
   /// Whether transitions() is available.
   virtual bool has_transitions() const { return false; }
-  /// Whether, on integer states, the moves s' - s and their probabilities depend on s only
-  /// near the boundary: two states whose coordinates agree wherever either lies within
-  /// step_bounds() of 0 or of the buffer cap have the same move distribution for every action.
-  /// Queueing models with constant rates have this; the box solvers then generate transitions
-  /// from one template per boundary pattern instead of storing them per state.
-  virtual bool translation_invariant() const { return false; }
+  /// Where, on integer states, the moves s' - s and their probabilities depend on s only near
+  /// the boundary: a width w >= 1 such that two states whose coordinates agree wherever either
+  /// lies below w or within w of the buffer cap have the same move distribution for every
+  /// action. 0 (the default) when the model makes no such claim. Queueing models with constant
+  /// rates have one; the box solvers then generate transitions from one template per boundary
+  /// pattern instead of storing them per state (and check the claim while building).
+  virtual int boundary_width() const { return 0; }
 
   /// The queueing structure (classes, servers, rates, routing, truncation) where the model is
   /// a queueing system, else nullptr: what the classic rules and truncated value iteration need

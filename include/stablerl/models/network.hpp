@@ -13,8 +13,9 @@
 // Uniformized time: each step is exactly one event of a continuous-time network, an arrival to k
 // with probability lambda_k / B or a service token of (s, k) with probability mu[s][k] / B (B =
 // the sum of every rate unless the spec names a larger one), else nothing; a token moves a job
-// only if server s serves class k and the buffer is nonempty. Per-step averages are then the
-// continuous-time time averages.
+// only if server s serves class k and the buffer holds a job for it (each server works on its
+// own job: with j servers before s also on class k, more than j jobs). Per-step averages are
+// then the continuous-time time averages.
 // With a cap M (truncated models) an external arrival to a buffer holding M jobs is blocked and a
 // job routed into a full buffer is lost, so the state stays in the box {0..M}^K.
 //
@@ -52,7 +53,9 @@ class Network final : public Model, public QueueingModel {
   double max_reward(State s) const override { return reward(s, 0); }
   bool transitions(State s, std::size_t a, Transitions& out) const override;
   bool has_transitions() const override { return true; }
-  bool translation_invariant() const override { return true; }
+  /// The most jobs a step can add to or take from one class (slotted), or the most servers
+  /// that can serve one class (uniformized: each serves its own job).
+  int boundary_width() const override;
   bool integer_states() const override { return true; }
   const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override;
@@ -100,6 +103,7 @@ class Network final : public Model, public QueueingModel {
   std::size_t k_, actions_;
   std::vector<std::vector<int>> servable_;
   std::vector<int> choices_;              // actions x servers
+  std::vector<int> ahead_;                // actions x servers: earlier servers on the same class
   std::vector<double> cost_;              // c_k, for queue_reward
   std::vector<long> compact_;             // mixed-radix index -> action, -1 if not allowed
   std::vector<int> fixed_next_;           // deterministic next class, -1 exit, -2 random route

@@ -58,7 +58,8 @@ class SingleServer final : public Model, public QueueingModel {
   double max_reward(State s) const override { return reward(s, 0); }  // R depends on s only
   bool transitions(State s, std::size_t a, Transitions& out) const override;
   bool has_transitions() const override { return k_ <= kMaxExplicitQueues; }
-  bool translation_invariant() const override { return true; }
+  /// One arrival per queue and one service per slot.
+  int boundary_width() const override { return 1; }
   bool integer_states() const override { return true; }
   const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override { return 1.0; }
