@@ -79,6 +79,7 @@ struct SolveArgs {
   std::string model;
   std::vector<std::string> set;
   std::string cap = "20", gamma = "0.9", out, memory, tolerance = "1e-6", check_cap;
+  std::string lost_jobs = "block";
   bool average = false;
 };
 
@@ -97,9 +98,14 @@ int solve(const SolveArgs& a) {
                fmt::format("the value-iteration tables of {} at cap {}", a.model, cap));
   ValueIterationSolution sol;
   const std::vector<double> init = box->initial_state();
+  const LostJobs lost_jobs = a.lost_jobs == "charge" ? LostJobs::kCharge : LostJobs::kBlock;
+  if (a.lost_jobs != "block" && a.lost_jobs != "charge") {
+    throw Error("--lost-jobs", a.lost_jobs, "block or charge");
+  }
   if (a.average) {
     AverageConfig config;
     config.cap = cap;
+    config.lost_jobs = lost_jobs;
     config.tolerance = parse_double("--tolerance", a.tolerance);
     require_in("--tolerance", config.tolerance, 0.0, 1.0, false, false);
     const std::int64_t check_cap =
@@ -145,7 +151,9 @@ int solve(const SolveArgs& a) {
     }
   } else {
     double gamma = parse_double("--gamma", a.gamma);
-    sol = solve_discounted(*box, {gamma, cap});
+    ValueIterationConfig config{gamma, cap};
+    config.lost_jobs = lost_jobs;
+    sol = solve_discounted(*box, config);
     std::cout << fmt::format(
         "optimal discounted value V*(s_0) at s_0 = ({}), gamma {}, cap {}: "
         "{:.8g} (error bound {:.2g})\n",
@@ -202,6 +210,11 @@ Runner add_solve_command(CLI::App& app) {
   cmd->add_option("--check-cap", args->check_cap,
                   "average: also solve at this smaller cap (default --cap / 2, 0 for none), "
                   "report the change, and start the large solve from it");
+  cmd->add_option("--lost-jobs", args->lost_jobs,
+                  "block: arrivals to a full buffer are lost at no cost (the published optima's "
+                  "truncation); charge: each costs its least holding cost in the untruncated "
+                  "system (linear rewards)")
+      ->capture_default_str();
   cmd->add_option("--out", args->out, "write the policy table as CSV to this file");
   cmd->add_option("--memory", args->memory,
                   "bytes the solver may hold, checked before it starts (default half the "

@@ -176,13 +176,26 @@ void bind_policies(pyb::module_& m) {
 
   m.def(
       "solve",
-      [](const pyb::object& model_or_name, std::int64_t cap, double gamma, bool average) {
+      [](const pyb::object& model_or_name, std::int64_t cap, double gamma, bool average,
+         const std::string& lost_jobs) {
         const ModelPtr model = as_model(model_or_name);
         auto box = truncate(*model, cap);
+        if (lost_jobs != "block" && lost_jobs != "charge") {
+          throw Error("lost_jobs", lost_jobs, "block or charge");
+        }
+        const LostJobs lost = lost_jobs == "charge" ? LostJobs::kCharge : LostJobs::kBlock;
         ValueIterationSolution sol;
         {
           pyb::gil_scoped_release release;
-          sol = average ? solve_average(*box, {cap}) : solve_discounted(*box, {gamma, cap});
+          if (average) {
+            AverageConfig c{cap};
+            c.lost_jobs = lost;
+            sol = solve_average(*box, c);
+          } else {
+            ValueIterationConfig c{gamma, cap};
+            c.lost_jobs = lost;
+            sol = solve_discounted(*box, c);
+          }
         }
         std::vector<pyb::ssize_t> shape(sol.dim, static_cast<pyb::ssize_t>(cap + 1));
         std::vector<pyb::ssize_t> qshape = shape;
@@ -191,12 +204,14 @@ void bind_policies(pyb::module_& m) {
         std::copy(sol.policy.begin(), sol.policy.end(), policy.mutable_data());
         pyb::dict out;
         out[average ? "bias" : "value"] = shaped(sol.v, shape);
-        out["q"] = shaped(sol.q, qshape);
+        if (!sol.q.empty()) out["q"] = shaped(sol.q, qshape);
         out["policy"] = policy;
         out["iterations"] = sol.iterations;
         out["cap"] = cap;
         if (average) {
           out["gain"] = sol.gain;
+          out["gain_lower"] = sol.gain_lower;
+          out["gain_upper"] = sol.gain_upper;
         } else {
           out["gamma"] = gamma;
           out["error_bound"] = sol.error_bound;
@@ -204,8 +219,12 @@ void bind_policies(pyb::module_& m) {
         return out;
       },
       pyb::arg("model"), pyb::arg("cap"), pyb::arg("gamma") = 0.9, pyb::arg("average") = false,
-      "The exact optimum of the model truncated to {0..cap}^d: value (or bias), Q, policy "
-      "tables indexed by state, and the gain (average) or error bound (discounted).");
+      pyb::arg("lost_jobs") = "block",
+      "The exact optimum of the model truncated to {0..cap}^d: value (or bias), Q (boxes of at "
+      "most 2^25 state-action pairs), policy tables indexed by state, and the gain with its "
+      "certified bounds gain_lower, gain_upper (average) or the error bound (discounted). "
+      "lost_jobs: 'block' (arrivals to a full buffer are lost at no cost) or 'charge' (each "
+      "costs its least holding cost in the untruncated system; linear rewards).");
 }
 
 }  // namespace stablerl::py

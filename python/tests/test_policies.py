@@ -50,8 +50,18 @@ def test_solve_returns_value_tables_indexed_by_state():
     assert np.all(sol["policy"][:13, 1:13] == 1)
     assert np.all(sol["policy"][1:13, 0] == 0)
     assert sol["gain"] < 0
+    assert sol["gain_lower"] <= sol["gain"] <= sol["gain_upper"]
+    assert sol["gain_upper"] - sol["gain_lower"] <= 1e-9 * abs(sol["gain"])
     d = stablerl.solve(m, 10, gamma=0.9)
-    assert d["value"].shape == (11, 11) and d["error_bound"] < 1e-8
+    # The tolerance is relative to max |V|.
+    assert d["value"].shape == (11, 11)
+    assert 0 < d["error_bound"] < 1e-10 * np.abs(d["value"]).max()
+    # A lost job costs something: the charged optimum is lower, most at the cap.
+    c = stablerl.solve(m, 10, gamma=0.9, lost_jobs="charge")
+    assert np.all(c["value"] <= d["value"] + 1e-9)
+    assert c["value"][10, 10] < d["value"][10, 10] - 1
+    with pytest.raises(stablerl.Error, match="lost_jobs"):
+        stablerl.solve(m, 10, lost_jobs="sometimes")
 
 
 def test_a_python_callable_is_a_policy_and_gets_the_diagnostics():

@@ -161,11 +161,16 @@ int Network::draw_route(std::size_t k, Rng& rng) const {
   return -1;
 }
 
-void Network::apply(State s, std::size_t a, const Outcome& o, double* out) const {
+void Network::apply(State s, std::size_t a, const Outcome& o, double* out, double* lost) const {
   const double cap = cap_ > 0 ? static_cast<double>(cap_) : INFINITY;
   std::copy(s.begin(), s.end(), out);
   auto add = [&](int k) {
-    if (k >= 0 && out[k] < cap) out[k] += 1;
+    if (k < 0) return;
+    if (out[k] < cap) {
+      out[k] += 1;
+    } else if (lost) {
+      lost[k] += 1;
+    }
   };
   if (spec_.time == TimeModel::kUniformized) {
     if (o.event < 0) return;
@@ -260,9 +265,13 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
   o.target.assign(std::max<std::size_t>(servers, 1), -1);
   o.arrival.assign(k_, 0);
   std::vector<double> x(k_);
+  out.lost.assign(k_, 0.0);
+  std::vector<double> lost(k_);
   auto emit = [&](double p) {
     if (p <= 0) return;
-    apply(s, a, o, x.data());
+    std::fill(lost.begin(), lost.end(), 0.0);
+    apply(s, a, o, x.data(), lost.data());
+    for (std::size_t k = 0; k < k_; ++k) out.lost[k] += p * lost[k];
     out.prob.push_back(p);
     out.states.insert(out.states.end(), x.begin(), x.end());
   };
@@ -337,6 +346,10 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
   };
   serve(0, 1.0);
   return true;
+}
+
+double Network::time_scale() const {
+  return spec_.time == TimeModel::kUniformized ? spec_.event_rate() : 1.0;
 }
 
 int Network::boundary_width() const {

@@ -126,6 +126,7 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
   const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
   const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
   std::vector<double> q(k_);
+  out.lost.assign(k_, 0.0);
   for (int completes = 0; completes <= 1; ++completes) {
     const double p_service = completes ? p_.mu[a] : 1.0 - p_.mu[a];
     if (p_service == 0.0) continue;
@@ -138,7 +139,12 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
       std::copy(s.begin(), s.end(), q.begin());
       if (service_first && completes && q[a] > 0) q[a] -= 1;
       for (std::size_t k = 0; k < k_; ++k) {
-        if (((mask >> k) & 1) && q[k] < cap) q[k] += 1;
+        if (!((mask >> k) & 1)) continue;
+        if (q[k] < cap) {
+          q[k] += 1;
+        } else {
+          out.lost[k] += prob;
+        }
       }
       if (!service_first && completes && q[a] > 0) q[a] -= 1;
       out.prob.push_back(prob);

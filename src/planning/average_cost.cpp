@@ -30,10 +30,10 @@ void check(const AverageConfig& c) {
 // along each coordinate with the old box's last slope there.
 std::vector<double> extend(const ValueIterationSolution& from, const detail::BoxMdp& box) {
   if (from.dim != box.dim || std::isnan(from.gain) || from.v.empty()) {
-    throw Error("warm_start", fmt::format("a {}-coordinate {} solution", from.dim,
-                                          std::isnan(from.gain) ? "discounted" : "average"),
-                fmt::format("an average-reward solution of the same {}-coordinate model",
-                            box.dim));
+    throw Error("warm_start",
+                fmt::format("a {}-coordinate {} solution", from.dim,
+                            std::isnan(from.gain) ? "discounted" : "average"),
+                fmt::format("an average-reward solution of the same {}-coordinate model", box.dim));
   }
   const std::size_t m = static_cast<std::size_t>(from.cap), old_side = m + 1;
   std::vector<std::size_t> old_stride(box.dim, 1);
@@ -75,8 +75,8 @@ Outcome relative_value_iteration(const detail::BoxMdp& box, const AverageConfig&
     detail::sweep_in_place(box, {1.0, c.aperiodicity, shift}, choice, v, policy);
     detail::normalize(v);
   };
-  const std::int64_t evaluations = fixed ? std::max<std::int64_t>(c.evaluation_sweeps, 1)
-                                         : c.evaluation_sweeps;
+  const std::int64_t evaluations =
+      fixed ? std::max<std::int64_t>(c.evaluation_sweeps, 1) : c.evaluation_sweeps;
   detail::Anderson mixer(box.states, static_cast<std::size_t>(c.acceleration_depth));
   std::vector<double> image(box.states);
   double best_residual = INFINITY;
@@ -136,12 +136,13 @@ std::vector<std::uint32_t> policy_table(const detail::BoxMdp& box, const BoxPoli
 
 ValueIterationSolution solve_average(const Model& model, AverageConfig config) {
   check(config);
-  const detail::BoxMdp box = detail::build_box(model, config.cap);
+  const detail::BoxMdp box = detail::build_box(model, config.cap, config.lost_jobs);
   ValueIterationSolution sol;
   sol.dim = box.dim;
   sol.actions = box.actions;
   sol.cap = config.cap;
   sol.gamma = NAN;
+  sol.lost_charges = box.charges;
   sol.v = config.warm_start ? extend(*config.warm_start, box) : std::vector<double>(box.states);
   detail::normalize(sol.v);
   sol.policy.assign(box.states, 0);
@@ -162,7 +163,7 @@ ValueIterationSolution solve_average(const Model& model, AverageConfig config) {
 GainBounds evaluate_average_bounds(const Model& model, AverageConfig config,
                                    const BoxPolicy& policy) {
   check(config);
-  const detail::BoxMdp box = detail::build_box(model, config.cap);
+  const detail::BoxMdp box = detail::build_box(model, config.cap, config.lost_jobs);
   std::vector<std::uint32_t> fixed = policy_table(box, policy);
   std::vector<double> h(box.states, 0.0);
   const Outcome o = relative_value_iteration(box, config, true, h, fixed);
@@ -176,7 +177,7 @@ double evaluate_average(const Model& model, AverageConfig config, const BoxPolic
 std::vector<double> evaluate_discounted(const Model& model, ValueIterationConfig config,
                                         const BoxPolicy& policy) {
   require_in("gamma", config.gamma, 0.0, 1.0, true, true);
-  const detail::BoxMdp box = detail::build_box(model, config.cap);
+  const detail::BoxMdp box = detail::build_box(model, config.cap, config.lost_jobs);
   std::vector<std::uint32_t> fixed = policy_table(box, policy);
   std::vector<double> v(box.states, 0.0);
   const double factor = config.gamma / (1 - config.gamma);

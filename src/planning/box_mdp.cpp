@@ -11,6 +11,7 @@
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/params.hpp"
+#include "stablerl/models/queueing.hpp"
 
 namespace stablerl::detail {
 namespace {
@@ -25,13 +26,18 @@ using Moves = std::vector<std::pair<std::int64_t, double>>;
 
 class Builder {
  public:
-  Builder(const Model& model, std::int64_t cap, BoxMdp& box) : model_(model), cap_(cap), box_(box) {}
+  Builder(const Model& model, std::int64_t cap, BoxMdp& box)
+      : model_(model), cap_(cap), box_(box) {}
 
   // The moves of (x, a) as sorted, merged (offset, probability) pairs; the largest change of the
   // first coordinate goes to max_dx0_.
   Moves moves(const std::vector<double>& x, std::size_t a) {
     model_.transitions(x, a, tr_);
     last_reward_ = tr_.reward;
+    last_penalty_ = 0;
+    for (std::size_t k = 0; k < tr_.lost.size() && k < charges_.size(); ++k) {
+      if (tr_.lost[k] > 0) last_penalty_ += tr_.lost[k] * charges_[k];
+    }
     Moves out;
     out.reserve(tr_.size());
     const std::size_t d = box_.dim;
@@ -45,8 +51,9 @@ class Builder {
                static_cast<std::int64_t>(box_.stride[k]);
       }
       (void)target;
-      max_dx0_ = std::max(max_dx0_, static_cast<std::size_t>(std::llabs(
-                                        static_cast<std::int64_t>(next[0] - x[0]))));
+      max_dx0_ =
+          std::max(max_dx0_,
+                   static_cast<std::size_t>(std::llabs(static_cast<std::int64_t>(next[0] - x[0]))));
       out.emplace_back(off, tr_.prob[j]);
     }
     std::sort(out.begin(), out.end());
@@ -100,6 +107,9 @@ class Builder {
   }
 
   double last_reward() const { return last_reward_; }
+  /// The lost-job charge of the last moves() call.
+  double last_penalty() const { return last_penalty_; }
+  void set_charges(std::vector<double> c) { charges_ = std::move(c); }
   std::size_t max_dx0() const { return max_dx0_; }
 
  private:
@@ -107,7 +117,8 @@ class Builder {
   std::int64_t cap_;
   BoxMdp& box_;
   Transitions tr_;
-  double last_reward_ = 0;
+  double last_reward_ = 0, last_penalty_ = 0;
+  std::vector<double> charges_;
   std::size_t max_dx0_ = 0;
 };
 
@@ -127,11 +138,13 @@ bool same_moves(const Moves& a, const Moves& b) {
   return true;
 }
 
-void build_patterns(const Model& model, std::int64_t cap, BoxMdp& box, Builder& b) {
+void build_patterns(const Model& model, std::int64_t cap, BoxMdp& box, Builder& b,
+                    bool charged_box) {
   const std::size_t d = box.dim, w = static_cast<std::size_t>(box.width), m = box.side - 1;
   const std::size_t classes = 2 * w + 1;
   box.patterns = 1;
   for (std::size_t k = 0; k < d; ++k) box.patterns *= classes;
+  if (charged_box) box.penalty.assign(box.patterns * box.actions, 0.0);
   std::vector<std::size_t> digit(d);
   std::vector<double> rep(d), other(d);
   std::vector<Moves> per_action(box.actions);
@@ -149,14 +162,20 @@ void build_patterns(const Model& model, std::int64_t cap, BoxMdp& box, Builder& 
       rep[k] = static_cast<double>(c < w ? c : (c == w ? w : m - (2 * w - c)));
       interior |= c == w;
     }
-    for (std::size_t a = 0; a < box.actions; ++a) per_action[a] = b.moves(rep, a);
+    const bool charged = !box.penalty.empty();
+    for (std::size_t a = 0; a < box.actions; ++a) {
+      per_action[a] = b.moves(rep, a);
+      if (charged) box.penalty[p * box.actions + a] = b.last_penalty();
+    }
     if (interior) {
       for (std::size_t alt : {m - w, (m / 2 < w ? w : std::min(m / 2, m - w))}) {
         for (std::size_t k = 0; k < d; ++k) {
           other[k] = digit[k] == w ? static_cast<double>(alt) : rep[k];
         }
         for (std::size_t a = 0; a < box.actions; ++a) {
-          if (!same_moves(per_action[a], b.moves(other, a))) {
+          const bool same = same_moves(per_action[a], b.moves(other, a));
+          if (!same ||
+              (charged && std::fabs(b.last_penalty() - box.penalty[p * box.actions + a]) > 1e-9)) {
             throw Error(fmt::format(
                 "model {} declares translation-invariant transitions, but action {} moves "
                 "differently at ({}) than at ({})",
@@ -182,7 +201,7 @@ void build_per_state(BoxMdp& box, Builder& b) {
     box.decode(i, x);
     for (std::size_t a = 0; a < box.actions; ++a) {
       per_action[a] = b.moves(x, a);
-      box.reward[i * box.actions + a] = b.last_reward();
+      box.reward[i * box.actions + a] = b.last_reward() - b.last_penalty();
     }
     b.add_pattern(per_action);
   }
@@ -217,7 +236,7 @@ void fill_rewards(const Model& model, BoxMdp& box) {
 
 }  // namespace
 
-BoxMdp build_box(const Model& model, std::int64_t cap) {
+BoxMdp build_box(const Model& model, std::int64_t cap, LostJobs lost_jobs) {
   if (cap < 1) throw Error("cap", std::to_string(cap), "an integer >= 1");
   if (!model.has_transitions()) {
     throw Error("value-iteration needs explicit transitions, which model " + model.name() +
@@ -242,16 +261,20 @@ BoxMdp build_box(const Model& model, std::int64_t cap) {
   box.stride.assign(box.dim, 1);
   for (std::size_t k = box.dim; k-- > 1;) box.stride[k - 1] = box.stride[k] * box.side;
   Builder b(model, cap, box);
+  const bool charged = lost_jobs == LostJobs::kCharge;
+  if (charged) {
+    box.charges = lost_job_charges(model, cap);
+    b.set_charges(box.charges);
+  }
   if (patterns) {
     box.width = width;
-    build_patterns(model, cap, box, b);
+    build_patterns(model, cap, box, b, charged);
     fill_rewards(model, box);
   } else {
     build_per_state(box, b);
   }
   const std::size_t plane = box.stride[0];
-  box.slab_planes = std::max<std::size_t>(
-      {b.max_dx0(), 1, (kMinSlabStates + plane - 1) / plane});
+  box.slab_planes = std::max<std::size_t>({b.max_dx0(), 1, (kMinSlabStates + plane - 1) / plane});
   box.slab_planes = std::min(box.slab_planes, box.side);
   return box;
 }
@@ -280,3 +303,52 @@ double box_bytes(const Model& model, std::int64_t cap, bool with_q) {
 }
 
 }  // namespace stablerl::detail
+
+namespace stablerl {
+
+std::vector<double> lost_job_charges(const Model& model, std::int64_t cap) {
+  const QueueingModel& q = require_queueing(model, "lost_jobs");
+  if (model.reward_bounds().bounded()) {
+    throw Error("lost_jobs", "charge",
+                "block for a bounded reward (the charge is a holding cost, for linear rewards)");
+  }
+  const std::size_t k = q.num_classes();
+  // Per-step completion probability of each class with every able server on it.
+  std::vector<double> p(k, 0.0);
+  for (std::size_t c = 0; c < k; ++c) {
+    for (std::size_t s = 0; s < q.num_servers(); ++s) p[c] += q.service_rate(s, c);
+    p[c] = std::min(1.0, p[c] / q.time_scale());
+  }
+  // Expected later visits V = R + R V, iterated from 0: exact after k rounds for acyclic
+  // routes, geometric for feedback (an open network's routing matrix has spectral radius < 1).
+  std::vector<double> visits(k * k, 0.0);
+  for (std::size_t round = 0; round < 100000; ++round) {
+    double moved = 0;
+    std::vector<double> next(k * k, 0.0);
+    for (std::size_t i = 0; i < k; ++i) {
+      for (std::size_t j = 0; j < k; ++j) {
+        double v = q.routing(i, j);
+        for (std::size_t l = 0; l < k; ++l) v += q.routing(i, l) * visits[l * k + j];
+        moved = std::max(moved, std::fabs(v - visits[i * k + j]));
+        next[i * k + j] = v;
+      }
+    }
+    visits.swap(next);
+    if (moved < 1e-13) break;
+  }
+  std::vector<double> charge(k, 0.0);
+  for (std::size_t c = 0; c < k; ++c) {
+    // A class nobody serves never completes: its lost job would stay forever.
+    if (p[c] <= 0) {
+      charge[c] = INFINITY;
+      continue;
+    }
+    charge[c] = q.holding_cost(c) * static_cast<double>(cap + 1) / p[c];
+    for (std::size_t j = 0; j < k; ++j) {
+      if (visits[c * k + j] > 0) charge[c] += visits[c * k + j] * q.holding_cost(j) / p[j];
+    }
+  }
+  return charge;
+}
+
+}  // namespace stablerl

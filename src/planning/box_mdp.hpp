@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "stablerl/core/model.hpp"
+#include "stablerl/planning/value_iteration.hpp"
 
 namespace stablerl::detail {
 
@@ -35,14 +36,20 @@ struct BoxMdp {
   /// [x * A + a].
   std::vector<double> reward;
   bool reward_per_action = false;
+  /// The lost-job charge per (pattern, action), subtracted from the reward (empty: none).
+  std::vector<double> penalty;
+  /// The per-class lost-job charges behind `penalty` (empty: none).
+  std::vector<double> charges;
   /// Planes of the first coordinate per slab: no move changes that coordinate by more, so slabs
   /// of one parity never touch each other, and a sweep runs them in parallel with a result that
   /// does not depend on the number of threads.
   std::size_t slab_planes = 1;
 
   std::size_t num_slabs() const { return (side + slab_planes - 1) / slab_planes; }
-  double reward_of(std::size_t i, std::size_t a) const {
-    return reward[reward_per_action ? i * actions + a : i];
+  /// R(x, a) at state i of pattern p, less any lost-job charge.
+  double reward_of(std::size_t i, std::size_t p, std::size_t a) const {
+    const double r = reward[reward_per_action ? i * actions + a : i];
+    return penalty.empty() ? r : r - penalty[p * actions + a];
   }
   /// Index of an in-box integer state; throws stablerl::Error outside.
   std::size_t index(State s) const;
@@ -60,7 +67,8 @@ struct BoxMdp {
 /// Builds the box; templates when the model has a boundary width w and the box is wide enough
 /// (M >= 2w), else one pattern per state. Throws stablerl::Error (naming `cap`) when the box is
 /// too large, and when the model has no explicit transitions or leaves the box.
-BoxMdp build_box(const Model& truncated_model, std::int64_t cap);
+BoxMdp build_box(const Model& truncated_model, std::int64_t cap,
+                 LostJobs lost_jobs = LostJobs::kBlock);
 
 /// Bytes build_box and a solver's value, policy and reward arrays will hold, before anything is
 /// allocated (+inf past 1e300).

@@ -61,8 +61,9 @@ class PatternCursor {
 // (T h)(i) for the state at `at` = read + i with pattern entries s: the best action's backup
 // (and the action), or the policy's.
 template <Choice kChoice>
-double backup_at(const BoxMdp& box, double gamma, std::size_t i, const std::size_t* s,
+double backup_at(const BoxMdp& box, double gamma, std::size_t i, std::size_t pattern,
                  const double* at, std::uint32_t fixed, std::uint32_t& arg) {
+  const std::size_t* s = box.start.data() + pattern * (box.actions + 1);
   const std::int64_t* off = box.offset.data();
   const double* prob = box.prob.data();
   double shared = 0;
@@ -71,21 +72,24 @@ double backup_at(const BoxMdp& box, double gamma, std::size_t i, const std::size
     double v = shared;
     for (std::size_t e = s[1 + fixed]; e < s[2 + fixed]; ++e) v += prob[e] * at[off[e]];
     arg = fixed;
-    return box.reward_of(i, fixed) + gamma * v;
+    return box.reward_of(i, pattern, fixed) + gamma * v;
   } else {
-    double best = -INFINITY;
+    // The value is the exact max; only the recorded action treats a relative 1e-12 as a tie
+    // (the lowest action wins), so that floating-point noise cannot pick a side. Taking the
+    // tie-broken action's Q as the value instead would make the backup a contraction only up
+    // to 1e-12 |V|, and the sweeps would stall above an absolute tolerance.
+    double top = -INFINITY, leader = -INFINITY;
     for (std::size_t a = 0; a < box.actions; ++a) {
       double v = shared;
       for (std::size_t e = s[1 + a]; e < s[2 + a]; ++e) v += prob[e] * at[off[e]];
-      const double q = box.reward_of(i, a) + gamma * v;
-      // Within a relative 1e-12 counts as a tie (the lowest action wins), so that
-      // floating-point noise cannot pick a side.
-      if (a == 0 || q > best + 1e-12 * std::max(1.0, std::fabs(best))) {
-        best = q;
+      const double q = box.reward_of(i, pattern, a) + gamma * v;
+      top = std::max(top, q);
+      if (a == 0 || q > leader + 1e-12 * std::max(1.0, std::fabs(leader))) {
+        leader = q;
         arg = static_cast<std::uint32_t>(a);
       }
     }
-    return best;
+    return top;
   }
 }
 
@@ -96,12 +100,11 @@ SweepStats sweep_slab(const BoxMdp& box, Backup bk, std::size_t slab, const doub
   const std::size_t plane = box.stride[0];
   const std::size_t begin = slab * box.slab_planes * plane;
   const std::size_t end = std::min(box.side, (slab + 1) * box.slab_planes) * plane;
-  const std::size_t row = box.actions + 1;
   PatternCursor cursor(box, begin);
   for (std::size_t i = begin; i < end; ++i, cursor.advance()) {
-    const std::size_t* s = box.start.data() + cursor.pattern(i) * row;
     std::uint32_t arg = 0;
-    const double best = backup_at<kChoice>(box, bk.gamma, i, s, read + i, policy[i], arg);
+    const double best =
+        backup_at<kChoice>(box, bk.gamma, i, cursor.pattern(i), read + i, policy[i], arg);
     if (kChoice == Choice::kBest && record) policy[i] = arg;
     const double old = read[i];
     st.lo = std::min(st.lo, best - old);
@@ -109,6 +112,7 @@ SweepStats sweep_slab(const BoxMdp& box, Backup bk, std::size_t slab, const doub
     if (write) {
       const double next = bk.relax * (best - bk.shift) + (1 - bk.relax) * old;
       st.change = std::max(st.change, std::fabs(next - old));
+      st.size = std::max(st.size, std::fabs(next));
       write[i] = next;
     }
   }
@@ -121,6 +125,7 @@ SweepStats reduce(const std::vector<SweepStats>& per) {
     out.lo = std::min(out.lo, s.lo);
     out.hi = std::max(out.hi, s.hi);
     out.change = std::max(out.change, s.change);
+    out.size = std::max(out.size, s.size);
   }
   return out;
 }
@@ -150,11 +155,10 @@ SweepStats sweep_in_place(const BoxMdp& box, Backup backup, Choice choice, std::
                           std::vector<std::uint32_t>& policy) {
   std::vector<SweepStats> per(box.num_slabs());
   for_slabs(box, true, [&](std::size_t s) {
-    per[s] = choice == Choice::kBest
-                 ? sweep_slab<Choice::kBest>(box, backup, s, h.data(), h.data(), policy.data(),
-                                             true)
-                 : sweep_slab<Choice::kFixed>(box, backup, s, h.data(), h.data(), policy.data(),
-                                              false);
+    per[s] =
+        choice == Choice::kBest
+            ? sweep_slab<Choice::kBest>(box, backup, s, h.data(), h.data(), policy.data(), true)
+            : sweep_slab<Choice::kFixed>(box, backup, s, h.data(), h.data(), policy.data(), false);
   });
   return reduce(per);
 }
@@ -165,23 +169,21 @@ SweepStats sweep_jacobi(const BoxMdp& box, Backup backup, Choice choice,
   std::vector<SweepStats> per(box.num_slabs());
   double* write = out ? out->data() : nullptr;
   for_slabs(box, false, [&](std::size_t s) {
-    per[s] = choice == Choice::kBest
-                 ? sweep_slab<Choice::kBest>(box, backup, s, h.data(), write, policy.data(),
-                                             out != nullptr)
-                 : sweep_slab<Choice::kFixed>(box, backup, s, h.data(), write, policy.data(),
-                                              false);
+    per[s] = choice == Choice::kBest ? sweep_slab<Choice::kBest>(box, backup, s, h.data(), write,
+                                                                 policy.data(), out != nullptr)
+                                     : sweep_slab<Choice::kFixed>(box, backup, s, h.data(), write,
+                                                                  policy.data(), false);
   });
   return reduce(per);
 }
 
 double state_backup(const BoxMdp& box, double gamma, Choice choice, const std::vector<double>& h,
                     const std::vector<std::uint32_t>& policy, std::size_t i) {
-  const PatternCursor cursor(box, i);
-  const std::size_t* s = box.start.data() + cursor.pattern(i) * (box.actions + 1);
+  const std::size_t pattern = PatternCursor(box, i).pattern(i);
   std::uint32_t arg = 0;
   return choice == Choice::kBest
-             ? backup_at<Choice::kBest>(box, gamma, i, s, h.data() + i, policy[i], arg)
-             : backup_at<Choice::kFixed>(box, gamma, i, s, h.data() + i, policy[i], arg);
+             ? backup_at<Choice::kBest>(box, gamma, i, pattern, h.data() + i, policy[i], arg)
+             : backup_at<Choice::kFixed>(box, gamma, i, pattern, h.data() + i, policy[i], arg);
 }
 
 void q_values(const BoxMdp& box, double gamma, const std::vector<double>& h,
@@ -194,13 +196,14 @@ void q_values(const BoxMdp& box, double gamma, const std::vector<double>& h,
     const std::size_t end = std::min(box.side, (slab + 1) * box.slab_planes) * plane;
     PatternCursor cursor(box, begin);
     for (std::size_t i = begin; i < end; ++i, cursor.advance()) {
-      const std::size_t* s = box.start.data() + cursor.pattern(i) * row;
+      const std::size_t pattern = cursor.pattern(i);
+      const std::size_t* s = box.start.data() + pattern * row;
       double shared = 0;
       for (std::size_t e = s[0]; e < s[1]; ++e) shared += box.prob[e] * h[i + box.offset[e]];
       for (std::size_t a = 0; a < actions; ++a) {
         double v = shared;
         for (std::size_t e = s[1 + a]; e < s[2 + a]; ++e) v += box.prob[e] * h[i + box.offset[e]];
-        q[i * actions + a] = box.reward_of(i, a) + gamma * v;
+        q[i * actions + a] = box.reward_of(i, pattern, a) + gamma * v;
       }
     }
   });

@@ -27,11 +27,12 @@ struct Backup {
   double shift = 0;
 };
 
-/// min and max over the box of (T h)(x) - h(x), and max |new(x) - h(x)|.
+/// min and max over the box of (T h)(x) - h(x), max |new(x) - h(x)| and max |new(x)|.
 struct SweepStats {
   double lo = std::numeric_limits<double>::infinity();
   double hi = -std::numeric_limits<double>::infinity();
   double change = 0;
+  double size = 0;
 };
 
 /// Whether a sweep takes the best action (and records it in the policy) or the policy's.

@@ -265,17 +265,66 @@ void add_value_iteration(PolicyRegistry& r) {
                      ParamDef("average", ParamType::kBool)
                          .def(false)
                          .doc("value-iteration: optimise the average reward (relative value "
-                              "iteration) instead of the discounted one")},
+                              "iteration) instead of the discounted one"),
+                     ParamDef("lost_jobs", ParamType::kChoice)
+                         .choices({"auto", "block", "charge"})
+                         .def(std::string("auto"))
+                         .doc("value-iteration: what a job turned away at the cap costs: "
+                              "nothing (block), or its least holding cost in the untruncated "
+                              "system (charge); auto charges for linear rewards on queueing "
+                              "models"),
+                     ParamDef("non_idling", ParamType::kChoice)
+                         .choices({"auto", "edge", "everywhere", "off"})
+                         .def(std::string("auto"))
+                         .doc("value-iteration: where an action that leaves a server without "
+                              "work while its classes hold jobs is replaced by the best one "
+                              "that does not (edge: on the box edge and outside it; auto: edge "
+                              "on queueing models, else off)"),
+                     ParamDef("outside", ParamType::kString)
+                         .def(std::string("auto"))
+                         .doc("value-iteration: the policy at states outside the box: nearest "
+                              "(the nearest box state's action) or any policy spec; auto: "
+                              "maxweight on queueing models, else nearest")},
          "",
          needs_truncation,
          {},
-         [](const Model& m, const Params& p, const PolicyContext&) -> std::unique_ptr<Policy> {
+         [](const Model& m, const Params& p, const PolicyContext& c) -> std::unique_ptr<Policy> {
            const std::int64_t cap = p.integer("cap");
-           auto box = truncate(m, cap);
-           auto solution = std::make_shared<const ValueIterationSolution>(
-               p.flag("average") ? solve_average(*box, {cap})
-                                 : solve_discounted(*box, {p.real("gamma"), cap}));
-           return std::make_unique<ValueIterationPolicy>(std::move(solution));
+           std::shared_ptr<const Model> box = truncate(m, cap);
+           const std::string lost = p.text("lost_jobs");
+           const LostJobs lost_jobs =
+               lost == "charge" || (lost == "auto" && box->queueing() != nullptr &&
+                                    !box->reward_bounds().bounded())
+                   ? LostJobs::kCharge
+                   : LostJobs::kBlock;
+           std::shared_ptr<const ValueIterationSolution> solution;
+           if (p.flag("average")) {
+             AverageConfig c{cap};
+             // The policy needs the optimal actions, not the gain's ninth digit.
+             c.tolerance = 1e-6;
+             c.lost_jobs = lost_jobs;
+             solution = std::make_shared<const ValueIterationSolution>(solve_average(*box, c));
+           } else {
+             ValueIterationConfig c{p.real("gamma"), cap};
+             c.lost_jobs = lost_jobs;
+             solution = std::make_shared<const ValueIterationSolution>(solve_discounted(*box, c));
+           }
+           const std::string idle = p.text("non_idling");
+           const NonIdling non_idling =
+               idle == "everywhere" ? NonIdling::kEverywhere
+               : idle == "edge" || (idle == "auto" && box->queueing() != nullptr) ? NonIdling::kEdge
+                                                                                  : NonIdling::kOff;
+           auto policy =
+               std::make_unique<ValueIterationPolicy>(std::move(solution), box, non_idling);
+           std::string outside = p.text("outside");
+           if (outside == "auto") outside = box->queueing() ? "maxweight" : "nearest";
+           if (outside == "value-iteration" || outside.rfind("value-iteration(", 0) == 0) {
+             throw Error("outside", outside, "nearest or a policy other than value-iteration");
+           }
+           if (outside != "nearest") {
+             policy->set_outside(policy_registry().create(m, outside, {}, c));
+           }
+           return policy;
          },
          [](const Model& m, const Params& p, const PolicyContext&) {
            return MemoryEstimate{box_memory_bound(*truncate(m, p.integer("cap")), p.integer("cap")),

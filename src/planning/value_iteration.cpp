@@ -8,10 +8,10 @@
 #include "box_mdp.hpp"
 #include "box_sweep.hpp"
 #include "stablerl/core/error.hpp"
+#include "stablerl/models/queueing.hpp"
 
 namespace stablerl {
 namespace {
-
 
 void decode(std::size_t index, std::size_t dim, std::size_t side, std::vector<double>& x) {
   for (std::size_t i = dim; i-- > 0;) {
@@ -78,13 +78,14 @@ ValueIterationSolution solve_discounted(const Model& model, ValueIterationConfig
   if (config.max_iterations < 1) {
     throw Error("max_iterations", std::to_string(config.max_iterations), ">= 1");
   }
-  const detail::BoxMdp box = detail::build_box(model, config.cap);
+  const detail::BoxMdp box = detail::build_box(model, config.cap, config.lost_jobs);
   const std::size_t n = box.states, actions = box.actions;
   ValueIterationSolution sol;
   sol.dim = box.dim;
   sol.actions = actions;
   sol.cap = config.cap;
   sol.gamma = config.gamma;
+  sol.lost_charges = box.charges;
   sol.v.assign(n, 0.0);
   sol.policy.assign(n, 0);
   const detail::Backup backup{config.gamma, 1.0};
@@ -104,15 +105,19 @@ ValueIterationSolution solve_discounted(const Model& model, ValueIterationConfig
     // |V - V*| <= gamma / (1 - gamma) * (the last sweep's largest change) still holds.
     const double factor = config.gamma / (1.0 - config.gamma);
     sol.error_bound = INFINITY;
+    double limit = 0;
     for (sol.iterations = 1; sol.iterations <= config.max_iterations; ++sol.iterations) {
       const detail::SweepStats st =
           detail::sweep_in_place(box, backup, detail::Choice::kBest, sol.v, sol.policy);
       sol.error_bound = factor * st.change;
-      if (sol.error_bound < config.tolerance) break;
+      limit = config.tolerance * std::max(1.0, st.size);
+      if (sol.error_bound < limit) break;
     }
-    if (sol.error_bound >= config.tolerance) {
-      throw Error(fmt::format("value iteration did not reach tolerance {:.3g} in {} sweeps",
-                              config.tolerance, config.max_iterations));
+    if (sol.error_bound >= limit) {
+      throw Error(fmt::format(
+          "value iteration did not reach tolerance {:.3g} (relative to max |V|) in {} sweeps: "
+          "error bound {:.3g}",
+          config.tolerance, config.max_iterations, sol.error_bound));
     }
     // The policy is greedy for the V returned.
     std::vector<double> scratch(n);
@@ -126,23 +131,118 @@ ValueIterationSolution solve_discounted(const Model& model, ValueIterationConfig
 ValueIterationPolicy::ValueIterationPolicy(std::shared_ptr<const ValueIterationSolution> solution)
     : solution_(std::move(solution)) {}
 
-ParamMap ValueIterationPolicy::params() const {
-  if (!std::isnan(solution_->gain)) {
-    return {{"cap", std::to_string(solution_->cap)},
-            {"average", "true"},
-            {"objective", "average"},
-            {"gain", format_double(solution_->gain)}};
+ValueIterationPolicy::ValueIterationPolicy(std::shared_ptr<const ValueIterationSolution> solution,
+                                           std::shared_ptr<const Model> truncated_model,
+                                           NonIdling non_idling)
+    : solution_(std::move(solution)), model_(std::move(truncated_model)), non_idling_(non_idling) {
+  if (non_idling_ != NonIdling::kOff) {
+    if (!model_) throw Error("non_idling", "on", "off without the truncated model");
+    require_queueing(*model_, "non_idling");
   }
-  return {{"cap", std::to_string(solution_->cap)},
-          {"average", "false"},
-          {"objective", "discounted"},
-          {"gamma", format_double(solution_->gamma)},
-          {"error_bound", format_double(solution_->error_bound)}};
 }
 
-Decision ValueIterationPolicy::decide(State s, Rng&, Rng&) {
+ValueIterationPolicy::ValueIterationPolicy(const ValueIterationPolicy& other)
+    : Policy(other),
+      solution_(other.solution_),
+      model_(other.model_),
+      non_idling_(other.non_idling_),
+      outside_(other.outside_ ? other.outside_->clone() : nullptr) {}
+
+void ValueIterationPolicy::set_outside(std::unique_ptr<Policy> outside) {
+  outside_ = std::move(outside);
+}
+
+std::size_t ValueIterationPolicy::servers_left_idle(State s, std::size_t a) const {
+  const QueueingModel& q = *model_->queueing();
+  std::size_t idle = 0;
+  for (std::size_t srv = 0; srv < q.num_servers(); ++srv) {
+    const int k = q.served_class(a, srv);
+    if (k >= 0 && s[static_cast<std::size_t>(k)] > 0) continue;
+    for (std::size_t j = 0; j < q.num_classes(); ++j) {
+      if (q.service_rate(srv, j) > 0 && s[j] > 0) {
+        ++idle;
+        break;
+      }
+    }
+  }
+  return idle;
+}
+
+double ValueIterationPolicy::q_at(std::size_t i, std::size_t a) {
+  const ValueIterationSolution& sol = *solution_;
+  if (!sol.q.empty()) return sol.q[i * sol.actions + a];
+  // Q from the model's transitions and V (for the average reward, r + P h: gamma 1).
+  const std::size_t side = static_cast<std::size_t>(sol.cap) + 1;
+  box_state_.resize(sol.dim);
+  std::size_t rest = i;
+  for (std::size_t k = sol.dim; k-- > 0;) {
+    box_state_[k] = static_cast<double>(rest % side);
+    rest /= side;
+  }
+  model_->transitions(box_state_, a, scratch_);
+  double q = scratch_.reward;
+  for (std::size_t k = 0; k < sol.lost_charges.size() && k < scratch_.lost.size(); ++k) {
+    if (scratch_.lost[k] > 0) q -= scratch_.lost[k] * sol.lost_charges[k];
+  }
+  const double gamma = std::isnan(sol.gain) ? sol.gamma : 1.0;
+  double next = 0;
+  for (std::size_t j = 0; j < scratch_.size(); ++j) {
+    next +=
+        scratch_.prob[j] * sol.v[sol.index(State(scratch_.states.data() + j * sol.dim, sol.dim))];
+  }
+  return q + gamma * next;
+}
+
+ParamMap ValueIterationPolicy::params() const {
+  const ValueIterationSolution& sol = *solution_;
+  ParamMap p{{"cap", std::to_string(sol.cap)},
+             {"lost_jobs", sol.lost_charges.empty() ? "block" : "charge"},
+             {"non_idling", non_idling_ == NonIdling::kOff    ? "off"
+                            : non_idling_ == NonIdling::kEdge ? "edge"
+                                                              : "everywhere"},
+             {"outside", outside_ ? outside_->name() : "nearest"}};
+  if (!std::isnan(sol.gain)) {
+    p.insert({{"average", "true"}, {"objective", "average"}, {"gain", format_double(sol.gain)}});
+  } else {
+    p.insert({{"average", "false"},
+              {"objective", "discounted"},
+              {"gamma", format_double(sol.gamma)},
+              {"error_bound", format_double(sol.error_bound)}});
+  }
+  return p;
+}
+
+Decision ValueIterationPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
+  if (outside_) {
+    const double cap = static_cast<double>(solution_->cap);
+    if (std::any_of(s.begin(), s.end(), [&](double x) { return x > cap; })) {
+      return outside_->decide(s, plan_rng, action_rng);
+    }
+  }
   Decision d;
-  d.action = solution_->policy[solution_->nearest_index(s)];
+  const std::size_t i = solution_->nearest_index(s);
+  d.action = solution_->policy[i];
+  if (non_idling_ == NonIdling::kOff) return d;
+  if (non_idling_ == NonIdling::kEdge) {
+    const double edge = static_cast<double>(solution_->cap);
+    if (std::none_of(s.begin(), s.end(), [&](double x) { return x >= edge; })) return d;
+  }
+  if (servers_left_idle(s, d.action) == 0) return d;
+  std::size_t fewest = SIZE_MAX;
+  for (std::size_t a = 0; a < solution_->actions; ++a) {
+    fewest = std::min(fewest, servers_left_idle(s, a));
+  }
+  double best = -INFINITY;
+  bool found = false;
+  for (std::size_t a = 0; a < solution_->actions; ++a) {
+    if (servers_left_idle(s, a) != fewest) continue;
+    const double q = q_at(i, a);
+    if (!found || q > best + 1e-12 * std::max(1.0, std::fabs(best))) {
+      found = true;
+      best = q;
+      d.action = a;
+    }
+  }
   return d;
 }
 

@@ -127,8 +127,9 @@ TEST(StabilitySlow, OneGrowingReplicationMakesTheRunUnstable) {
   // replications grow at ~0.3 per slot and one stays near 10. Across replications the slope
   // interval was [0.002, 0.386] against a mean level of 29,000: inconclusive. One by one, the
   // growing replications are plain.
-  const std::string v =
-      verdict_of("lu_kumar(reward=linear)", "value-iteration(cap=20)", 200000, 4, 26);
+  const std::string v = verdict_of(
+      "lu_kumar(reward=linear)",
+      "value-iteration(cap=20,lost_jobs=block,non_idling=off,outside=nearest)", 200000, 4, 26);
   EXPECT_EQ(v.rfind("unstable: replication", 0), 0u) << v;
 }
 

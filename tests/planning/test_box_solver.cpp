@@ -19,10 +19,13 @@ namespace {
 
 // Every state's moves from the templates (shared entries plus the action's own), merged, equal
 // the model's own transitions there: the template claim checked exhaustively on small boxes.
-void expect_templates_match(const std::string& name, const ParamMap& params, std::int64_t cap) {
+void expect_templates_match(const std::string& name, const ParamMap& params, std::int64_t cap,
+                            LostJobs lost_jobs = LostJobs::kBlock) {
   auto m = builtin_models().create(name, params);
   auto box_model = truncate(*m, cap);
-  const detail::BoxMdp box = detail::build_box(*box_model, cap);
+  const detail::BoxMdp box = detail::build_box(*box_model, cap, lost_jobs);
+  const std::vector<double> charges =
+      lost_jobs == LostJobs::kCharge ? lost_job_charges(*box_model, cap) : std::vector<double>{};
   ASSERT_GT(box.width, 0) << name << ": expected templates";
   ASSERT_LT(box.patterns, box.states) << name;
   std::vector<double> x(box.dim);
@@ -51,7 +54,10 @@ void expect_templates_match(const std::string& name, const ParamMap& params, std
       for (const auto& [t, p] : from_model) {
         ASSERT_NEAR(from_template[t], p, 1e-12) << name << " state " << i << " action " << a;
       }
-      EXPECT_DOUBLE_EQ(box.reward_of(i, a), tr.reward);
+      // With charges, the reward less each expected lost job's charge.
+      double reward = tr.reward;
+      for (std::size_t k = 0; k < charges.size(); ++k) reward -= tr.lost[k] * charges[k];
+      EXPECT_NEAR(box.reward_of(i, pattern, a), reward, 1e-12 * std::max(1.0, std::fabs(reward)));
       ++checked;
     }
   }
@@ -67,6 +73,15 @@ TEST(BoxSolver, TemplatesReproduceEveryStatesTransitions) {
   expect_templates_match("n_model", {}, 7);
   expect_templates_match("tandem", {}, 5);
   expect_templates_match("switch_2x2", {}, 4);
+}
+
+TEST(BoxSolver, TemplatesCarryTheLostJobChargeAtEveryState) {
+  const ParamMap linear{{"reward", "linear"}};
+  expect_templates_match("two_queue", linear, 6, LostJobs::kCharge);
+  expect_templates_match("lu_kumar", linear, 5, LostJobs::kCharge);
+  expect_templates_match("criss_cross_bh", linear, 6, LostJobs::kCharge);
+  expect_templates_match("n_model_harrison", linear, 7, LostJobs::kCharge);
+  expect_templates_match("tandem", linear, 5, LostJobs::kCharge);
 }
 
 // The same model without the translation-invariance claim: the solver falls back to tables
@@ -150,8 +165,8 @@ TEST(BoxSolver, ResultsDoNotDependOnTheNumberOfThreads) {
 TEST(BoxSolver, CertifiedBoundsBracketTheCrissCrossPriorityClosedForm) {
   const double lambda = 0.6, mu1 = 2, mu2 = 1.5, mu3 = 2;
   const double r1 = lambda / mu1, r2 = lambda / mu2, r3 = lambda / mu3;
-  const double t3 =
-      (1 / mu3) / (1 - r1) + (lambda / (mu1 * mu1) + lambda / (mu3 * mu3)) / ((1 - r1) * (1 - r1 - r3));
+  const double t3 = (1 / mu3) / (1 - r1) +
+                    (lambda / (mu1 * mu1) + lambda / (mu3 * mu3)) / ((1 - r1) * (1 - r1 - r3));
   const double exact = r1 / (1 - r1) + r2 / (1 - r2) + lambda * t3;  // 2.1666...
   const std::int64_t cap = 40;  // P(a buffer reaches 40) is below 1e-8 at these loads
   auto m = boxed("criss_cross_im", cap);

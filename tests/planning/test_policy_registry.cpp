@@ -44,7 +44,12 @@ TEST(PolicyRegistry, EveryPolicyBuildsWithItsDefaultsAndRecordsEveryValueItUses)
     const ParamMap recorded = p->params();
     for (const auto& [key, text] : r.params.texts()) {
       ASSERT_TRUE(recorded.count(key)) << e.name << " does not record " << key;
-      EXPECT_EQ(recorded.at(key), text) << e.name << ": " << key;
+      // "auto" settings record what they chose for this model.
+      if (text == "auto") {
+        EXPECT_NE(recorded.at(key), "auto") << e.name << ": " << key;
+      } else {
+        EXPECT_EQ(recorded.at(key), text) << e.name << ": " << key;
+      }
     }
     // The recorded name is a spec the registry reads back.
     EXPECT_NO_THROW(builtin_policies().create(*m, p->name())) << p->name();

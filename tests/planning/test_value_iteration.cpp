@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
@@ -30,7 +31,9 @@ TEST(ValueIteration, BellmanFixedPointSymmetryAndBounds) {
   auto m = builtin_models().create("two_queue");
   auto box = truncate(*m, 30);
   ValueIterationSolution sol = solve_discounted(*box, {0.9, 30});
-  EXPECT_LT(sol.error_bound, 1e-10);
+  // The tolerance is relative to max |V| (here at most 1 / (1 - gamma) = 10).
+  EXPECT_LT(sol.error_bound, 1e-10 * *std::max_element(sol.v.begin(), sol.v.end()));
+  EXPECT_GT(sol.error_bound, 0.0);
   Transitions tr;
   for (double x : {0.0, 3.0, 10.0}) {
     for (double y : {0.0, 1.0, 7.0}) {

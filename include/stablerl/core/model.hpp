@@ -36,9 +36,13 @@ struct Transitions {
   std::vector<double> prob;
   std::vector<double> states;
   double reward = 0.0;  ///< R(s, a); explicit transitions require a deterministic reward
+  /// Expected jobs of each class turned away at a full buffer (empty: none can be), which a
+  /// truncated solver may charge for so that blocking is not a way to save holding cost.
+  std::vector<double> lost;
   void clear() {
     prob.clear();
     states.clear();
+    lost.clear();
   }
   std::size_t size() const { return prob.size(); }
 };

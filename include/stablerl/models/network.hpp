@@ -82,6 +82,8 @@ class Network final : public Model, public QueueingModel {
   std::size_t action_for(std::span<const int> per_server) const override;
   bool independent_servers() const override { return spec_.exclusive.empty(); }
   std::unique_ptr<Model> truncated(std::int64_t cap) const override;
+  /// Uniformized: the event rate B (steps per unit time); slotted: 1.
+  double time_scale() const override;
 
   const NetworkSpec& spec() const { return spec_; }
   /// The class server s works on under action a, or -1 when it idles.
@@ -93,7 +95,9 @@ class Network final : public Model, public QueueingModel {
 
  private:
   struct Outcome;
-  void apply(State s, std::size_t a, const Outcome& o, double* out) const;
+  /// Writes the next state; where `lost` is given, adds there the jobs each class turned away
+  /// at a full buffer.
+  void apply(State s, std::size_t a, const Outcome& o, double* out, double* lost = nullptr) const;
   int draw_route(std::size_t k, Rng& rng) const;
 
   NetworkSpec spec_;

@@ -45,6 +45,9 @@ class QueueingModel {
   /// The same system with every buffer capped at `cap` (arrivals to a full buffer are lost),
   /// for truncated value iteration; nullptr where the state is not a vector of job counts.
   virtual std::unique_ptr<Model> truncated(std::int64_t cap) const;
+  /// Steps per unit of the time in which service_rate and arrival_rate are given: 1 where they
+  /// are probabilities per step, the uniformization rate B for a uniformized network.
+  virtual double time_scale() const { return 1.0; }
 };
 
 /// The queueing structure of `model`; throws stablerl::Error naming `who` (the policy or

@@ -16,16 +16,35 @@
 
 namespace stablerl {
 
+/// What a job turned away at the cap costs the truncated problem.
+///   kBlock   nothing: the classic truncation, which the published optima use. Blocking then
+///            saves holding cost, so near the cap the truncated optimum may idle to keep a
+///            buffer full and turn arrivals away.
+///   kCharge  a lump cost for each lost class-k job of c_k (M + 1) / p_k + sum_j V_kj c_j / p_j,
+///            where p_k is the per-step probability that class k completes a job with every
+///            server able to serving it, and V_kj the expected later visits of that job to
+///            class j: the least holding cost it would incur in the untruncated system, waiting
+///            behind the M jobs ahead of it and then served along its route at full speed.
+///            Linear rewards only (the charge is a holding cost).
+enum class LostJobs { kBlock, kCharge };
+
+/// The per-class charges of LostJobs::kCharge for a truncated queueing model at cap M; throws
+/// stablerl::Error when the model has no queueing structure or a bounded reward.
+std::vector<double> lost_job_charges(const Model& truncated_model, std::int64_t cap);
+
 struct ValueIterationConfig {
   double gamma = 0.9;
-  std::int64_t cap = 50;     ///< M: the box is {0..M}^d
-  double tolerance = 1e-10;  ///< stop when the sup-norm error bound falls below this
+  std::int64_t cap = 50;  ///< M: the box is {0..M}^d
+  /// Stop when the sup-norm error bound falls below tolerance * max(1, max |V|): relative,
+  /// because round-off in a sweep grows with |V| and an absolute target can sit below it.
+  double tolerance = 1e-10;
   std::int64_t max_iterations = 1000000;
   /// 0: the infinite-horizon discounted problem. H >= 1: exactly H backups from V = 0, i.e.
   /// the H-step finite-horizon values that a depth-H oracle estimates.
   std::int64_t horizon = 0;
   /// Keep Q*(x, a) in the solution (only for boxes of at most kMaxStoredQValues pairs).
   bool store_q = true;
+  LostJobs lost_jobs = LostJobs::kBlock;
 };
 
 /// Above this many (state, action) pairs a solution holds V and the policy but not Q.
@@ -37,7 +56,7 @@ struct ValueIterationSolution {
   std::size_t dim = 0, actions = 0;
   std::int64_t cap = 0;
   double gamma = 0;
-  std::vector<double> v;              ///< V*(x)
+  std::vector<double> v;  ///< V*(x)
   /// Q*(x, a) at [index(x) * actions + a]; empty for boxes past kMaxStoredQValues pairs.
   std::vector<double> q;
   std::vector<std::uint32_t> policy;  ///< argmax_a Q*(x, a), lowest index among ties
@@ -53,6 +72,8 @@ struct ValueIterationSolution {
   /// (T h - h) for the h returned (Odoni's bounds); gain is their midpoint.
   double gain_lower = std::numeric_limits<double>::quiet_NaN();
   double gain_upper = std::numeric_limits<double>::quiet_NaN();
+  /// The per-class lost-job charges the rewards included (empty for LostJobs::kBlock).
+  std::vector<double> lost_charges;
 
   std::size_t num_states() const { return v.size(); }
   /// Index of an in-box integer state; throws stablerl::Error outside the box.
@@ -94,6 +115,7 @@ struct AverageConfig {
   const ValueIterationSolution* warm_start = nullptr;
   /// Keep Q (see ValueIterationConfig::store_q).
   bool store_q = true;
+  LostJobs lost_jobs = LostJobs::kBlock;
 };
 
 /// Average-reward optimum on the truncated box by relative value iteration (reference state 0),
@@ -122,10 +144,32 @@ GainBounds evaluate_average_bounds(const Model& truncated_model, AverageConfig c
 std::vector<double> evaluate_discounted(const Model& truncated_model, ValueIterationConfig config,
                                         const BoxPolicy& policy);
 
+/// Where ValueIterationPolicy refuses an action that leaves a server without work while a class
+/// it can serve holds jobs.
+///   kOff         never: the truncated optimum as it is.
+///   kEdge        at states on the box's edge (some coordinate >= M) and outside the box, where
+///                the truncation distorts the optimum (a full buffer turns arrivals away, so
+///                keeping it full can look cheap) and the nearest box state stands in.
+///   kEverywhere  at every state.
+/// A refused action is replaced by the best action, by Q at the nearest box state, among those
+/// that leave the fewest servers without work.
+enum class NonIdling { kOff, kEdge, kEverywhere };
+
 /// Acts by the optimal action of the truncated problem at the nearest box state.
 class ValueIterationPolicy final : public Policy {
  public:
   explicit ValueIterationPolicy(std::shared_ptr<const ValueIterationSolution> solution);
+  /// With a non-idling rule: `truncated_model` is the model the solution solved (its queueing
+  /// structure says which actions idle; its transitions give Q where the solution holds none).
+  ValueIterationPolicy(std::shared_ptr<const ValueIterationSolution> solution,
+                       std::shared_ptr<const Model> truncated_model, NonIdling non_idling);
+  ValueIterationPolicy(const ValueIterationPolicy& other);
+  ValueIterationPolicy& operator=(const ValueIterationPolicy&) = delete;
+  /// Acts by `outside` (a policy of the untruncated model) at states outside the box instead
+  /// of by the nearest box state: the truncated optimum says nothing about them, and at a
+  /// corner of the box its action is one static priority, which on a network can be an
+  /// unstable one (Lu-Kumar). nullptr: the nearest box state.
+  void set_outside(std::unique_ptr<Policy> outside);
   std::string name() const override { return "value-iteration"; }
   ParamMap params() const override;
   Decision decide(State s, Rng& plan_rng, Rng& action_rng) override;
@@ -133,7 +177,15 @@ class ValueIterationPolicy final : public Policy {
   const ValueIterationSolution& solution() const { return *solution_; }
 
  private:
+  std::size_t servers_left_idle(State s, std::size_t a) const;
+  double q_at(std::size_t box_index, std::size_t a);
+
   std::shared_ptr<const ValueIterationSolution> solution_;
+  std::shared_ptr<const Model> model_;
+  NonIdling non_idling_ = NonIdling::kOff;
+  std::unique_ptr<Policy> outside_;
+  Transitions scratch_;
+  std::vector<double> box_state_;
 };
 
 }  // namespace stablerl
