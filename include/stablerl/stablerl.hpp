@@ -25,4 +25,5 @@
 #include "stablerl/planning/oracle_registry.hpp"
 #include "stablerl/planning/policy.hpp"
 #include "stablerl/planning/policy_registry.hpp"
+#include "stablerl/planning/q_learning.hpp"
 #include "stablerl/planning/value_iteration.hpp"

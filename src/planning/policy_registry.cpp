@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <numeric>
 
+#include "registry_parts.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/memory.hpp"
 #include "stablerl/models/queueing.hpp"
@@ -338,6 +339,7 @@ void register_builtin_policies(PolicyRegistry& registry) {
   add_planners(registry);
   add_rules(registry);
   add_value_iteration(registry);
+  detail::add_tabular_learners(registry);
 }
 
 PolicyRegistry& policy_registry() {
