@@ -42,3 +42,13 @@ if(STABLERL_INSTALL)
                    -P ${PROJECT_SOURCE_DIR}/cmake/install_test.cmake)
   set_tests_properties(install.find_package PROPERTIES LABELS "install;slow" TIMEOUT 900)
 endif()
+
+# docs/results.md's generator at its small caps, so that the page can always be regenerated.
+if(Python3_Interpreter_FOUND AND Python3_VERSION VERSION_GREATER_EQUAL 3.11)
+  add_test(NAME results.quick
+           COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/scripts/results.py --quick
+                   --skip-sweeps --bin $<TARGET_FILE:stablerl>
+                   --page ${CMAKE_CURRENT_BINARY_DIR}/results-quick/results.md
+                   --work ${CMAKE_CURRENT_BINARY_DIR}/results-quick/runs)
+  set_tests_properties(results.quick PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*results.md")
+endif()

@@ -108,12 +108,19 @@ int solve(const SolveArgs& a) {
     config.lost_jobs = lost_jobs;
     config.tolerance = parse_double("--tolerance", a.tolerance);
     require_in("--tolerance", config.tolerance, 0.0, 1.0, false, false);
-    const std::int64_t check_cap =
-        a.check_cap.empty() ? cap / 2 : parse_int("--check-cap", a.check_cap);
-    if (check_cap < 0 || check_cap >= cap) {
-      throw Error("--check-cap", std::to_string(check_cap),
-                  fmt::format("0 (no check) or a cap below --cap {}", cap));
+    // Smaller caps to solve first, ascending, each warm-starting the next: the last one is
+    // the cap-convergence check.
+    std::vector<std::int64_t> checks = a.check_cap.empty()
+                                           ? std::vector<std::int64_t>{cap / 2}
+                                           : parse_int_list("--check-cap", a.check_cap);
+    if (checks == std::vector<std::int64_t>{0}) checks.clear();
+    for (std::size_t i = 0; i < checks.size(); ++i) {
+      if (checks[i] < 1 || checks[i] >= cap || (i > 0 && checks[i] <= checks[i - 1])) {
+        throw Error("--check-cap", a.check_cap,
+                    fmt::format("0 (no check) or ascending caps from 1 to below --cap {}", cap));
+      }
     }
+    const std::int64_t check_cap = checks.empty() ? 0 : checks.back();
     const bool linear = !model->reward_bounds().bounded();
     auto report = [&](const ValueIterationSolution& s, double seconds) {
       std::cout << fmt::format(
@@ -131,7 +138,7 @@ int solve(const SolveArgs& a) {
       return s;
     };
     ValueIterationSolution small;
-    if (check_cap > 0) small = timed(check_cap, nullptr);
+    for (std::int64_t c : checks) small = timed(c, small.v.empty() ? nullptr : &small);
     sol = timed(cap, check_cap > 0 ? &small : nullptr);
     std::cout << fmt::format("average reward per step (optimal, cap {}): {:.8g}\n", cap, sol.gain);
     if (linear) {
@@ -209,7 +216,8 @@ Runner add_solve_command(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--check-cap", args->check_cap,
                   "average: also solve at this smaller cap (default --cap / 2, 0 for none), "
-                  "report the change, and start the large solve from it");
+                  "report the change, and start the large solve from it; a list of ascending "
+                  "caps solves each in turn, warm-starting the next");
   cmd->add_option("--lost-jobs", args->lost_jobs,
                   "block: arrivals to a full buffer are lost at no cost (the published optima's "
                   "truncation); charge: each costs its least holding cost in the untruncated "
