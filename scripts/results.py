@@ -10,6 +10,7 @@ and listed on the page). Programs are started with argument vectors, never a she
 
 import argparse
 import csv
+import hashlib
 import math
 import re
 import subprocess
@@ -35,7 +36,24 @@ def run(argv, log):
     return done.stdout
 
 
-def solve(binary, entry, quick, log):
+def cached(argv, work, log):
+    """A solve's output, kept under work/solves/ by its command: rerunning the page after a
+    change elsewhere does not repeat minutes of solving."""
+    key = hashlib.sha256("\0".join(argv[1:]).encode()).hexdigest()[:16]
+    path = ROOT / work / "solves" / f"{key}.txt"
+    if path.exists():
+        log.append(" ".join(argv))
+        print("= (cached)", " ".join(argv), flush=True)
+        return path.read_text()
+    out = run(argv, log)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(out)
+    tmp.replace(path)
+    return out
+
+
+def solve(binary, entry, quick, work, log):
     caps = entry["quick_caps" if quick else "caps"]
     argv = [binary, "solve", entry["model"], "--average", "--set", "reward=linear",
             "--cap", str(caps[-1]), "--tolerance", "1e-6"]
@@ -43,7 +61,7 @@ def solve(binary, entry, quick, log):
         argv += ["--set", kv]
     argv += ["--check-cap", ",".join(map(str, caps[:-1])) if len(caps) > 1 else "0"]
     t0 = time.monotonic()
-    out = run(argv, log)
+    out = cached(argv, work, log)
     rows = []
     for line in out.splitlines():
         m = CAP_LINE.match(line.strip())
@@ -136,7 +154,7 @@ def main():
     img.mkdir(parents=True, exist_ok=True)
     log = []
 
-    solves = [solve(args.bin, e, args.quick, log) for e in manifest["solve"]]
+    solves = [solve(args.bin, e, args.quick, args.work, log) for e in manifest["solve"]]
     sweeps = [] if args.skip_sweeps else [read_sweep(args.bin, f, log)
                                           for f in manifest["sweeps"]]
 
@@ -238,6 +256,13 @@ def main():
                           f"truncated optimum at cap {opt['cap']} is {opt['mid']:.4g} "
                           f"({100 * (best[0] - opt['mid']) / opt['mid']:+.1f}%).")
         md.append("")
+        for (model, load), cells in by_model.items():
+            pubs = [p for p in manifest.get("published", []) if p["model"] == model]
+            if pubs and not load:
+                md.append(f"Published for {model}: " + "; ".join(
+                    f"{p['policy']} {p['value']}" + (f" +- {p['ci']}" if "ci" in p else "")
+                    for p in pubs) + ".")
+                md.append("")
 
     md += ["## Queue paths off the box", "",
            f"From {tuple(paths['init'])} on `{paths['model']}`, one replication of "
