@@ -27,3 +27,4 @@
 #include "stablerl/planning/policy_registry.hpp"
 #include "stablerl/planning/q_learning.hpp"
 #include "stablerl/planning/value_iteration.hpp"
+#include "stablerl/planning/work_conserving.hpp"

@@ -4,8 +4,9 @@
 
 namespace stablerl {
 
-PlannerPolicy::PlannerPolicy(std::unique_ptr<Oracle> oracle, double tau)
-    : oracle_(std::move(oracle)), tau_(tau) {
+PlannerPolicy::PlannerPolicy(std::unique_ptr<Oracle> oracle, double tau,
+                             std::shared_ptr<const WorkConservingModel> view)
+    : oracle_(std::move(oracle)), tau_(tau), view_(std::move(view)) {
   validate_tau(tau);
 }
 
@@ -17,18 +18,21 @@ std::string PlannerPolicy::name() const {
 ParamMap PlannerPolicy::params() const {
   ParamMap m = oracle_->params();
   m["tau"] = format_double(tau_);
+  m["work_conserving"] = view_ ? "on" : "off";
   return m;
 }
 
 Decision PlannerPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
   const OracleEstimate& est = oracle_->estimate(s, plan_rng);
-  return {sample_boltzmann(est.q, tau_, action_rng), est.samples, est.distinct_states};
+  std::size_t a = sample_boltzmann(est.q, tau_, action_rng);
+  if (view_) a = view_->effective(s, a);
+  return {a, est.samples, est.distinct_states};
 }
 
 std::unique_ptr<Policy> PlannerPolicy::clone() const {
   auto oracle = oracle_->clone();
   oracle->set_sample_limit(oracle_->sample_limit());
-  return std::make_unique<PlannerPolicy>(std::move(oracle), tau_);
+  return std::make_unique<PlannerPolicy>(std::move(oracle), tau_, view_);
 }
 
 }  // namespace stablerl

@@ -108,6 +108,13 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
   const OracleEntry* oracle = &builtin_oracles().entry(oracle_name);
   ParamSchema params = oracle->params;
   if (!greedy) params.add(tau_param());
+  params.add(ParamDef("work_conserving", ParamType::kChoice)
+                 .choices({"auto", "on", "off"})
+                 .def(std::string("auto"))
+                 .doc("planners: plan and act only with actions that keep every server busy "
+                      "while a class it can serve holds jobs (idling ones act as the server's "
+                      "nonempty class of largest c mu); auto: on for queueing models with "
+                      "several servers (the networks), off otherwise (the paper's setting)"));
   r.add({name,
          description,
          params,
@@ -118,10 +125,16 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
          },
          [oracle, greedy](const Model& m, const Params& p,
                           const PolicyContext& c) -> std::unique_ptr<Policy> {
-           auto o = oracle->make(m, p);
+           const std::string wc = p.text("work_conserving");
+           std::shared_ptr<const WorkConservingModel> view;
+           if (wc == "on" || (wc == "auto" && m.queueing() && m.queueing()->num_servers() > 1)) {
+             view = std::make_shared<const WorkConservingModel>(m);
+           }
+           auto o = oracle->make(view ? static_cast<const Model&>(*view) : m, p);
            o->set_sample_limit(c.budget);
            o->set_memory_limit(c.memory);
-           return std::make_unique<PlannerPolicy>(std::move(o), greedy ? 0.0 : p.real("tau"));
+           return std::make_unique<PlannerPolicy>(std::move(o), greedy ? 0.0 : p.real("tau"),
+                                                  std::move(view));
          },
          [oracle](const Model& m, const Params& p, const PolicyContext&) {
            return MemoryEstimate{0, oracle->memory(m, p)};

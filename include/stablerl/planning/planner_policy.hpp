@@ -3,16 +3,22 @@
 // oracle (vanilla or epsilon-grid) and draw the action from the Boltzmann distribution with
 // temperature tau. tau = 0 is the greedy planner (argmax, ties uniform).
 
+#include <memory>
+
 #include "stablerl/planning/oracle.hpp"
 #include "stablerl/planning/policy.hpp"
+#include "stablerl/planning/work_conserving.hpp"
 
 namespace stablerl {
 
 /// Monte Carlo oracle + Boltzmann choice.
 class PlannerPolicy final : public Policy {
  public:
-  /// tau >= 0. The oracle's model must outlive the policy.
-  PlannerPolicy(std::unique_ptr<Oracle> oracle, double tau);
+  /// tau >= 0. The oracle's model must outlive the policy. With `view`, the oracle plans on
+  /// that work-conserving view of the model and the policy carries out the action the view
+  /// would (so no server wastes its capacity).
+  PlannerPolicy(std::unique_ptr<Oracle> oracle, double tau,
+                std::shared_ptr<const WorkConservingModel> view = nullptr);
 
   /// sparse-sampling or grid-sparse-sampling, with a greedy- prefix when tau = 0.
   std::string name() const override;
@@ -29,6 +35,7 @@ class PlannerPolicy final : public Policy {
  private:
   std::unique_ptr<Oracle> oracle_;
   double tau_;
+  std::shared_ptr<const WorkConservingModel> view_;
 };
 
 }  // namespace stablerl

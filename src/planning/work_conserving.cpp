@@ -1,0 +1,104 @@
+// Work-conserving actions: no server idles while a class it can serve holds jobs.
+
+#include "stablerl/planning/work_conserving.hpp"
+
+#include <array>
+#include <vector>
+
+namespace stablerl {
+namespace {
+
+constexpr std::size_t kInlineServers = 16;
+
+bool works(const QueueingModel& q, State s, std::size_t a, std::size_t srv) {
+  const int k = q.served_class(a, srv);
+  return k >= 0 && s[static_cast<std::size_t>(k)] > 0;
+}
+
+// The nonempty class server srv serves with the largest c mu, or -1 when it has none.
+int best_nonempty(const QueueingModel& q, State s, std::size_t srv) {
+  int best = -1;
+  double best_value = 0;
+  for (std::size_t k = 0; k < q.num_classes(); ++k) {
+    const double mu = q.service_rate(srv, k);
+    if (mu <= 0 || s[k] <= 0) continue;
+    const double v = q.holding_cost(k) * mu;
+    if (best < 0 || v > best_value) {
+      best = static_cast<int>(k);
+      best_value = v;
+    }
+  }
+  return best;
+}
+
+std::size_t wasted(const QueueingModel& q, State s, std::size_t a) {
+  std::size_t n = 0;
+  for (std::size_t srv = 0; srv < q.num_servers(); ++srv) {
+    n += !works(q, s, a, srv) && best_nonempty(q, s, srv) >= 0;
+  }
+  return n;
+}
+
+}  // namespace
+
+std::size_t work_conserving_action(const QueueingModel& q, std::size_t actions, State s,
+                                   std::size_t a) {
+  const std::size_t servers = q.num_servers();
+  if (q.independent_servers()) {
+    std::array<int, kInlineServers> inline_choice{};
+    std::vector<int> heap;
+    int* choice = inline_choice.data();
+    if (servers > kInlineServers) {
+      heap.resize(servers);
+      choice = heap.data();
+    }
+    bool changed = false;
+    for (std::size_t srv = 0; srv < servers; ++srv) {
+      choice[srv] = q.served_class(a, srv);
+      if (works(q, s, a, srv)) continue;
+      const int k = best_nonempty(q, s, srv);
+      if (k >= 0) {
+        choice[srv] = k;
+        changed = true;
+      }
+    }
+    return changed ? q.action_for(std::span<const int>(choice, servers)) : a;
+  }
+  const std::size_t own = wasted(q, s, a);
+  if (own == 0) return a;
+  // Whole actions: the fewest wasted servers, preferring those that keep a's working servers
+  // on the classes a gives them; the lowest index among equals.
+  std::size_t pick = a, fewest = own;
+  bool pick_agrees = true;
+  for (std::size_t b = 0; b < actions; ++b) {
+    const std::size_t n = wasted(q, s, b);
+    bool agrees = true;
+    for (std::size_t srv = 0; srv < servers && agrees; ++srv) {
+      agrees = !works(q, s, a, srv) || q.served_class(b, srv) == q.served_class(a, srv);
+    }
+    if (n < fewest || (n == fewest && agrees && !pick_agrees)) {
+      pick = b;
+      fewest = n;
+      pick_agrees = agrees;
+    }
+  }
+  return pick;
+}
+
+WorkConservingModel::WorkConservingModel(const Model& base)
+    : base_(base), q_(require_queueing(base, "work_conserving")), actions_(base.num_actions()) {}
+
+void WorkConservingModel::sample(State s, std::size_t a, std::size_t n, Rng& rng,
+                                 std::span<double> next, std::span<double> rewards) const {
+  base_.sample(s, effective(s, a), n, rng, next, rewards);
+}
+
+double WorkConservingModel::reward(State s, std::size_t a) const {
+  return base_.reward(s, effective(s, a));
+}
+
+bool WorkConservingModel::transitions(State s, std::size_t a, Transitions& out) const {
+  return base_.transitions(s, effective(s, a), out);
+}
+
+}  // namespace stablerl

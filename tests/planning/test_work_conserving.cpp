@@ -1,0 +1,110 @@
+// Work-conserving views: no server wastes capacity, working actions pass unchanged, and the
+// planners built on the view act only with such actions.
+
+#include <gtest/gtest.h>
+
+#include "stablerl/models/queueing.hpp"
+#include "stablerl/models/registry.hpp"
+#include "stablerl/planning/policy_registry.hpp"
+#include "stablerl/planning/work_conserving.hpp"
+
+namespace stablerl {
+namespace {
+
+// Servers that idle or serve an empty class while a class they can serve holds jobs.
+std::size_t wasted(const QueueingModel& q, State s, std::size_t a) {
+  std::size_t n = 0;
+  for (std::size_t srv = 0; srv < q.num_servers(); ++srv) {
+    const int k = q.served_class(a, srv);
+    if (k >= 0 && s[static_cast<std::size_t>(k)] > 0) continue;
+    for (std::size_t j = 0; j < q.num_classes(); ++j) {
+      if (q.service_rate(srv, j) > 0 && s[j] > 0) {
+        ++n;
+        break;
+      }
+    }
+  }
+  return n;
+}
+
+// Every state of {0..m}^d and every action: the mapped action wastes the least any action
+// can, and an action that wastes nothing is its own image.
+void expect_work_conserving(const std::string& name, double m) {
+  auto model = builtin_models().create(name);
+  const QueueingModel& q = *model->queueing();
+  const std::size_t d = model->dim(), actions = model->num_actions();
+  std::vector<double> x(d, 0.0);
+  std::size_t changed = 0;
+  for (;;) {
+    std::size_t least = SIZE_MAX;
+    for (std::size_t b = 0; b < actions; ++b) least = std::min(least, wasted(q, x, b));
+    for (std::size_t a = 0; a < actions; ++a) {
+      const std::size_t f = work_conserving_action(q, actions, x, a);
+      ASSERT_LT(f, actions);
+      EXPECT_EQ(wasted(q, x, f), least) << name << " action " << a;
+      if (wasted(q, x, a) == 0) EXPECT_EQ(f, a) << name;
+      changed += f != a;
+    }
+    std::size_t k = 0;
+    while (k < d && ++x[k] > m) x[k++] = 0;
+    if (k == d) break;
+  }
+  EXPECT_GT(changed, 0u) << name;
+}
+
+TEST(WorkConserving, MappedActionsWasteNoCapacity) {
+  expect_work_conserving("lu_kumar", 2);
+  expect_work_conserving("criss_cross_bh", 2);
+  expect_work_conserving("n_model_harrison", 3);
+  expect_work_conserving("dg_reentrant_6", 1);
+  expect_work_conserving("two_queue", 3);
+  expect_work_conserving("switch_2x2", 1);  // exclusive groups: whole actions
+}
+
+TEST(WorkConserving, TheViewSamplesTheMappedAction) {
+  auto model = builtin_models().create("lu_kumar");
+  const WorkConservingModel view(*model);
+  // Only class 1 waits at station 1: "s1 idle" and "s1 serves the empty class 4" both act as
+  // "s1 serves class 1", sample for sample on the same stream.
+  // Station 2 has nothing to do, so what it is set to stays as it was.
+  const std::vector<double> s{3, 0, 0, 0};
+  for (std::size_t a = 0; a < model->num_actions(); ++a) {
+    const std::size_t f = view.effective(s, a);
+    ASSERT_EQ(model->queueing()->served_class(f, 0), 0) << model->action_name(a);
+    EXPECT_EQ(model->queueing()->served_class(f, 1), model->queueing()->served_class(a, 1));
+    std::vector<double> from_view(40), from_model(40), r1(10), r2(10);
+    Rng g1(5, 0), g2(5, 0);
+    view.sample(s, a, 10, g1, from_view, r1);
+    model->sample(s, f, 10, g2, from_model, r2);
+    EXPECT_EQ(from_view, from_model);
+    EXPECT_EQ(r1, r2);
+  }
+}
+
+TEST(WorkConserving, PlannersOnNetworksActOnlyWithWorkingActions) {
+  auto model = builtin_models().create("lu_kumar", {{"reward", "linear"}});
+  const QueueingModel& q = *model->queueing();
+  auto on = policy_registry().create(*model, "greedy-grid-sparse-sampling(C=2,H=3)");
+  auto off =
+      policy_registry().create(*model, "greedy-grid-sparse-sampling(C=2,H=3,work_conserving=off)");
+  EXPECT_EQ(on->params().at("work_conserving"), "on");
+  EXPECT_EQ(off->params().at("work_conserving"), "off");
+  auto single = policy_registry().create(*builtin_models().create("two_queue"), "sparse-sampling");
+  EXPECT_EQ(single->params().at("work_conserving"), "off");  // the paper's setting
+  Rng p1(1, 0), a1(1, 1), p2(1, 0), a2(1, 1);
+  std::size_t off_wasted = 0;
+  for (double x1 : {0.0, 2.0, 5.0}) {
+    for (double x4 : {0.0, 1.0, 4.0}) {
+      for (double x2 : {0.0, 3.0}) {
+        const std::vector<double> s{x1, x2, 1, x4};
+        EXPECT_EQ(wasted(q, s, on->decide(s, p1, a1).action), 0u);
+        off_wasted += wasted(q, s, off->decide(s, p2, a2).action);
+      }
+    }
+  }
+  // Without the view the small tree wastes capacity somewhere (what the option is for).
+  EXPECT_GT(off_wasted, 0u);
+}
+
+}  // namespace
+}  // namespace stablerl
