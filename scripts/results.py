@@ -225,6 +225,7 @@ def main():
                "samples/decision |", "|---|---|---|---|---|---|---|"]
         by_model = {}
         for row in rows:
+            row.setdefault("model", spec["base"].get("model", ""))
             if row["status"] != "done":
                 md.append(f"| {row['model']} | {row.get('load', '')} | {row['policy']} | | "
                           f"{row['status']} | | |")

@@ -222,9 +222,21 @@ TabularPolicy::TabularPolicy(std::string name, std::shared_ptr<const TabularSolu
 
 Decision TabularPolicy::decide(State s, Rng&, Rng&) {
   Decision d;
+  d.action = default_action_;
   const std::size_t i = table_->index(s);
-  d.action = i == SIZE_MAX ? default_action_
-                           : greedy(table_->q.data() + i * table_->actions, table_->actions);
+  if (i == SIZE_MAX) return d;
+  // Greedy among the actions tried here: an untried pair's Q is its initial 0, which for a
+  // cost (negative reward) would look better than anything measured.
+  const std::size_t actions = table_->actions;
+  const double* q = table_->q.data() + i * actions;
+  const std::uint32_t* n = table_->visits.data() + i * actions;
+  bool any = false;
+  for (std::size_t a = 0; a < actions; ++a) {
+    if (n[a] > 0 && (!any || q[a] > q[d.action])) {
+      d.action = a;
+      any = true;
+    }
+  }
   return d;
 }
 

@@ -50,8 +50,8 @@ TabularSolution train_q_learning(const Model& truncated_model, const TabularConf
 /// The model-based variant (transitions counted, the empirical MDP solved at config.gamma).
 TabularSolution train_model_based(const Model& truncated_model, const TabularConfig& config);
 
-/// Acts greedily by a learned table inside the box (ties and unvisited states: the lowest
-/// action) and by `default_action` outside it.
+/// Acts greedily by a learned table inside the box, among the actions tried at the state (the
+/// lowest among ties), and by `default_action` at states never visited and outside the box.
 class TabularPolicy final : public Policy {
  public:
   TabularPolicy(std::string name, std::shared_ptr<const TabularSolution> table,
