@@ -1,5 +1,8 @@
 #include "stablerl/planning/planner_policy.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 #include "stablerl/planning/boltzmann.hpp"
 
 namespace stablerl {
@@ -19,12 +22,18 @@ ParamMap PlannerPolicy::params() const {
   ParamMap m = oracle_->params();
   m["tau"] = format_double(tau_);
   m["work_conserving"] = view_ ? "on" : "off";
+  if (tau_ > 0 || relative_) m["temperature"] = relative_ ? "relative" : "absolute";
   return m;
 }
 
 Decision PlannerPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
   const OracleEstimate& est = oracle_->estimate(s, plan_rng);
-  std::size_t a = sample_boltzmann(est.q, tau_, action_rng);
+  double tau = tau_;
+  if (relative_ && tau > 0) {
+    const auto [lo, hi] = std::minmax_element(est.q.begin(), est.q.end());
+    tau = std::isinf(tau) ? tau : tau * (*hi - *lo);
+  }
+  std::size_t a = sample_boltzmann(est.q, tau, action_rng);
   if (view_) a = view_->effective(s, a);
   return {a, est.samples, est.distinct_states};
 }
@@ -32,7 +41,9 @@ Decision PlannerPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
 std::unique_ptr<Policy> PlannerPolicy::clone() const {
   auto oracle = oracle_->clone();
   oracle->set_sample_limit(oracle_->sample_limit());
-  return std::make_unique<PlannerPolicy>(std::move(oracle), tau_, view_);
+  auto copy = std::make_unique<PlannerPolicy>(std::move(oracle), tau_, view_);
+  copy->set_relative_temperature(relative_);
+  return copy;
 }
 
 }  // namespace stablerl

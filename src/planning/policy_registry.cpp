@@ -107,7 +107,15 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
                  bool greedy, const std::string& description) {
   const OracleEntry* oracle = &builtin_oracles().entry(oracle_name);
   ParamSchema params = oracle->params;
-  if (!greedy) params.add(tau_param());
+  if (!greedy) {
+    params.add(tau_param());
+    params.add(ParamDef("temperature", ParamType::kChoice)
+                   .choices({"absolute", "relative"})
+                   .def(std::string("absolute"))
+                   .doc("Boltzmann planners: tau as given (the paper's), or relative: tau x "
+                        "(max Q - min Q) at each root, so the choice does not turn uniform "
+                        "where the reward's differences are small"));
+  }
   params.add(ParamDef("work_conserving", ParamType::kChoice)
                  .choices({"auto", "on", "off"})
                  .def(std::string("auto"))
@@ -133,8 +141,10 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
            auto o = oracle->make(view ? static_cast<const Model&>(*view) : m, p);
            o->set_sample_limit(c.budget);
            o->set_memory_limit(c.memory);
-           return std::make_unique<PlannerPolicy>(std::move(o), greedy ? 0.0 : p.real("tau"),
-                                                  std::move(view));
+           auto policy = std::make_unique<PlannerPolicy>(std::move(o), greedy ? 0.0 : p.real("tau"),
+                                                         std::move(view));
+           if (!greedy) policy->set_relative_temperature(p.text("temperature") == "relative");
+           return policy;
          },
          [oracle](const Model& m, const Params& p, const PolicyContext&) {
            return MemoryEstimate{0, oracle->memory(m, p)};

@@ -19,6 +19,11 @@ class PlannerPolicy final : public Policy {
   /// would (so no server wastes its capacity).
   PlannerPolicy(std::unique_ptr<Oracle> oracle, double tau,
                 std::shared_ptr<const WorkConservingModel> view = nullptr);
+  /// Scale-free temperature: the Boltzmann choice uses tau x (max_a Q - min_a Q) at each root,
+  /// so the odds between the best and the worst action are always e^(1/tau), whatever the
+  /// reward's scale (with r = 1/(1 + c.q), a fixed tau dwarfs the Q gaps at large queues and
+  /// the choice turns uniform).
+  void set_relative_temperature(bool relative) { relative_ = relative; }
 
   /// sparse-sampling or grid-sparse-sampling, with a greedy- prefix when tau = 0.
   std::string name() const override;
@@ -36,6 +41,7 @@ class PlannerPolicy final : public Policy {
   std::unique_ptr<Oracle> oracle_;
   double tau_;
   std::shared_ptr<const WorkConservingModel> view_;
+  bool relative_ = false;
 };
 
 }  // namespace stablerl
