@@ -11,6 +11,8 @@
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/memory.hpp"
 #include "stablerl/core/params.hpp"
+#include "stablerl/eval/simulate.hpp"
+#include "stablerl/eval/stability.hpp"
 #include "stablerl/models/network.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
@@ -79,9 +81,52 @@ struct SolveArgs {
   std::string model;
   std::vector<std::string> set;
   std::string cap = "20", gamma = "0.9", out, memory, tolerance = "1e-6", check_cap;
-  std::string lost_jobs = "block";
+  std::string lost_jobs = "block", simulate = "0";
   bool average = false;
 };
+
+// Condition 2 made visible: the discounted optimum of the box, acting at the nearest box state
+// with nothing added, simulated on the untruncated model. Mass piling at the cap is the tell
+// that it is not stable, whatever a planner that approximates it does.
+void report_simulation(const Model& model, const ValueIterationSolution& sol, std::uint64_t steps,
+                       bool charged) {
+  SimulationConfig c;
+  c.steps = steps;
+  c.reps = 4;
+  c.every = 1;
+  c.levels = {};
+  check_memory("--simulate", simulation_bytes(c, model.dim(), 0), default_memory_limit(),
+               "the simulation of the discounted optimum");
+  const ValueIterationPolicy policy(std::make_shared<const ValueIterationSolution>(sol));
+  const SimulationResult r = simulate(model, policy, c);
+  const double cap = static_cast<double>(sol.cap);
+  double at_cap = 0, total = 0;
+  std::vector<std::span<const double>> norms, lyapunov;
+  for (const ReplicationResult& rep : r.reps) {
+    for (std::size_t t = 0; t * r.dim < rep.states.size(); ++t) {
+      bool full = false;
+      for (std::size_t k = 0; k < r.dim; ++k) full |= rep.states[t * r.dim + k] >= cap;
+      at_cap += full;
+      ++total;
+    }
+    norms.emplace_back(rep.norms);
+    lyapunov.emplace_back(rep.lyapunov);
+  }
+  const StabilityReport d = diagnose(norms, lyapunov);
+  std::cout << fmt::format(
+      "discounted optimum simulated untruncated ({} steps x 4, nearest box state outside): "
+      "{:.3g}% of steps with a buffer at or past the cap; {}: {}\n",
+      steps, 100 * at_cap / std::max(total, 1.0), d.verdict, d.reason);
+  if (d.verdict == "unstable" || at_cap > 0.01 * total) {
+    std::cout << fmt::format(
+        "  this box's optimum piles jobs at its cap: {}at this gamma the discounted optimum "
+        "need not be stable (the paper's Condition 2), and a planner that approximates it need "
+        "not be either\n",
+        charged ? ""
+                : "with --lost-jobs block the truncation rewards turning jobs away (try "
+                  "--lost-jobs charge); if it persists, ");
+  }
+}
 
 int solve(const SolveArgs& a) {
   ParamMap overrides;
@@ -158,6 +203,8 @@ int solve(const SolveArgs& a) {
     }
   } else {
     double gamma = parse_double("--gamma", a.gamma);
+    const std::int64_t sim_steps = parse_int("--simulate", a.simulate);
+    if (sim_steps < 0) throw Error("--simulate", a.simulate, "an integer >= 0 (0: skip)");
     ValueIterationConfig config{gamma, cap};
     config.lost_jobs = lost_jobs;
     sol = solve_discounted(*box, config);
@@ -165,6 +212,10 @@ int solve(const SolveArgs& a) {
         "optimal discounted value V*(s_0) at s_0 = ({}), gamma {}, cap {}: "
         "{:.8g} (error bound {:.2g})\n",
         format_double_list(init), gamma, cap, sol.value(init), sol.error_bound);
+    if (sim_steps > 0) {
+      report_simulation(*model, sol, static_cast<std::uint64_t>(sim_steps),
+                        lost_jobs == LostJobs::kCharge);
+    }
   }
   std::cout << fmt::format("optimal action at s_0: {} ({} iterations)\n",
                            box->action_name(sol.policy[sol.index(init)]), sol.iterations);
@@ -222,6 +273,10 @@ Runner add_solve_command(CLI::App& app) {
                   "block: arrivals to a full buffer are lost at no cost (the published optima's "
                   "truncation); charge: each costs its least holding cost in the untruncated "
                   "system (linear rewards)")
+      ->capture_default_str();
+  cmd->add_option("--simulate", args->simulate,
+                  "discounted: simulate the box's optimum on the untruncated model for this many "
+                  "steps x 4 and report its verdict and the time at the cap (0: skip)")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "write the policy table as CSV to this file");
   cmd->add_option("--memory", args->memory,

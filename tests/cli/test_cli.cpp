@@ -415,6 +415,24 @@ TEST(Cli, SolveAndNetworkShowPrintWhatTheyComputed) {
   EXPECT_TRUE(std::filesystem::is_character_file("/dev/null"));
   EXPECT_EQ(run("solve two_queue --cap 3 --out /tmp").status, 2);
   EXPECT_EQ(run("solve random_walk --cap 3").status, 2);
+  // Condition 2 made visible: the lu_kumar box's discounted optimum piles jobs at its cap and
+  // grows once simulated untruncated; two_queue's does not.
+  Outcome lk = run("solve lu_kumar --set reward=linear --cap 8 --simulate 50000");
+  ASSERT_EQ(lk.status, 0) << lk.output;
+  EXPECT_NE(lk.output.find("unstable"), std::string::npos) << lk.output;
+  EXPECT_NE(lk.output.find("piles jobs at its cap"), std::string::npos) << lk.output;
+  Outcome tq = run("solve two_queue --cap 20 --simulate 50000");
+  ASSERT_EQ(tq.status, 0) << tq.output;
+  EXPECT_NE(tq.output.find("0% of steps with a buffer at or past the cap; stable"),
+            std::string::npos)
+      << tq.output;
+  EXPECT_EQ(run("solve two_queue --cap 3 --simulate -1").status, 2);
+  Outcome series = run("solve two_queue --cap 20 --average --check-cap 5,10");
+  ASSERT_EQ(series.status, 0) << series.output;
+  EXPECT_NE(series.output.find("cap 5 "), std::string::npos) << series.output;
+  EXPECT_NE(series.output.find("from cap 10 to cap 20"), std::string::npos) << series.output;
+  EXPECT_EQ(run("solve two_queue --cap 20 --average --check-cap 10,5").status, 2);
+  EXPECT_EQ(run("solve two_queue --cap 20 --lost-jobs sometimes").status, 2);
   Outcome show = run("network show lu_kumar");
   ASSERT_EQ(show.status, 0) << show.output;
   EXPECT_NE(show.output.find("0.933333"), std::string::npos) << show.output;  // station loads
