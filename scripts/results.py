@@ -215,8 +215,17 @@ def main():
            "per decision (0 for rules and precomputed tables). `value-iteration` here is the "
            "policy of the truncated optimum at a small cap, with lost jobs charged, the "
            "non-idling rule at the box edge and MaxWeight outside the box; `q-learning` is the "
-           "tabular learner trained on its box before the run.", ""]
-    best_known = {s["entry"]["model"]: s["rows"][-1] for s in solves if not s["entry"].get("set")}
+           "tabular learner trained on its box before the run. Every run starts empty and "
+           "averages over all its steps (no warm-up discarded), 4 replications: in heavy "
+           "traffic the intervals are wide and the planners' shorter runs are biased low by "
+           "the start.", ""]
+    best_known = {}
+    for sv in solves:
+        if sv["entry"].get("set"):
+            continue
+        rows = sv["rows"]
+        change = (rows[-1]["mid"] - rows[-2]["mid"]) / rows[-1]["mid"] if len(rows) > 1 else 1
+        best_known[sv["entry"]["model"]] = (rows[-1], change)
     behind = []
     for spec, rows in sweeps:
         md += [f"### {spec['description']}", "", f"`build/stablerl sweep` on "
@@ -246,16 +255,25 @@ def main():
             mw = [c for c in cells if c[2] == "maxweight"]
             for c in cells:
                 family = c[2].split("(")[0]
-                if family in ("value-iteration", "q-learning", "greedy-grid-sparse-sampling",
+                if family in ("value-iteration", "greedy-grid-sparse-sampling",
                               "sparse-sampling") and mw and (
                         c[3] != "stable" or c[0] - c[1] > mw[0][0] + mw[0][1]):
                     behind.append(f"{model}{' at load ' + load if load else ''}: {c[2]} "
                                   f"({c[0]:.4g}, {c[3]}) against MaxWeight's {mw[0][0]:.4g}")
             if model in best_known and not load:
-                opt = best_known[model]
-                md.append(f"- {model}: best stable policy {best[2]} at {best[0]:.4g}; the "
-                          f"truncated optimum at cap {opt['cap']} is {opt['mid']:.4g} "
-                          f"({100 * (best[0] - opt['mid']) / opt['mid']:+.1f}%).")
+                opt, change = best_known[model]
+                line = (f"- {model}: best stable policy {best[2]} at {best[0]:.4g} +- "
+                        f"{best[1]:.2g}; ")
+                if abs(change) <= 1e-3:
+                    where = ("inside" if abs(best[0] - opt["mid"]) <= best[1] else "outside")
+                    line += (f"the truncated optimum at cap {opt['cap']} is {opt['mid']:.4g} "
+                             f"({100 * (best[0] - opt['mid']) / opt['mid']:+.1f}%, {where} the "
+                             f"policy's interval).")
+                else:
+                    line += (f"the truncated optimum at cap {opt['cap']} ({opt['mid']:.4g}) is "
+                             f"no reference: it still moved {100 * change:+.1f}% from the "
+                             f"previous cap.")
+                md.append(line)
         md.append("")
         for (model, load), cells in by_model.items():
             pubs = [p for p in manifest.get("published", []) if p["model"] == model]
@@ -272,11 +290,19 @@ def main():
            "need no table, drain the system (the paper's Section 1 argument, measured).", "",
            "![paths](img/results-paths.svg)", "",
            "## Where stablerl is behind", ""]
+    md += ["The paper's planners and the value-iteration policy where they are unstable or "
+           "costlier than MaxWeight beyond both intervals (q-learning is unstable on every "
+           "network with a linear cost, which is the point of the foil, and is not repeated "
+           "here):", ""]
     md += [f"- {b}" for b in behind] or ["- nowhere in these tables."]
-    md += ["", "Published numbers other than the dynamic-programming optima above (PPO, LBFS, "
-           "fluid and robust fluid policies, QGym's MaxWeight and c-mu) are not on this page: "
-           "their protocols (horizons, initial states, cost scaling) could not be checked "
-           "against ours offline, so a side-by-side would compare different quantities.",
+    md += ["", "The published policy numbers quoted beside the tables (PPO, LBFS, fluid and "
+           "robust fluid, MaxWeight and c-mu on the criss-cross) come from Dai and Gluzman as "
+           "quoted in the issues; their simulation protocol (warm-up, horizon, number of "
+           "replications) is not ours and could not be checked offline, so differences of a "
+           "few percent between their MaxWeight or c-mu and ours are not evidence of an error "
+           "on either side; the large gap on criss_cross_bh (their MaxWeight about 15.3, ours "
+           "18.6) is open. QGym's protocol (the first 10,000 events from empty, 100 "
+           "trajectories) is not reported.",
            "", "## Commands", "", "```"] + log + ["```", ""]
     (ROOT / args.page).parent.mkdir(parents=True, exist_ok=True)
     (ROOT / args.page).write_text("\n".join(md))
