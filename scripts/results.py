@@ -191,7 +191,10 @@ def main():
           "Relative value iteration on {0..M}^d (arrivals to a full buffer lost, the published "
           "truncation), stopped when the certified interval [min (Th - h), max (Th - h)] is "
           "narrower than 1e-6 of the gain. The change from the previous cap shows whether the "
-          "cap is large enough.", "",
+          "cap is large enough; the published value stands beside the cap it was computed at "
+          "where the source says. Seconds are wall time on this 2-core machine, each cap "
+          "warm-started from the one before (the cap-130 criss-cross solves ran beside a CI "
+          "build, so their times are upper bounds).", "",
           "| model | cap M | optimal cost, certified | change from previous cap | sweeps | "
           "seconds | published |", "|---|---|---|---|---|---|---|"]
     for s in solves:
@@ -200,7 +203,7 @@ def main():
         for r in s["rows"]:
             change = "" if prev is None else f"{r['mid'] - prev:+.4g}"
             pub = ""
-            if r is s["rows"][-1] and "published" in e:
+            if "published" in e and r["cap"] == e.get("published_cap", s["rows"][-1]["cap"]):
                 rel = 100 * (r["mid"] - e["published"]) / e["published"]
                 pub = f"{e['published']} ({rel:+.2f}%; {e['source']})"
             md.append(f"| {label} | {r['cap']} | {r['mid']:.6g} in [{r['lo']:.8g}, "
