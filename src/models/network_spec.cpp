@@ -59,14 +59,27 @@ std::string text(const std::string& source, const toml::node& n, const std::stri
   throw Error(fmt::format("{}: '{}' must be a string", at(source, n), key));
 }
 
-// A TOML string literal written by toml++ itself, so that every name a file can hold (quotes,
-// backslashes, control characters: the fuzzer found names that a hand-written escaper got
-// wrong) reads back unchanged. Numbers are written by hand as the shortest text that parses back
-// to the same double, which toml++'s writer does not do (it prints 0.4 as 0.40000000000000002).
+// A TOML basic string ("..."), escaped so that every name a file can hold reads back
+// unchanged: quote and backslash escaped, every control character as \uXXXX, the rest (valid
+// UTF-8, since the name came from a parsed file) as it is. Not toml++'s writer: for a name with a
+// newline and a run of single quotes it writes a multi-line literal string containing ''', which
+// no parser reads back (the fuzzer found it). Numbers are written by hand too, as the shortest
+// text that parses back to the same double (toml++ prints 0.4 as 0.40000000000000002).
 std::string quoted(const std::string& x) {
-  std::ostringstream out;
-  out << toml::value<std::string>{x};
-  return out.str();
+  std::string out = "\"";
+  for (const char ch : x) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += ch;
+    } else if (c < 0x20 || c == 0x7f) {
+      out += fmt::format("\\u{:04X}", static_cast<unsigned>(c));
+    } else {
+      out += ch;
+    }
+  }
+  out += '"';
+  return out;
 }
 
 }  // namespace

@@ -80,6 +80,16 @@ TEST(Network, NamesWithEscapesRoundTrip) {
   NetworkSpec back = parse_network_toml(quoted.to_toml(), "again.toml");
   EXPECT_EQ(back.classes[0].name, "a\"b");
   EXPECT_EQ(back.classes[1].name, "c\\d");
+  // Found by the fuzzer: a newline and a run of single quotes, which toml++'s own writer put
+  // in a multi-line literal string that cannot hold three quotes in a row.
+  NetworkSpec run = parse_network_toml(
+      "[[class]]\nlambda = 0.1\n[[server]]\nname = \"s\\\\'''''\\next\"\n"
+      "mu = [0.5]\n",
+      "quote-run.toml");
+  EXPECT_EQ(run.servers[0].name, "s\\'''''\next");
+  NetworkSpec run_back = parse_network_toml(run.to_toml(), "again.toml");
+  EXPECT_EQ(run_back.servers[0].name, run.servers[0].name);
+  EXPECT_EQ(run_back.to_toml(), run.to_toml());
 }
 
 std::string error_of(const std::string& toml);
