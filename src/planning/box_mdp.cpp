@@ -34,10 +34,7 @@ class Builder {
   Moves moves(const std::vector<double>& x, std::size_t a) {
     model_.transitions(x, a, tr_);
     last_reward_ = tr_.reward;
-    last_penalty_ = 0;
-    for (std::size_t k = 0; k < tr_.lost.size() && k < charges_.size(); ++k) {
-      if (tr_.lost[k] > 0) last_penalty_ += tr_.lost[k] * charges_[k];
-    }
+    last_penalty_ = lost_job_penalty(tr_, charges_);
     Moves out;
     out.reserve(tr_.size());
     const std::size_t d = box_.dim;
@@ -235,6 +232,14 @@ void fill_rewards(const Model& model, BoxMdp& box) {
 }
 
 }  // namespace
+
+double lost_job_penalty(const Transitions& tr, const std::vector<double>& charges) {
+  double penalty = 0;
+  for (std::size_t k = 0; k < tr.lost.size() && k < charges.size(); ++k) {
+    if (tr.lost[k] > 0) penalty += tr.lost[k] * charges[k];
+  }
+  return penalty;
+}
 
 BoxMdp build_box(const Model& model, std::int64_t cap, LostJobs lost_jobs) {
   if (cap < 1) throw Error("cap", std::to_string(cap), "an integer >= 1");

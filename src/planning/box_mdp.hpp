@@ -64,6 +64,10 @@ struct BoxMdp {
   }
 };
 
+/// The charge of one state-action's expected lost jobs, sum_k lost_k charge_k (0 without
+/// charges or lost jobs).
+double lost_job_penalty(const Transitions& tr, const std::vector<double>& charges);
+
 /// Builds the box; templates when the model has a boundary width w and the box is wide enough
 /// (M >= 2w), else one pattern per state. Throws stablerl::Error (naming `cap`) when the box is
 /// too large, and when the model has no explicit transitions or leaves the box.

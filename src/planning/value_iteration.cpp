@@ -9,6 +9,7 @@
 #include "box_sweep.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/queueing.hpp"
+#include "stablerl/planning/work_conserving.hpp"
 
 namespace stablerl {
 namespace {
@@ -152,38 +153,15 @@ void ValueIterationPolicy::set_outside(std::unique_ptr<Policy> outside) {
   outside_ = std::move(outside);
 }
 
-std::size_t ValueIterationPolicy::servers_left_idle(State s, std::size_t a) const {
-  const QueueingModel& q = *model_->queueing();
-  std::size_t idle = 0;
-  for (std::size_t srv = 0; srv < q.num_servers(); ++srv) {
-    const int k = q.served_class(a, srv);
-    if (k >= 0 && s[static_cast<std::size_t>(k)] > 0) continue;
-    for (std::size_t j = 0; j < q.num_classes(); ++j) {
-      if (q.service_rate(srv, j) > 0 && s[j] > 0) {
-        ++idle;
-        break;
-      }
-    }
-  }
-  return idle;
-}
-
 double ValueIterationPolicy::q_at(std::size_t i, std::size_t a) {
   const ValueIterationSolution& sol = *solution_;
   if (!sol.q.empty()) return sol.q[i * sol.actions + a];
   // Q from the model's transitions and V (for the average reward, r + P h: gamma 1).
   const std::size_t side = static_cast<std::size_t>(sol.cap) + 1;
   box_state_.resize(sol.dim);
-  std::size_t rest = i;
-  for (std::size_t k = sol.dim; k-- > 0;) {
-    box_state_[k] = static_cast<double>(rest % side);
-    rest /= side;
-  }
+  decode(i, sol.dim, side, box_state_);
   model_->transitions(box_state_, a, scratch_);
-  double q = scratch_.reward;
-  for (std::size_t k = 0; k < sol.lost_charges.size() && k < scratch_.lost.size(); ++k) {
-    if (scratch_.lost[k] > 0) q -= scratch_.lost[k] * sol.lost_charges[k];
-  }
+  const double q = scratch_.reward - detail::lost_job_penalty(scratch_, sol.lost_charges);
   const double gamma = std::isnan(sol.gain) ? sol.gamma : 1.0;
   double next = 0;
   for (std::size_t j = 0; j < scratch_.size(); ++j) {
@@ -227,15 +205,15 @@ Decision ValueIterationPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
     const double edge = static_cast<double>(solution_->cap);
     if (std::none_of(s.begin(), s.end(), [&](double x) { return x >= edge; })) return d;
   }
-  if (servers_left_idle(s, d.action) == 0) return d;
+  if (wasted_servers(*model_->queueing(), s, d.action) == 0) return d;
   std::size_t fewest = SIZE_MAX;
   for (std::size_t a = 0; a < solution_->actions; ++a) {
-    fewest = std::min(fewest, servers_left_idle(s, a));
+    fewest = std::min(fewest, wasted_servers(*model_->queueing(), s, a));
   }
   double best = -INFINITY;
   bool found = false;
   for (std::size_t a = 0; a < solution_->actions; ++a) {
-    if (servers_left_idle(s, a) != fewest) continue;
+    if (wasted_servers(*model_->queueing(), s, a) != fewest) continue;
     const double q = q_at(i, a);
     if (!found || q > best + 1e-12 * std::max(1.0, std::fabs(best))) {
       found = true;

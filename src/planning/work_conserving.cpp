@@ -31,15 +31,15 @@ int best_nonempty(const QueueingModel& q, State s, std::size_t srv) {
   return best;
 }
 
-std::size_t wasted(const QueueingModel& q, State s, std::size_t a) {
+}  // namespace
+
+std::size_t wasted_servers(const QueueingModel& q, State s, std::size_t a) {
   std::size_t n = 0;
   for (std::size_t srv = 0; srv < q.num_servers(); ++srv) {
     n += !works(q, s, a, srv) && best_nonempty(q, s, srv) >= 0;
   }
   return n;
 }
-
-}  // namespace
 
 std::size_t work_conserving_action(const QueueingModel& q, std::size_t actions, State s,
                                    std::size_t a) {
@@ -64,14 +64,14 @@ std::size_t work_conserving_action(const QueueingModel& q, std::size_t actions, 
     }
     return changed ? q.action_for(std::span<const int>(choice, servers)) : a;
   }
-  const std::size_t own = wasted(q, s, a);
+  const std::size_t own = wasted_servers(q, s, a);
   if (own == 0) return a;
   // Whole actions: the fewest wasted servers, preferring those that keep a's working servers
   // on the classes a gives them; the lowest index among equals.
   std::size_t pick = a, fewest = own;
   bool pick_agrees = true;
   for (std::size_t b = 0; b < actions; ++b) {
-    const std::size_t n = wasted(q, s, b);
+    const std::size_t n = wasted_servers(q, s, b);
     bool agrees = true;
     for (std::size_t srv = 0; srv < servers && agrees; ++srv) {
       agrees = !works(q, s, a, srv) || q.served_class(b, srv) == q.served_class(a, srv);

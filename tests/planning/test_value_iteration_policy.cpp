@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "planning/wasted_capacity.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/run.hpp"
 #include "stablerl/eval/stability.hpp"
@@ -44,21 +45,7 @@ TEST(LostJobCharges, AreTheHoldingCostBehindTheCapAndAlongTheRoute) {
   }
 }
 
-// Servers with work to do that the action leaves without a job.
-std::size_t idle_servers(const QueueingModel& q, State s, std::size_t a) {
-  std::size_t idle = 0;
-  for (std::size_t srv = 0; srv < q.num_servers(); ++srv) {
-    const int k = q.served_class(a, srv);
-    if (k >= 0 && s[static_cast<std::size_t>(k)] > 0) continue;
-    for (std::size_t j = 0; j < q.num_classes(); ++j) {
-      if (q.service_rate(srv, j) > 0 && s[j] > 0) {
-        ++idle;
-        break;
-      }
-    }
-  }
-  return idle;
-}
+using test_support::wasted_capacity;
 
 std::vector<double> box_state(std::size_t i, std::size_t dim, std::int64_t cap) {
   std::vector<double> x(dim);
@@ -92,13 +79,13 @@ TEST(ValueIterationPolicy, NonIdlingReplacesOnlyIdlingActionsAndByTheBestQ) {
     const std::size_t a = every.decide(x, r1, r2).action;
     // Q recomputed from V and the transitions picks the same replacement.
     ASSERT_EQ(every_recomputed.decide(x, r1, r2).action, a) << i;
-    ASSERT_EQ(idle_servers(q, x, a), 0u) << "state " << i;
+    ASSERT_EQ(wasted_capacity(q, x, a), 0u) << "state " << i;
     if (a != raw) {
       ++replaced;
-      EXPECT_GT(idle_servers(q, x, raw), 0u);
+      EXPECT_GT(wasted_capacity(q, x, raw), 0u);
       // The best non-idling action by Q*.
       for (std::size_t b = 0; b < with_q->actions; ++b) {
-        if (idle_servers(q, x, b) == 0) {
+        if (wasted_capacity(q, x, b) == 0) {
           EXPECT_LE(with_q->q[i * with_q->actions + b], with_q->q[i * with_q->actions + a] + 1e-9);
         }
       }

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "planning/wasted_capacity.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
@@ -11,21 +12,7 @@
 namespace stablerl {
 namespace {
 
-// Servers that idle or serve an empty class while a class they can serve holds jobs.
-std::size_t wasted(const QueueingModel& q, State s, std::size_t a) {
-  std::size_t n = 0;
-  for (std::size_t srv = 0; srv < q.num_servers(); ++srv) {
-    const int k = q.served_class(a, srv);
-    if (k >= 0 && s[static_cast<std::size_t>(k)] > 0) continue;
-    for (std::size_t j = 0; j < q.num_classes(); ++j) {
-      if (q.service_rate(srv, j) > 0 && s[j] > 0) {
-        ++n;
-        break;
-      }
-    }
-  }
-  return n;
-}
+using test_support::wasted_capacity;
 
 // Every state of {0..m}^d and every action: the mapped action wastes the least any action
 // can, and an action that wastes nothing is its own image.
@@ -37,12 +24,12 @@ void expect_work_conserving(const std::string& name, double m) {
   std::size_t changed = 0;
   for (;;) {
     std::size_t least = SIZE_MAX;
-    for (std::size_t b = 0; b < actions; ++b) least = std::min(least, wasted(q, x, b));
+    for (std::size_t b = 0; b < actions; ++b) least = std::min(least, wasted_capacity(q, x, b));
     for (std::size_t a = 0; a < actions; ++a) {
       const std::size_t f = work_conserving_action(q, actions, x, a);
       ASSERT_LT(f, actions);
-      EXPECT_EQ(wasted(q, x, f), least) << name << " action " << a;
-      if (wasted(q, x, a) == 0) EXPECT_EQ(f, a) << name;
+      EXPECT_EQ(wasted_capacity(q, x, f), least) << name << " action " << a;
+      if (wasted_capacity(q, x, a) == 0) EXPECT_EQ(f, a) << name;
       changed += f != a;
     }
     std::size_t k = 0;
@@ -97,8 +84,8 @@ TEST(WorkConserving, PlannersOnNetworksActOnlyWithWorkingActions) {
     for (double x4 : {0.0, 1.0, 4.0}) {
       for (double x2 : {0.0, 3.0}) {
         const std::vector<double> s{x1, x2, 1, x4};
-        EXPECT_EQ(wasted(q, s, on->decide(s, p1, a1).action), 0u);
-        off_wasted += wasted(q, s, off->decide(s, p2, a2).action);
+        EXPECT_EQ(wasted_capacity(q, s, on->decide(s, p1, a1).action), 0u);
+        off_wasted += wasted_capacity(q, s, off->decide(s, p2, a2).action);
       }
     }
   }

@@ -177,7 +177,6 @@ class ValueIterationPolicy final : public Policy {
   const ValueIterationSolution& solution() const { return *solution_; }
 
  private:
-  std::size_t servers_left_idle(State s, std::size_t a) const;
   double q_at(std::size_t box_index, std::size_t a);
 
   std::shared_ptr<const ValueIterationSolution> solution_;

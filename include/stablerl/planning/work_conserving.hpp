@@ -13,6 +13,10 @@
 
 namespace stablerl {
 
+/// How many servers action `a` leaves idle, or serving an empty class, at state s while a class
+/// they can serve holds jobs.
+std::size_t wasted_servers(const QueueingModel& q, State s, std::size_t a);
+
 /// The action `a` (of `actions`) with every server that would waste its capacity at state s put to
 /// work: on the nonempty class it can serve with the largest c_k mu[s][k] (the lowest index among
 /// ties). Models whose servers are not independent (a switch's exclusive groups) get the
