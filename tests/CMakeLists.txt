@@ -10,7 +10,7 @@ add_executable(stablerl_tests
   planning/test_baselines.cpp planning/test_value_iteration.cpp planning/test_grid_oracle.cpp planning/test_adaptive.cpp
   planning/test_policy_registry.cpp planning/test_box_solver.cpp
   planning/test_value_iteration_policy.cpp planning/test_q_learning.cpp
-  planning/test_work_conserving.cpp planning/test_temperature.cpp
+  planning/test_work_conserving.cpp planning/test_temperature.cpp planning/test_leaf_value.cpp
   eval/test_simulate.cpp eval/test_report.cpp eval/test_stability.cpp eval/test_run.cpp)
 target_link_libraries(stablerl_tests PRIVATE stablerl_eval GTest::gtest GTest::gtest_main TBB::tbb)
 # src/ for the internal headers whose invariants the tests check (planning/box_mdp.hpp).
@@ -53,3 +53,11 @@ if(Python3_Interpreter_FOUND AND Python3_VERSION VERSION_GREATER_EQUAL 3.11)
                    --work ${CMAKE_CURRENT_BINARY_DIR}/results-quick/runs)
   set_tests_properties(results.quick PROPERTIES PASS_REGULAR_EXPRESSION "wrote .*results.md")
 endif()
+
+# bench/'s kernels, the peer-style reference and `stablerl bench --json` (tests/cli/test_bench.cpp).
+add_executable(stablerl_bench_tests cli/test_bench.cpp)
+stablerl_warnings(stablerl_bench_tests)
+target_link_libraries(stablerl_bench_tests PRIVATE stablerl_bench_kernels GTest::gtest GTest::gtest_main)
+target_compile_definitions(stablerl_bench_tests PRIVATE STABLERL_BIN="$<TARGET_FILE:stablerl>")
+add_dependencies(stablerl_bench_tests stablerl)
+gtest_discover_tests(stablerl_bench_tests DISCOVERY_TIMEOUT 60)

@@ -85,9 +85,10 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   actions_ = model.num_actions();
   width_ = static_cast<std::size_t>(config_.width);
   depth_ = static_cast<std::size_t>(config_.depth);
-  skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves;
+  if (config_.leaf) leaf_ = config_.leaf->clone();
+  skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !leaf_;
   integer_grid_ = model.integer_states() && config_.eps == 1.0;
-  levels_.resize(depth_);
+  levels_.resize(depth_ + 1);  // level H holds the leaves when a leaf value is set
   root_edges_.resize(actions_);
   root_reward_.resize(actions_);
   sample_states_.resize(width_ * dim_);
@@ -141,9 +142,9 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
   return static_cast<std::uint32_t>(id);
 }
 
-double GridOracle::sample_children(State from, std::size_t a, std::vector<Edge>& edges) {
+double GridOracle::sample_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng) {
   poll_stop();
-  model_.sample(from, a, width_, *rng_, sample_states_, sample_rewards_);
+  model_.sample(from, a, width_, rng, sample_states_, sample_rewards_);
   result_.samples += width_;
   check_samples(result_.samples);
   double reward = 0;
@@ -199,7 +200,7 @@ double GridOracle::sample_children(State from, std::size_t a, std::vector<Edge>&
   return reward / static_cast<double>(width_);
 }
 
-void GridOracle::expand(std::uint32_t node, std::size_t a) {
+void GridOracle::expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key) {
   const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
   if (expanded_[slot]) return;
   double point[64];
@@ -211,7 +212,13 @@ void GridOracle::expand(std::uint32_t node, std::size_t a) {
   }
   std::copy_n(points_.data() + static_cast<std::size_t>(node) * dim_, dim_, x);
   const std::size_t begin = edges_.size();
-  const double reward = sample_children(State(x, dim_), a, edges_);
+  double reward;
+  if (config_.crn) {
+    Rng stream(crn_key, 0, 0, Task::kPlanning);
+    reward = sample_children(State(x, dim_), a, edges_, stream);
+  } else {
+    reward = sample_children(State(x, dim_), a, edges_, *rng_);
+  }
   edge_begin_[slot] = begin;
   edge_end_[slot] = edges_.size();
   edge_reward_[slot] = reward;
@@ -243,14 +250,20 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
 
   // Level 0: the unsnapped root; its samples are its own.
   const bool root_is_last = depth_ == 1;
+  const std::uint64_t root_key = config_.crn ? rng_->next_u64() : 0;
   for (std::size_t a = 0; a < actions_; ++a) {
     root_edges_[a].clear();
     if (root_is_last && skip_leaves_) {
       root_reward_[a] = model_.reward(s, a);
       continue;
     }
-    root_reward_[a] = sample_children(s, a, root_edges_[a]);
-    if (!root_is_last) {
+    if (config_.crn) {
+      Rng stream(root_key, 0, 0, Task::kPlanning);
+      root_reward_[a] = sample_children(s, a, root_edges_[a], stream);
+    } else {
+      root_reward_[a] = sample_children(s, a, root_edges_[a], *rng_);
+    }
+    if (!root_is_last || leaf_) {
       for (const Edge& e : root_edges_[a]) visit(e.child, 1);
     }
   }
@@ -261,9 +274,10 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
     if (last && skip_leaves_) break;
     for (std::size_t i = 0; i < levels_[h].size(); ++i) {
       const std::uint32_t node = levels_[h][i];
+      const std::uint64_t key = config_.crn ? rng_->next_u64() : 0;
       for (std::size_t a = 0; a < actions_; ++a) {
-        expand(node, a);
-        if (last) continue;
+        expand(node, a, key);
+        if (last && !leaf_) continue;
         const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
         for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
           visit(edges_[e].child, h + 1);
@@ -276,6 +290,19 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
   const std::size_t n = stored_states();
   v_next_.resize(n);
   v_cur_.resize(n);
+  if (leaf_) {
+    // V^H = V-hat, once per distinct leaf state, each on a stream keyed by the call and node.
+    const std::uint64_t key = rng_->next_u64();
+    for (std::uint32_t node : levels_[depth_]) {
+      poll_stop();
+      Rng stream(key, node, 0, Task::kPlanning);
+      v_next_[node] =
+          leaf_->value(State(points_.data() + static_cast<std::size_t>(node) * dim_, dim_), stream);
+    }
+    result_.samples += static_cast<std::uint64_t>(leaf_->samples_per_value()) *
+                       static_cast<std::uint64_t>(levels_[depth_].size());
+    check_samples(result_.samples);
+  }
   const double discount = config_.gamma / static_cast<double>(width_);
   for (std::size_t h = depth_ - 1; h >= 1; --h) {
     const bool last = h + 1 == depth_;
@@ -288,7 +315,7 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
       } else {
         for (std::size_t a = 0; a < actions_; ++a) {
           double q = edge_reward_[base + a];
-          if (!last) {
+          if (!last || leaf_) {
             double acc = 0;
             for (std::size_t e = edge_begin_[base + a]; e < edge_end_[base + a]; ++e) {
               acc += static_cast<double>(edges_[e].count) * v_next_[edges_[e].child];
@@ -304,7 +331,7 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
   }
   for (std::size_t a = 0; a < actions_; ++a) {
     double acc = 0;
-    if (!root_is_last) {
+    if (!root_is_last || leaf_) {
       for (const Edge& e : root_edges_[a]) acc += static_cast<double>(e.count) * v_next_[e.child];
     }
     result_.q[a] = root_reward_[a] + discount * acc;
@@ -322,7 +349,8 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
 }
 
 double GridOracle::samples_per_call() const {
-  return sample_bound(model_, config_.width, config_.depth, config_.eps, config_.draw_leaves);
+  return sample_bound(model_, config_.width, config_.depth, config_.eps, config_.draw_leaves,
+                      leaf_ != nullptr, leaf_ ? leaf_->samples_per_value() : 0.0);
 }
 
 double reachable_grid_points(const Model& model, std::int64_t steps, double eps) {
@@ -384,7 +412,14 @@ double GridOracle::state_bound(const Model& model, std::int64_t width, std::int6
 }
 
 double GridOracle::sample_bound(const Model& model, std::int64_t width, std::int64_t depth,
-                                double eps, bool draw_leaves) {
+                                double eps, bool draw_leaves, bool leaf, double leaf_samples) {
+  if (leaf) {
+    // The last level is drawn; each state stored at level H gets one leaf value.
+    const double tree = sample_bound(model, width, depth, eps, true);
+    const double leaves =
+        leaf_samples > 0 ? leaf_samples * state_bound(model, width, depth, eps, true) : 0.0;
+    return tree + leaves;
+  }
   const bool skip = model.deterministic_reward() && !draw_leaves;
   const std::int64_t drawn_levels = depth - (skip ? 1 : 0);
   if (drawn_levels <= 0) return 0.0;
@@ -407,18 +442,28 @@ double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int
 }
 
 ParamMap GridOracle::params() const {
-  return {{"oracle", "grid"},
-          {"C", std::to_string(config_.width)},
-          {"H", std::to_string(config_.depth)},
-          {"gamma", format_double(config_.gamma)},
-          {"eps", format_double(config_.eps)},
-          {"draw_leaves", config_.draw_leaves ? "true" : "false"},
-          {"skips_leaves", skip_leaves_ ? "true" : "false"},
-          {"reuse_across_steps", config_.reuse_across_steps ? "true" : "false"}};
+  ParamMap m{{"oracle", "grid"},
+             {"C", std::to_string(config_.width)},
+             {"H", std::to_string(config_.depth)},
+             {"gamma", format_double(config_.gamma)},
+             {"eps", format_double(config_.eps)},
+             {"draw_leaves", config_.draw_leaves ? "true" : "false"},
+             {"skips_leaves", skip_leaves_ ? "true" : "false"},
+             {"reuse_across_steps", config_.reuse_across_steps ? "true" : "false"},
+             {"crn", config_.crn ? "true" : "false"}};
+  for (const auto& [k, v] : recorded_params()) m.emplace(k, v);
+  if (leaf_) {
+    for (const auto& [k, v] : leaf_->params()) m[k] = v;
+  } else {
+    m["leaf"] = "zero";
+  }
+  return m;
 }
 
 std::unique_ptr<Oracle> GridOracle::clone() const {
-  return std::make_unique<GridOracle>(model_, config_);
+  auto copy = std::make_unique<GridOracle>(model_, config_);
+  copy->set_recorded_params(recorded_params());
+  return copy;
 }
 
 }  // namespace stablerl

@@ -5,6 +5,44 @@
 #include "stablerl/planning/sparse_sampling.hpp"
 
 namespace stablerl {
+namespace {
+
+ParamDef crn_param() {
+  return ParamDef("crn", ParamType::kBool)
+      .def(false)
+      .doc(
+          "common random numbers: every action at a node uses the same uniforms (lower-variance "
+          "Q differences)");
+}
+
+// The leaf and crn parameters every oracle takes, after its own.
+ParamSchema with_leaf(ParamSchema own) {
+  own.add(crn_param());
+  own.extend(leaf_params());
+  return own;
+}
+
+bool has_leaf(const Params& p) {
+  return p.text("leaf") != "zero";
+}
+
+// Model samples one leaf value draws, from the parameters alone.
+// The leaf settings as given, recorded by the oracle whatever its leaf.
+ParamMap leaf_texts(const Params& p) {
+  ParamMap m;
+  for (const char* key : {"rollout_policy", "rollout_steps", "rollout_count"}) {
+    m[key] = p.texts().at(key);
+  }
+  return m;
+}
+
+double leaf_samples(const Params& p) {
+  if (p.text("leaf") != "rollout") return 0.0;
+  return static_cast<double>(p.integer("rollout_steps")) *
+         static_cast<double>(p.integer("rollout_count"));
+}
+
+}  // namespace
 
 std::unique_ptr<Oracle> OracleRegistry::create(const Model& model, const ComponentSpec& spec,
                                                const FieldNamer& namer) const {
@@ -20,15 +58,20 @@ void register_builtin_oracles(OracleRegistry& registry) {
       {"vanilla",
        "Sparse Sampling Monte Carlo oracle (Section 3.1): C samples per action at every node "
        "to depth H, no stored tree",
-       ParamSchema{width_param(), depth_param(), gamma_param(), draw_leaves_param()},
+       with_leaf({width_param(), depth_param(), gamma_param(), draw_leaves_param()}),
        [](const Model& model, const Params& p) -> std::unique_ptr<Oracle> {
-         return std::make_unique<SparseSamplingOracle>(
-             model, SparseSamplingConfig{p.integer("C"), p.integer("H"), p.real("gamma"),
-                                         p.flag("draw_leaves")});
+         SparseSamplingConfig c{p.integer("C"), p.integer("H"), p.real("gamma"),
+                                p.flag("draw_leaves")};
+         c.leaf = make_leaf(model, p, c.gamma);
+         c.crn = p.flag("crn");
+         auto o = std::make_unique<SparseSamplingOracle>(model, c);
+         o->set_recorded_params(leaf_texts(p));
+         return o;
        },
        [](const Model& model, const Params& p) {
          return SparseSamplingOracle::sample_count(model, p.integer("C"), p.integer("H"),
-                                                   p.flag("draw_leaves"));
+                                                   p.flag("draw_leaves"), has_leaf(p),
+                                                   leaf_samples(p));
        },
        [](const Model& model, const Params& p) {
          // One C-sample buffer of states and rewards and |A| Q values per level.
@@ -41,8 +84,8 @@ void register_builtin_oracles(OracleRegistry& registry) {
   registry.add({"grid",
                 "epsilon-grid oracle (Section 3.2): states snapped to eps Z^d, C samples per (grid "
                 "state, action) drawn once and reused",
-                ParamSchema{width_param(), depth_param(), gamma_param(), eps_param(),
-                            draw_leaves_param(), reuse_across_steps_param()},
+                with_leaf({width_param(), depth_param(), gamma_param(), eps_param(),
+                           draw_leaves_param(), reuse_across_steps_param()}),
                 [](const Model& model, const Params& p) -> std::unique_ptr<Oracle> {
                   GridOracleConfig c;
                   c.width = p.integer("C");
@@ -51,16 +94,21 @@ void register_builtin_oracles(OracleRegistry& registry) {
                   c.eps = p.real("eps");
                   c.draw_leaves = p.flag("draw_leaves");
                   c.reuse_across_steps = p.flag("reuse_across_steps");
-                  return std::make_unique<GridOracle>(model, c);
+                  c.leaf = make_leaf(model, p, c.gamma);
+                  c.crn = p.flag("crn");
+                  auto o = std::make_unique<GridOracle>(model, c);
+                  o->set_recorded_params(leaf_texts(p));
+                  return o;
                 },
                 [](const Model& model, const Params& p) {
                   return GridOracle::sample_bound(model, p.integer("C"), p.integer("H"),
-                                                  p.real("eps"), p.flag("draw_leaves"));
+                                                  p.real("eps"), p.flag("draw_leaves"), has_leaf(p),
+                                                  leaf_samples(p));
                 },
                 [](const Model& model, const Params& p) {
-                  return GridOracle::memory_bound(model, p.integer("C"), p.integer("H"),
-                                                  p.real("eps"), p.flag("draw_leaves"),
-                                                  GridOracleConfig{}.max_nodes);
+                  return GridOracle::memory_bound(
+                      model, p.integer("C"), p.integer("H"), p.real("eps"),
+                      p.flag("draw_leaves") || has_leaf(p), GridOracleConfig{}.max_nodes);
                 }});
 }
 

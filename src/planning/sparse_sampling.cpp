@@ -19,7 +19,8 @@ SparseSamplingOracle::SparseSamplingOracle(const Model& model, SparseSamplingCon
   actions_ = model.num_actions();
   width_ = static_cast<std::size_t>(config_.width);
   depth_ = static_cast<std::size_t>(config_.depth);
-  skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves;
+  if (config_.leaf) leaf_ = config_.leaf->clone();
+  skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !leaf_;
   next_.assign(depth_, std::vector<double>(width_ * dim_));
   rewards_.assign(depth_, std::vector<double>(width_));
   q_.assign(depth_, std::vector<double>(actions_));
@@ -55,6 +56,9 @@ void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
   poll_stop();
   const bool last = level + 1 == depth_;
   const double inv_c = 1.0 / static_cast<double>(width_);
+  // With common random numbers every action's samples (and its i-th child's leaf value) come
+  // from streams keyed by one draw per node, so the actions see the same uniforms.
+  const std::uint64_t key = config_.crn ? rng_->next_u64() : 0;
   for (std::size_t a = 0; a < actions_; ++a) {
     if (last && skip_leaves_) {
       q[a] = model_.reward(s, a);  // V^H = 0: the C children would only contribute their reward
@@ -62,12 +66,28 @@ void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
     }
     std::span<double> next(next_[level]);
     std::span<double> rewards(rewards_[level]);
-    model_.sample(s, a, width_, *rng_, next, rewards);
+    if (config_.crn) {
+      Rng stream(key, 0, 0, Task::kPlanning);
+      model_.sample(s, a, width_, stream, next, rewards);
+    } else {
+      model_.sample(s, a, width_, *rng_, next, rewards);
+    }
     result_.samples += width_;
     double reward_sum = 0;
     for (double r : rewards) reward_sum += r;
     double value_sum = 0;
-    if (!last && skip_leaves_ && level + 2 == depth_) {
+    if (last && leaf_) {
+      for (std::size_t i = 0; i < width_; ++i) {
+        const State child(next.data() + i * dim_, dim_);
+        if (config_.crn) {
+          Rng stream(key, i + 1, 0, Task::kPlanning);
+          value_sum += leaf_->value(child, stream);
+        } else {
+          value_sum += leaf_->value(child, *rng_);
+        }
+      }
+      result_.samples += static_cast<std::uint64_t>(leaf_->samples_per_value()) * width_;
+    } else if (!last && skip_leaves_ && level + 2 == depth_) {
       // Children sit on the last level, where V^{H-1}(x) = max_a R(x, a): no recursion needed.
       for (std::size_t i = 0; i < width_; ++i) {
         value_sum += model_.max_reward(State(next.data() + i * dim_, dim_));
@@ -83,33 +103,53 @@ void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
 }
 
 ParamMap SparseSamplingOracle::params() const {
-  return {{"oracle", "vanilla"},
-          {"C", std::to_string(config_.width)},
-          {"H", std::to_string(config_.depth)},
-          {"gamma", format_double(config_.gamma)},
-          {"draw_leaves", config_.draw_leaves ? "true" : "false"},
-          {"skips_leaves", skip_leaves_ ? "true" : "false"}};
+  ParamMap m{{"oracle", "vanilla"},
+             {"C", std::to_string(config_.width)},
+             {"H", std::to_string(config_.depth)},
+             {"gamma", format_double(config_.gamma)},
+             {"draw_leaves", config_.draw_leaves ? "true" : "false"},
+             {"skips_leaves", skip_leaves_ ? "true" : "false"},
+             {"crn", config_.crn ? "true" : "false"}};
+  for (const auto& [k, v] : recorded_params()) m.emplace(k, v);
+  if (leaf_) {
+    for (const auto& [k, v] : leaf_->params()) m[k] = v;
+  } else {
+    m["leaf"] = "zero";
+  }
+  return m;
 }
 
 std::unique_ptr<Oracle> SparseSamplingOracle::clone() const {
-  return std::make_unique<SparseSamplingOracle>(model_, config_);
+  auto copy = std::make_unique<SparseSamplingOracle>(model_, config_);
+  copy->set_recorded_params(recorded_params());
+  return copy;
 }
 
 double SparseSamplingOracle::log10_samples_per_call() const {
   std::int64_t levels = config_.depth - (skip_leaves_ ? 1 : 0);
-  return theory::vanilla_log10_samples(static_cast<double>(actions_), static_cast<double>(width_),
-                                       levels);
+  const double a = static_cast<double>(actions_), c = static_cast<double>(width_);
+  const double tree = theory::vanilla_log10_samples(a, c, levels);
+  if (!leaf_ || leaf_->samples_per_value() <= 0) return tree;
+  // Plus (|A| C)^H leaf values of samples_per_value each.
+  const double leaves = static_cast<double>(config_.depth) * std::log10(a * c) +
+                        std::log10(leaf_->samples_per_value());
+  const double hi = std::max(tree, leaves);
+  return hi + std::log10(std::pow(10.0, tree - hi) + std::pow(10.0, leaves - hi));
 }
 
 double SparseSamplingOracle::samples_per_call() const {
-  return sample_count(model_, config_.width, config_.depth, config_.draw_leaves);
+  return sample_count(model_, config_.width, config_.depth, config_.draw_leaves, leaf_ != nullptr,
+                      leaf_ ? leaf_->samples_per_value() : 0.0);
 }
 
 double SparseSamplingOracle::sample_count(const Model& model, std::int64_t width,
-                                          std::int64_t depth, bool draw_leaves) {
-  const bool skip = model.deterministic_reward() && !draw_leaves;
-  return theory::vanilla_samples(static_cast<double>(model.num_actions()),
-                                 static_cast<double>(width), depth - (skip ? 1 : 0));
+                                          std::int64_t depth, bool draw_leaves, bool leaf,
+                                          double leaf_samples) {
+  const bool skip = model.deterministic_reward() && !draw_leaves && !leaf;
+  const double a = static_cast<double>(model.num_actions()), c = static_cast<double>(width);
+  const double tree = theory::vanilla_samples(a, c, depth - (skip ? 1 : 0));
+  if (!leaf || leaf_samples <= 0) return tree;
+  return tree + std::pow(a * c, static_cast<double>(depth)) * leaf_samples;
 }
 
 }  // namespace stablerl

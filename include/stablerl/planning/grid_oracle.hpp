@@ -27,6 +27,7 @@
 #include <memory>
 #include <vector>
 
+#include "stablerl/planning/leaf_value.hpp"
 #include "stablerl/planning/oracle.hpp"
 
 namespace stablerl {
@@ -39,6 +40,11 @@ struct GridOracleConfig {
   double eps = 1.0;          ///< grid spacing > 0 (1 is exact for integer models)
   bool draw_leaves = false;  ///< draw the unused last level anyway
   bool reuse_across_steps = false;
+  /// V^H = leaf(x) at the grid states of level H (nullptr: 0); one value per distinct leaf
+  /// state and call. Each oracle clones it.
+  std::shared_ptr<const LeafValue> leaf = nullptr;
+  /// Common random numbers: the C samples of every action at a grid state use one stream.
+  bool crn = false;
   std::uint64_t max_nodes = std::uint64_t{1} << 24;  ///< memory guard on stored grid states
   void validate() const;
 };
@@ -66,8 +72,9 @@ class GridOracle final : public Oracle {
   /// bounds when it declares them).
   double samples_per_call() const override;
   /// The same bound for any parameters, without building an oracle.
+  /// `leaf`: a leaf value is set (the last level is drawn), each costing `leaf_samples`.
   static double sample_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
-                             bool draw_leaves);
+                             bool draw_leaves, bool leaf = false, double leaf_samples = 0);
   /// An upper bound on the grid states one call stores: the vanilla tree's nodes, and the
   /// lattice points within reach by the model's step bounds.
   static double state_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
@@ -99,12 +106,14 @@ class GridOracle final : public Oracle {
   std::uint32_t find_or_add(const std::int64_t* key);
   // Samples C next states of (from, a), snaps them and appends the distinct children with
   // their counts to edges_; returns the mean sampled reward.
-  double sample_children(State from, std::size_t a, std::vector<Edge>& edges);
-  void expand(std::uint32_t node, std::size_t a);
+  double sample_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng);
+  // crn_key: the node's common stream (0: draw from rng_).
+  void expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key);
   void visit(std::uint32_t node, std::size_t level);
 
   const Model& model_;
   GridOracleConfig config_;
+  std::unique_ptr<LeafValue> leaf_;
   std::size_t dim_, actions_, width_, depth_;
   bool skip_leaves_;
   bool integer_grid_;  // integer-valued model and eps = 1: snapping is the identity

@@ -8,6 +8,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "stablerl/core/interrupted.hpp"
@@ -65,6 +66,9 @@ class Oracle {
   /// Oracles that grow tables during a call stop it with an Error naming memory once they
   /// would hold more than `bytes` (the vanilla oracle's scratch is fixed at construction).
   virtual void set_memory_limit(double) {}
+  /// Parameter texts params() reports beside the oracle's own (the rollout settings a registry
+  /// resolved while the leaf is zero, so a summary records every value given); clones keep them.
+  void set_recorded_params(ParamMap texts) { recorded_ = std::move(texts); }
 
  protected:
   void poll_stop() const {
@@ -72,10 +76,12 @@ class Oracle {
   }
   /// Throws when `drawn` exceeds the sample limit.
   void check_samples(std::uint64_t drawn) const;
+  const ParamMap& recorded_params() const { return recorded_; }
 
  private:
   const std::atomic<bool>* stop_ = nullptr;
   double sample_limit_ = std::numeric_limits<double>::infinity();
+  ParamMap recorded_;
 };
 
 }  // namespace stablerl

@@ -10,8 +10,10 @@
 // same estimate for |A| C times fewer samples.
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
+#include "stablerl/planning/leaf_value.hpp"
 #include "stablerl/planning/oracle.hpp"
 
 namespace stablerl {
@@ -22,6 +24,12 @@ struct SparseSamplingConfig {
   std::int64_t depth = 5;    ///< H, look-ahead depth, >= 1
   double gamma = 0.9;        ///< discount factor in (0, 1)
   bool draw_leaves = false;  ///< draw the unused last level anyway (the paper's sample count)
+  /// V^H = leaf(s) at the leaves (nullptr: 0, the paper's experiments); each oracle clones it.
+  std::shared_ptr<const LeafValue> leaf = nullptr;
+  /// Common random numbers: the C samples of every action at a node (and the leaf values of
+  /// the i-th child of every action) use the same stream, so Q(s, a) - Q(s, b) has far less
+  /// variance than either Q.
+  bool crn = false;
   /// Throws stablerl::Error naming C, H or gamma when out of range.
   void validate() const;
 };
@@ -43,7 +51,7 @@ class SparseSamplingOracle final : public Oracle {
   double log10_samples_per_call() const;
   /// samples_per_call() for any parameters, without building an oracle (the cost guard).
   static double sample_count(const Model& model, std::int64_t width, std::int64_t depth,
-                             bool draw_leaves);
+                             bool draw_leaves, bool leaf = false, double leaf_samples = 0);
   /// Whether the last level's draws are skipped (deterministic reward and !draw_leaves).
   bool skips_leaves() const { return skip_leaves_; }
 
@@ -56,6 +64,7 @@ class SparseSamplingOracle final : public Oracle {
 
   const Model& model_;
   SparseSamplingConfig config_;
+  std::unique_ptr<LeafValue> leaf_;
   std::size_t dim_, actions_, width_, depth_;
   bool skip_leaves_;
   Rng* rng_ = nullptr;
