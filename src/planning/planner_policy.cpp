@@ -14,6 +14,7 @@ PlannerPolicy::PlannerPolicy(std::unique_ptr<Oracle> oracle, double tau,
 }
 
 std::string PlannerPolicy::name() const {
+  if (!name_.empty()) return name_;
   std::string base = oracle_->kind() == "grid" ? "grid-sparse-sampling" : "sparse-sampling";
   return tau_ == 0 ? "greedy-" + base : base;
 }
@@ -43,6 +44,7 @@ std::unique_ptr<Policy> PlannerPolicy::clone() const {
   oracle->set_sample_limit(oracle_->sample_limit());
   auto copy = std::make_unique<PlannerPolicy>(std::move(oracle), tau_, view_);
   copy->set_relative_temperature(relative_);
+  copy->set_name(name_);
   return copy;
 }
 

@@ -103,10 +103,16 @@ ParamDef ties_param(TieBreak fallback) {
           "longest queue (then the lowest index)");
 }
 
+// A planner over `oracle_name`; `preset` replaces the oracle's defaults (a named configuration
+// such as rollout), and a preset planner reports `name` as its own.
 void add_planner(PolicyRegistry& r, const std::string& name, const std::string& oracle_name,
-                 bool greedy, const std::string& description) {
+                 bool greedy, const std::string& description, const ParamMap& preset = {}) {
   const OracleEntry* oracle = &builtin_oracles().entry(oracle_name);
-  ParamSchema params = oracle->params;
+  ParamSchema params;
+  for (ParamDef def : oracle->params.defs()) {
+    if (auto it = preset.find(def.name()); it != preset.end()) def.def(it->second);
+    params.add(std::move(def));
+  }
   if (!greedy) {
     params.add(tau_param());
     params.add(ParamDef("temperature", ParamType::kChoice)
@@ -131,8 +137,8 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
          [oracle](const Model& m, const Params& p, const PolicyContext&) {
            return oracle->cost(m, p);
          },
-         [oracle, greedy](const Model& m, const Params& p,
-                          const PolicyContext& c) -> std::unique_ptr<Policy> {
+         [oracle, greedy, name, named = !preset.empty()](
+             const Model& m, const Params& p, const PolicyContext& c) -> std::unique_ptr<Policy> {
            const std::string wc = p.text("work_conserving");
            std::shared_ptr<const WorkConservingModel> view;
            if (wc == "on" || (wc == "auto" && m.queueing() && m.queueing()->num_servers() > 1)) {
@@ -144,6 +150,7 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
            auto policy = std::make_unique<PlannerPolicy>(std::move(o), greedy ? 0.0 : p.real("tau"),
                                                          std::move(view));
            if (!greedy) policy->set_relative_temperature(p.text("temperature") == "relative");
+           if (named) policy->set_name(name);
            return policy;
          },
          [oracle](const Model& m, const Params& p, const PolicyContext&) {
@@ -160,6 +167,16 @@ void add_planners(PolicyRegistry& r) {
               "Boltzmann choice over the epsilon-grid oracle's Q (Section 3.2)");
   add_planner(r, "greedy-grid-sparse-sampling", "grid", true,
               "argmax of the epsilon-grid oracle's Q");
+  add_planner(r, "rollout", "vanilla", true,
+              "rollout policy improvement: one step ahead over every action, C rollouts of the "
+              "base policy (rollout_policy, default maxweight) for rollout_steps steps at the "
+              "leaves, common random numbers across actions; the argmax",
+              {{"C", "8"},
+               {"H", "1"},
+               {"gamma", "0.99"},
+               {"crn", "true"},
+               {"leaf", "rollout"},
+               {"rollout_steps", "200"}});
   r.add({"adaptive",
          "Section 3.3: delta halves whenever ||s_t|| >= ln^2 t; tau, C and H follow delta",
          AdaptivePolicy::schema(),

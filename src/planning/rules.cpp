@@ -66,10 +66,17 @@ QueueingRule::QueueingRule(const Model& model, Kind kind, TieBreak ties,
       params_(std::move(params)) {
   if (rank_.empty()) rank_.assign(classes_, 0);
   choice_.assign(servers_, -1);
+  // Rates and costs in flat tables: a rule decides at every step of every rollout, and the
+  // virtual calls per (server, class) were a third of a rollout's time.
+  mu_.resize(servers_ * classes_);
+  for (std::size_t sv = 0; sv < servers_; ++sv) {
+    for (std::size_t k = 0; k < classes_; ++k) mu_[sv * classes_ + k] = q_->service_rate(sv, k);
+  }
+  for (std::size_t k = 0; k < classes_; ++k) cost_.push_back(q_->holding_cost(k));
 }
 
 double QueueingRule::score(State q, std::size_t s, std::size_t k) const {
-  const double mu = q_->service_rate(s, k);
+  const double mu = mu_[s * classes_ + k];
   if (mu <= 0 || q[k] <= 0) return -INFINITY;  // cannot serve, or nothing to serve
   switch (kind_) {
     case Kind::kMaxWeight:
@@ -81,7 +88,7 @@ double QueueingRule::score(State q, std::size_t s, std::size_t k) const {
       return w > 0 ? w : -INFINITY;
     }
     case Kind::kCMu:
-      return q_->holding_cost(k) * mu;
+      return cost_[k] * mu;
     case Kind::kPriority:
       return static_cast<double>(classes_ - rank_[k]);
     case Kind::kLongestQueue:

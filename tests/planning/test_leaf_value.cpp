@@ -9,11 +9,13 @@
 #include <iostream>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/eval/run.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/leaf_value.hpp"
 #include "stablerl/planning/oracle_registry.hpp"
+#include "stablerl/planning/planner_policy.hpp"
 #include "stablerl/planning/policy_registry.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 #include "stablerl/planning/value_iteration.hpp"
@@ -294,6 +296,69 @@ TEST(LeafValue, CommonRandomNumbersShrinkTheVarianceOfQDifferences) {
     std::cout << c.model->name() << " " << c.oracle << ": var(Q0 - Q1) " << st.plain.var() << " -> "
               << st.crn.var() << " with crn (x" << ratio << ")\n";
   }
+}
+
+// The rollout policy's Q at a root is the base policy's exact Q^pi(s, a) = R(s, a) + gamma
+// E V^pi(s'), within sampling noise and the rollouts' truncation bound; its decisions are
+// therefore the policy-improvement step, whose average cost is below the base policy's.
+TEST(RolloutPolicy, QEstimatesAreTheBasePolicysQ) {
+  Box b = two_queue_box(
+      {{"lambda", "0.2,0.1"}, {"mu", "0.3,0.95"}, {"cost", "1,2"}, {"reward", "linear"}});
+  auto base = policy_registry().create(*b.box, "priority:1,2");
+  const std::vector<double> v = evaluate_discounted(*b.box, *b.solution, *base);
+  auto policy = policy_registry().create(
+      *b.box, "rollout(C=16,gamma=0.9,rollout_steps=150,rollout_policy=\"priority:1,2\")");
+  auto* planner = dynamic_cast<PlannerPolicy*>(policy.get());
+  ASSERT_NE(planner, nullptr);
+  EXPECT_EQ(planner->name(), "rollout");
+  EXPECT_EQ(planner->params().at("rollout_policy"), "priority:1,2");
+  const int seeds = 20;
+  const double t = testing::t_multiplier(seeds, 2 * kStates.size());
+  RolloutLeaf leaf(*b.box, base->clone(), 150, 1, kGamma);
+  Transitions tr;
+  for (std::size_t i = 0; i < kStates.size(); ++i) {
+    const State s = kStates[i];
+    std::vector<Moments> err(2);
+    for (int seed = 0; seed < seeds; ++seed) {
+      Rng rng(static_cast<std::uint64_t>(seed), i, 5, Task::kPlanning);
+      const auto& est = planner->oracle().estimate(s, rng);
+      for (std::size_t a = 0; a < 2; ++a) {
+        ASSERT_TRUE(b.box->transitions(s, a, tr));
+        double q = tr.reward;
+        for (std::size_t j = 0; j < tr.size(); ++j) {
+          q += kGamma * tr.prob[j] * v[b.solution->index(State(tr.states.data() + j * 2, 2))];
+        }
+        err[a].add(est.q[a] - q);
+      }
+    }
+    // Children are within one job of s: the tail bound there covers them.
+    std::vector<double> far{s[0] + 1, s[1] + 1};
+    const double tail = kGamma * leaf.tail_bound(far);
+    for (const Moments& m : err) {
+      EXPECT_LE(std::fabs(m.mean()), t * m.se() + tail + 1e-9) << "state " << i;
+    }
+  }
+}
+
+TEST(RolloutPolicy, ImprovesOnItsBasePolicy) {
+  // Serving class 1 first is the wrong priority here (c mu = 0.3 against 1.9); one step of
+  // improvement over it moves toward c mu.
+  auto average_cost = [](const std::string& policy) {
+    RunSpec spec;
+    spec.model = "two_queue(lambda=[0.15,0.1],mu=[0.3,0.95],cost=[1,2],reward=linear)";
+    spec.policy = policy;
+    spec.simulation.steps = 5000;
+    spec.simulation.reps = 8;
+    spec.simulation.seed = 4;
+    spec.simulation.every = 0;
+    return run(spec).aggregate.mean_reward;
+  };
+  const MeanSe base = average_cost("priority:1,2");
+  const MeanSe improved =
+      average_cost("rollout(C=4,gamma=0.95,rollout_steps=50,rollout_policy=\"priority:1,2\")");
+  const double se = std::sqrt(base.se * base.se + improved.se * improved.se);
+  EXPECT_GT(improved.mean - base.mean, testing::t_multiplier(8) * se)
+      << "base " << base.mean << " improved " << improved.mean;
 }
 
 }  // namespace

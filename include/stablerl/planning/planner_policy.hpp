@@ -4,6 +4,8 @@
 // temperature tau. tau = 0 is the greedy planner (argmax, ties uniform).
 
 #include <memory>
+#include <string>
+#include <utility>
 
 #include "stablerl/planning/oracle.hpp"
 #include "stablerl/planning/policy.hpp"
@@ -25,8 +27,10 @@ class PlannerPolicy final : public Policy {
   /// the choice turns uniform).
   void set_relative_temperature(bool relative) { relative_ = relative; }
 
-  /// sparse-sampling or grid-sparse-sampling, with a greedy- prefix when tau = 0.
+  /// sparse-sampling or grid-sparse-sampling, with a greedy- prefix when tau = 0, unless a
+  /// named configuration (rollout, planner) set its own name.
   std::string name() const override;
+  void set_name(std::string name) { name_ = std::move(name); }
   ParamMap params() const override;
   Decision decide(State s, Rng& plan_rng, Rng& action_rng) override;
   std::unique_ptr<Policy> clone() const override;
@@ -42,6 +46,7 @@ class PlannerPolicy final : public Policy {
   double tau_;
   std::shared_ptr<const WorkConservingModel> view_;
   bool relative_ = false;
+  std::string name_;
 };
 
 }  // namespace stablerl

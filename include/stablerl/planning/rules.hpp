@@ -61,6 +61,7 @@ class QueueingRule final : public Policy {
   std::string name_;
   ParamMap params_;
   std::vector<int> choice_;
+  std::vector<double> mu_, cost_;  // service_rate(s, k) at [s * classes + k]; holding costs
 };
 
 /// A uniformly random action; may serve an empty queue (so it can be unstable at loads < 1).
