@@ -1,27 +1,44 @@
 #include "bench_kernels.hpp"
 
-#include <chrono>
+#include <sys/resource.h>
 
+#include <algorithm>
+#include <cmath>
+#include <ctime>
+#include <limits>
+
+#include "stablerl/core/error.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 
 namespace stablerl::bench {
-namespace {
 
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
+double thread_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
-}  // namespace
+std::int64_t peak_rss_kib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<std::int64_t>(u.ru_maxrss);  // KiB on Linux
+}
+
+double grid_state_bytes(double dim, double actions, double width, double depth) {
+  // Copied from src/planning/grid_oracle.cpp, grid_state_bytes: key and point (16 d), per action
+  // its edge range, reward and flag (25) and up to C children of 8 bytes, visit stamps and
+  // values (40), the hash slot (~16), level lists (4 H).
+  return 16 * dim + actions * (25 + 8 * width) + 56 + 4 * depth;
+}
 
 Timing rng_uniforms(std::uint64_t count, std::uint64_t seed) {
   Rng rng(seed);
   Timing t;
-  auto t0 = Clock::now();
   double acc = 0;
+  const double t0 = thread_seconds();
   for (std::uint64_t i = 0; i < count; ++i) acc += rng.uniform();
-  t.seconds = since(t0);
+  t.seconds = thread_seconds() - t0;
   t.units = count;
   t.sink = acc;
   return t;
@@ -34,77 +51,384 @@ Timing model_samples(const Model& model, State s, std::uint64_t count, std::size
   Timing t;
   double acc = 0;
   std::size_t a = 0;
-  auto t0 = Clock::now();
+  const double t0 = thread_seconds();
   for (std::uint64_t done = 0; done < count; done += batch) {
     model.sample(s, a, batch, rng, next, rewards);
     acc += next[0] + rewards[0];
     a = (a + 1) % model.num_actions();
   }
-  t.seconds = since(t0);
+  t.seconds = thread_seconds() - t0;
   t.units = t.samples = (count + batch - 1) / batch * batch;
   t.sink = acc;
   return t;
 }
 
-// Calls one oracle until min_seconds have passed, a fresh planning stream per call.
+double uniforms_per_sample(const Model& model, State s, std::size_t batch, std::uint64_t samples) {
+  Rng used(99), copy(99);
+  std::vector<double> next(batch * model.dim()), rewards(batch);
+  std::size_t a = 0;
+  std::uint64_t drawn = 0;
+  for (; drawn < samples; drawn += batch) {
+    model.sample(s, a, batch, used, next, rewards);
+    a = (a + 1) % model.num_actions();
+  }
+  const std::uint64_t marker = used.next_u64();
+  const std::uint64_t cap = 1024 * drawn + 1024;
+  std::uint64_t outputs = 0;
+  while (copy.next_u64() != marker) {
+    if (++outputs > cap) {
+      throw Error("uniforms per sample", model.name(), "at most 1024 generator outputs a sample");
+    }
+  }
+  return static_cast<double>(outputs) / static_cast<double>(drawn);
+}
+
+namespace {
+
+// The configs are filled member by member, so that members added later keep their defaults.
+SparseSamplingConfig vanilla_config(std::int64_t width, std::int64_t depth, double gamma) {
+  SparseSamplingConfig cfg;
+  cfg.width = width;
+  cfg.depth = depth;
+  cfg.gamma = gamma;
+  return cfg;
+}
+
+GridOracleConfig grid_config(std::int64_t width, std::int64_t depth, double gamma, double eps) {
+  GridOracleConfig cfg;
+  cfg.width = width;
+  cfg.depth = depth;
+  cfg.gamma = gamma;
+  cfg.eps = eps;
+  return cfg;
+}
+
+// Calls `oracle` `calls` times at s, call i on the planning stream (1, 0, i), so that every
+// round repeats the same calls; `after` sees the oracle after each call (outside no clock).
+template <class After>
+Timing oracle_calls(Oracle& oracle, State s, std::uint64_t calls, After&& after) {
+  Timing t;
+  double acc = 0;
+  const double t0 = thread_seconds();
+  for (std::uint64_t i = 0; i < calls; ++i) {
+    Rng rng(1, 0, i, Task::kPlanning);
+    const OracleEstimate& est = oracle.estimate(s, rng);
+    acc += est.q[0];
+    t.samples += est.samples;
+    after();
+  }
+  t.seconds = thread_seconds() - t0;
+  t.units = calls;
+  t.sink = acc;
+  return t;
+}
+
+// Calls one oracle until min_seconds of CPU time have passed, a fresh planning stream per call.
 Timing time_oracle(Oracle& oracle, State s, double min_seconds, std::uint64_t seed) {
   Timing t;
   double acc = 0;
-  auto t0 = Clock::now();
+  const double t0 = thread_seconds();
   do {
     Rng rng(seed, 0, t.units, Task::kPlanning);
     const OracleEstimate& est = oracle.estimate(s, rng);
     acc += est.q[0];
     t.samples += est.samples;
     ++t.units;
-    t.seconds = since(t0);
+    t.seconds = thread_seconds() - t0;
   } while (t.seconds < min_seconds);
   t.sink = acc;
   return t;
 }
 
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+// Runs per round that take about plan.seconds / plan.rounds, from one run's time.
+std::uint64_t runs_per_round(double seconds_per_run, const RoundPlan& plan) {
+  const double target = plan.seconds / plan.rounds;
+  if (!(seconds_per_run > 0)) return 1;
+  return static_cast<std::uint64_t>(std::clamp(std::ceil(target / seconds_per_run), 1.0, 1e7));
+}
+
+const nlohmann::json& kernel_named(const nlohmann::json& r, const std::string& name) {
+  for (const auto& k : r["kernels"]) {
+    if (k["name"] == name) return k;
+  }
+  throw Error("bench kernel", name, "a kernel of this report");
+}
+
+// One oracle point: the oracle, its three floors (sized to the samples the oracle drew in the
+// same round) and any `extra` kernels, interleaved.
+template <class After>
+nlohmann::json oracle_point(Oracle& oracle, const Model& model, State s, std::size_t batch,
+                            const RoundPlan& plan, After&& after, std::vector<Kernel> extra = {}) {
+  // A warm-up call that sizes the rounds (and touches the oracle's buffers before any clock).
+  const Timing warm = oracle_calls(oracle, s, 1, after);
+  const std::uint64_t calls = runs_per_round(warm.seconds, plan);
+  const double ups = uniforms_per_sample(model, s, batch);
+  std::uint64_t samples = warm.samples * calls;
+  const auto c = static_cast<double>(calls);
+  std::vector<Kernel> k;
+  k.push_back({"oracle", c, [&] {
+                 Timing t = oracle_calls(oracle, s, calls, after);
+                 samples = t.samples;
+                 return t;
+               }});
+  k.push_back({"pcg64_uniforms", c, [&] {
+                 return rng_uniforms(
+                     static_cast<std::uint64_t>(std::llround(static_cast<double>(samples) * ups)));
+               }});
+  k.push_back({"one_uniform_per_sample", c, [&] { return rng_uniforms(samples); }});
+  k.push_back({"model_samples", c, [&] { return model_samples(model, s, samples, batch); }});
+  for (auto& e : extra) k.push_back(std::move(e));
+  nlohmann::json r = interleaved(k, plan.rounds);
+  const auto& o = kernel_named(r, "oracle");
+  const double per_call = static_cast<double>(samples) / c;
+  const double median_s = o["seconds_per_call_median"].get<double>();
+  nlohmann::json floors;
+  for (const char* name : {"pcg64_uniforms", "one_uniform_per_sample", "model_samples"}) {
+    nlohmann::json f = kernel_named(r, name);
+    f.erase("name");
+    floors[name] = f;
+  }
+  floors["pcg64_uniforms"]["uniforms_per_call"] = per_call * ups;
+  floors["one_uniform_per_sample"]["uniforms_per_call"] = per_call;
+  floors["model_samples"]["samples_per_call"] = per_call;
+  return {{"calls_per_round", calls},
+          {"rounds", plan.rounds},
+          {"samples_per_call", per_call},
+          {"uniforms_per_sample", ups},
+          {"seconds_per_call_median", median_s},
+          {"seconds_per_call_min", o["seconds_per_call_min"]},
+          {"seconds_per_call_rounds", o["seconds_per_call_rounds"]},
+          {"ms_per_call", 1e3 * median_s},
+          {"samples_per_second", median_s > 0 ? per_call / median_s : 0.0},
+          {"floors", floors},
+          {"ratio_to_rng_floor", floors["pcg64_uniforms"]["ratio_median"]},
+          {"ratio_to_one_uniform_floor", floors["one_uniform_per_sample"]["ratio_median"]},
+          {"ratio_to_model_floor", floors["model_samples"]["ratio_median"]},
+          {"all_kernels", r}};
+}
+
+}  // namespace
+
 Timing vanilla_oracle(const Model& model, State s, std::int64_t width, std::int64_t depth,
                       double gamma, double min_seconds, std::uint64_t seed) {
-  SparseSamplingOracle oracle(model, {width, depth, gamma, false});
+  SparseSamplingOracle oracle(model, vanilla_config(width, depth, gamma));
   return time_oracle(oracle, s, min_seconds, seed);
 }
 
 Timing grid_oracle(const Model& model, State s, std::int64_t width, std::int64_t depth,
                    double gamma, double eps, double min_seconds, std::uint64_t seed) {
-  GridOracleConfig cfg;
-  cfg.width = width;
-  cfg.depth = depth;
-  cfg.gamma = gamma;
-  cfg.eps = eps;
-  GridOracle oracle(model, cfg);
+  GridOracle oracle(model, grid_config(width, depth, gamma, eps));
   return time_oracle(oracle, s, min_seconds, seed);
+}
+
+// --- The reference: peer-style vanilla sparse sampling on two_queue ---------------------------
+
+PeerSparseSampling::PeerSparseSampling(int width, int depth, double gamma, unsigned seed,
+                                       std::vector<double> lambda, std::vector<double> mu)
+    : width_(width), depth_(depth), gamma_(gamma), gen_(seed) {
+  for (double p : lambda) arrive_.emplace_back(p);
+  for (double p : mu) serve_.emplace_back(p);
+}
+
+std::vector<double> PeerSparseSampling::step(const std::vector<double>& x, int a) {
+  std::vector<double> y = x;  // one copy per sample
+  ++samples_;
+  // Service first: the served queue completes a job, then every queue may receive one.
+  if (y[a] > 0 && serve_[a](gen_)) y[a] -= 1;
+  for (std::size_t k = 0; k < y.size(); ++k) {
+    if (arrive_[k](gen_)) y[k] += 1;
+  }
+  return y;
+}
+
+double PeerSparseSampling::q_value(const std::vector<double>& x, int a, int level) {
+  const double r = reward(x);
+  if (level == depth_ - 1) return r;  // V^H = 0: no need to draw the last level
+  double sum = 0;
+  for (int i = 0; i < width_; ++i) sum += value(step(x, a), level + 1);
+  return r + gamma_ * sum / width_;
+}
+
+double PeerSparseSampling::value(const std::vector<double>& x, int level) {
+  double best = -std::numeric_limits<double>::infinity();
+  for (int a = 0; a < static_cast<int>(serve_.size()); ++a) {
+    best = std::max(best, q_value(x, a, level));
+  }
+  return best;
+}
+
+std::vector<double> PeerSparseSampling::q(const std::vector<double>& root) {
+  std::vector<double> out(serve_.size());
+  for (int a = 0; a < static_cast<int>(out.size()); ++a) out[a] = q_value(root, a, 0);
+  return out;
+}
+
+// --- Interleaved rounds ---------------------------------------------------------------------
+
+nlohmann::json interleaved(const std::vector<Kernel>& kernels, int rounds) {
+  if (kernels.empty() || rounds < 1) throw Error("rounds", std::to_string(rounds), ">= 1");
+  std::vector<std::vector<double>> per_call(kernels.size());
+  double sink = 0;
+  for (int r = 0; r < rounds; ++r) {
+    for (std::size_t i = 0; i < kernels.size(); ++i) {
+      const Timing t = kernels[i].run();
+      per_call[i].push_back(t.seconds / kernels[i].calls);
+      sink += t.sink;
+    }
+  }
+  nlohmann::json out = nlohmann::json::array();
+  for (std::size_t i = 0; i < kernels.size(); ++i) {
+    nlohmann::json k = {
+        {"name", kernels[i].name},
+        {"calls", kernels[i].calls},
+        {"seconds_per_call_median", median(per_call[i])},
+        {"seconds_per_call_min", *std::min_element(per_call[i].begin(), per_call[i].end())},
+        {"seconds_per_call_rounds", per_call[i]}};
+    if (i > 0) {
+      std::vector<double> ratio;
+      for (int r = 0; r < rounds; ++r) {
+        const double f = per_call[i][static_cast<std::size_t>(r)];
+        ratio.push_back(f > 0 ? per_call[0][static_cast<std::size_t>(r)] / f
+                              : std::numeric_limits<double>::infinity());
+      }
+      k["ratio_median"] = median(ratio);
+      k["ratio_min"] = *std::min_element(ratio.begin(), ratio.end());
+      k["ratio_max"] = *std::max_element(ratio.begin(), ratio.end());
+      k["ratio_rounds"] = ratio;
+    }
+    out.push_back(k);
+  }
+  return {{"rounds", rounds}, {"kernels", out}, {"sink", sink}};
+}
+
+nlohmann::json model_samples_report(const Model& model, State s, RoundPlan plan) {
+  constexpr std::size_t kBatch = 4;
+  const double ups = uniforms_per_sample(model, s, kBatch);
+  std::uint64_t probe = 1 << 16;
+  Timing t = model_samples(model, s, probe, kBatch);
+  while (t.seconds < 1e-3 && probe < (std::uint64_t{1} << 34)) {
+    probe *= 4;
+    t = model_samples(model, s, probe, kBatch);
+  }
+  const std::uint64_t n = probe * runs_per_round(t.seconds, plan);
+  std::vector<Kernel> k;
+  k.push_back({"model_samples", 1, [&] { return model_samples(model, s, n, kBatch); }});
+  k.push_back({"pcg64_uniforms", 1, [&] {
+                 return rng_uniforms(
+                     static_cast<std::uint64_t>(std::llround(static_cast<double>(n) * ups)));
+               }});
+  k.push_back({"one_uniform_per_sample", 1, [&] { return rng_uniforms(n); }});
+  nlohmann::json r = interleaved(k, plan.rounds);
+  const double median_s = kernel_named(r, "model_samples")["seconds_per_call_median"].get<double>();
+  return {{"samples", n},
+          {"batch", kBatch},
+          {"uniforms_per_sample", ups},
+          {"seconds", median_s},
+          {"samples_per_second", static_cast<double>(n) / median_s},
+          {"ratio_to_rng_floor", kernel_named(r, "pcg64_uniforms")["ratio_median"]},
+          {"ratio_to_one_uniform_floor", kernel_named(r, "one_uniform_per_sample")["ratio_median"]},
+          {"all_kernels", r}};
+}
+
+nlohmann::json oracle_report(const Model& model, State s,
+                             const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
+                             double gamma, RoundPlan plan) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (auto [c, h] : sizes) {
+    SparseSamplingOracle oracle(model, vanilla_config(c, h, gamma));
+    nlohmann::json row = oracle_point(oracle, model, s, static_cast<std::size_t>(c), plan, [] {});
+    row["model"] = model.name();
+    row["root"] = std::vector<double>(s.begin(), s.end());
+    row["C"] = c;
+    row["H"] = h;
+    row["gamma"] = gamma;
+    row["samples_per_call_exact"] = oracle.samples_per_call();
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t width,
+                                std::int64_t depth, double gamma, RoundPlan plan) {
+  SparseSamplingOracle oracle(two_queue, vanilla_config(width, depth, gamma));
+  PeerSparseSampling peer(static_cast<int>(width), static_cast<int>(depth), gamma, 1);
+  const std::vector<double> root(s.begin(), s.end());
+  auto peer_calls = [&](std::uint64_t calls) {
+    Timing t;
+    const std::uint64_t before = peer.samples();
+    const double t0 = thread_seconds();
+    for (std::uint64_t i = 0; i < calls; ++i) t.sink += peer.q(root)[0];
+    t.seconds = thread_seconds() - t0;
+    t.units = calls;
+    t.samples = peer.samples() - before;
+    return t;
+  };
+  const Timing warm = peer_calls(1);
+  const std::uint64_t calls = runs_per_round(warm.seconds, plan);
+  std::vector<Kernel> extra;
+  extra.push_back(
+      {"reference", static_cast<double>(calls), [peer_calls, calls] { return peer_calls(calls); }});
+  nlohmann::json row = oracle_point(
+      oracle, two_queue, s, static_cast<std::size_t>(width), plan, [] {}, std::move(extra));
+  nlohmann::json ref = kernel_named(row["all_kernels"], "reference");
+  std::vector<double> speedup;
+  for (double r : ref["ratio_rounds"]) speedup.push_back(r > 0 ? 1 / r : 0.0);
+  row["model"] = two_queue.name();
+  row["root"] = root;
+  row["C"] = width;
+  row["H"] = depth;
+  row["gamma"] = gamma;
+  row["samples_per_call_exact"] = oracle.samples_per_call();
+  row["reference"] = {
+      {"implementation",
+       "bench/bench_kernels.cpp PeerSparseSampling: std::mt19937, std::bernoulli_distribution, "
+       "std::vector state copied per sample, recursion returning V"},
+      {"calls_per_round", calls},
+      {"samples_per_call", static_cast<double>(warm.samples)},
+      {"seconds_per_call_median", ref["seconds_per_call_median"]},
+      {"seconds_per_call_min", ref["seconds_per_call_min"]},
+      {"ms_per_call", 1e3 * ref["seconds_per_call_median"].get<double>()},
+      {"speedup_median", median(speedup)},
+      {"speedup_min", *std::min_element(speedup.begin(), speedup.end())},
+      {"speedup_max", *std::max_element(speedup.begin(), speedup.end())}};
+  return row;
 }
 
 nlohmann::json grid_report(const Model& model, State s,
                            const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                           double gamma, double eps, double uniforms_per_sample,
-                           double min_seconds) {
+                           double gamma, double eps, RoundPlan plan) {
   nlohmann::json rows = nlohmann::json::array();
   for (auto [c, h] : sizes) {
-    Timing grid = grid_oracle(model, s, c, h, gamma, eps, min_seconds);
-    Timing floor_model = fastest_of_three(
-        [&] { return model_samples(model, s, grid.samples, static_cast<std::size_t>(c)); });
-    auto uniforms =
-        static_cast<std::uint64_t>(static_cast<double>(grid.samples) * uniforms_per_sample);
-    Timing floor_rng = fastest_of_three([&] { return rng_uniforms(uniforms); });
-    const double calls = static_cast<double>(grid.units);
-    rows.push_back({{"C", c},
-                    {"H", h},
-                    {"eps", eps},
-                    {"calls", grid.units},
-                    {"decisions_per_second", calls / grid.seconds},
-                    {"samples_per_call", static_cast<double>(grid.samples) / calls},
-                    {"samples_per_second", static_cast<double>(grid.samples) / grid.seconds},
-                    {"floor_model_seconds", floor_model.seconds},
-                    {"floor_rng_seconds", floor_rng.seconds},
-                    {"ratio_to_model_floor", grid.seconds / floor_model.seconds},
-                    {"ratio_to_rng_floor", grid.seconds / floor_rng.seconds},
-                    {"sink", grid.sink + floor_model.sink + floor_rng.sink}});
+    const std::int64_t rss_before = peak_rss_kib();
+    const GridOracleConfig cfg = grid_config(c, h, gamma, eps);
+    GridOracle oracle(model, cfg);
+    std::size_t stored = 0;
+    nlohmann::json row = oracle_point(oracle, model, s, static_cast<std::size_t>(c), plan,
+                                      [&] { stored = std::max(stored, oracle.stored_states()); });
+    const std::int64_t rss_after = peak_rss_kib();
+    const double per_state =
+        grid_state_bytes(static_cast<double>(model.dim()), static_cast<double>(model.num_actions()),
+                         static_cast<double>(c), static_cast<double>(h));
+    row["model"] = model.name();
+    row["root"] = std::vector<double>(s.begin(), s.end());
+    row["C"] = c;
+    row["H"] = h;
+    row["gamma"] = gamma;
+    row["eps"] = eps;
+    row["decisions_per_second"] = 1 / row["seconds_per_call_median"].get<double>();
+    row["memory"] = {{"stored_states", stored},
+                     {"bytes_per_state", per_state},
+                     {"stored_bytes", static_cast<double>(stored) * per_state},
+                     {"memory_bound_bytes",
+                      GridOracle::memory_bound(model, c, h, eps, cfg.draw_leaves, cfg.max_nodes)},
+                     {"rss_peak_growth_kib", rss_after - rss_before}};
+    rows.push_back(row);
   }
   return rows;
 }
@@ -114,13 +438,8 @@ nlohmann::json oracle_sample_counts(const Model& model, State s, std::int64_t wi
                                     double eps) {
   nlohmann::json rows = nlohmann::json::array();
   for (std::int64_t h : depths) {
-    SparseSamplingOracle vanilla(model, {width, h, gamma, false});
-    GridOracleConfig cfg;
-    cfg.width = width;
-    cfg.depth = h;
-    cfg.gamma = gamma;
-    cfg.eps = eps;
-    GridOracle grid(model, cfg);
+    SparseSamplingOracle vanilla(model, vanilla_config(width, h, gamma));
+    GridOracle grid(model, grid_config(width, h, gamma, eps));
     Rng rng(1, 0, 0, Task::kPlanning);
     const OracleEstimate& est = grid.estimate(s, rng);
     rows.push_back({{"C", width},
@@ -136,7 +455,7 @@ nlohmann::json vanilla_largest_within(const Model& model, State s, std::int64_t 
                                       double seconds) {
   nlohmann::json best;
   for (std::int64_t h = 1; h <= 64; ++h) {
-    SparseSamplingOracle probe(model, {width, h, gamma, false});
+    SparseSamplingOracle probe(model, vanilla_config(width, h, gamma));
     // Predict from the last measured rate before trying, so that one step too far never runs
     // for minutes.
     if (!best.is_null() && best["samples_per_second"].get<double>() > 0) {
@@ -153,36 +472,6 @@ nlohmann::json vanilla_largest_within(const Model& model, State s, std::int64_t 
             {"samples_per_second", static_cast<double>(t.samples) / t.seconds}};
   }
   return best;
-}
-
-nlohmann::json oracle_report(const Model& model, State s,
-                             const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                             double gamma, double uniforms_per_sample, double min_seconds) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (auto [c, h] : sizes) {
-    Timing oracle = vanilla_oracle(model, s, c, h, gamma, min_seconds);
-    // The floors are short loops: take the fastest of three so that one descheduling or a
-    // clock ramp does not inflate them (which would flatter the oracle's ratio).
-    Timing floor_model = fastest_of_three(
-        [&] { return model_samples(model, s, oracle.samples, static_cast<std::size_t>(c)); });
-    auto uniforms =
-        static_cast<std::uint64_t>(static_cast<double>(oracle.samples) * uniforms_per_sample);
-    Timing floor_rng = fastest_of_three([&] { return rng_uniforms(uniforms); });
-    double per_call = oracle.seconds / static_cast<double>(oracle.units);
-    rows.push_back(
-        {{"C", c},
-         {"H", h},
-         {"calls", oracle.units},
-         {"samples_per_call", static_cast<double>(oracle.samples) / oracle.units},
-         {"seconds_per_call", per_call},
-         {"oracle_samples_per_second", static_cast<double>(oracle.samples) / oracle.seconds},
-         {"floor_model_seconds", floor_model.seconds},
-         {"floor_rng_seconds", floor_rng.seconds},
-         {"ratio_to_model_floor", oracle.seconds / floor_model.seconds},
-         {"ratio_to_rng_floor", oracle.seconds / floor_rng.seconds},
-         {"sink", oracle.sink + floor_model.sink + floor_rng.sink}});
-  }
-  return rows;
 }
 
 }  // namespace stablerl::bench

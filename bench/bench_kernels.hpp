@@ -1,10 +1,21 @@
 #pragma once
 // Timing kernels shared by bench/ (Google Benchmark) and `stablerl bench`. Every speed is
-// reported next to a floor measured in the same process: the time to draw the same random
-// numbers alone, and the time to draw the same model samples alone.
+// reported next to floors measured in the same process and interleaved with it: a round times
+// the measured kernel, then each floor, back to back, and the figures are the medians (and
+// minima) over rounds of the per-round ratios, so that load on the machine hits the kernel and
+// its floors alike. Every time is the calling thread's CPU time (CLOCK_THREAD_CPUTIME_ID), not
+// wall time: a descheduled thread does not run up its clock.
+//
+// The floors of an oracle point: (a) the pcg64 uniforms its samples consume (uniforms per
+// sample x samples), (b) one uniform per sample (so that a ratio cannot hide behind the cost of
+// the generator), (c) the same number of model samples drawn alone, in batches of C from the
+// root.
 
 #include <cstdint>
+#include <functional>
+#include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -13,7 +24,13 @@
 
 namespace stablerl::bench {
 
-/// A timed loop: how much work it did and how long it took.
+/// The calling thread's CPU time in seconds (clock_gettime(CLOCK_THREAD_CPUTIME_ID)).
+double thread_seconds();
+
+/// The process's resident-set high-water mark in KiB (getrusage ru_maxrss).
+std::int64_t peak_rss_kib();
+
+/// A timed loop: how much work it did and how long it took (thread CPU seconds).
 struct Timing {
   std::uint64_t units = 0;  ///< calls, samples or uniforms, as named by the kernel
   std::uint64_t samples = 0;
@@ -22,36 +39,102 @@ struct Timing {
   double per_second() const { return seconds > 0 ? static_cast<double>(units) / seconds : 0; }
 };
 
-/// The fastest of three runs of a timing kernel.
-template <class F>
-Timing fastest_of_three(F&& f) {
-  Timing best = f();
-  for (int i = 0; i < 2; ++i) {
-    Timing t = f();
-    if (t.seconds < best.seconds) best = t;
-  }
-  return best;
-}
-
-/// Draws `count` 53-bit uniforms.
+/// Draws `count` 53-bit uniforms from pcg64 (stablerl::Rng).
 Timing rng_uniforms(std::uint64_t count, std::uint64_t seed = 1);
 /// Draws `count` next states of (s, a) in batches of `batch`, cycling over the actions.
 Timing model_samples(const Model& model, State s, std::uint64_t count, std::size_t batch,
                      std::uint64_t seed = 1);
+/// The pcg64 outputs one model sample of (s, a) consumes, averaged over `samples` samples drawn
+/// as model_samples draws them: counted by finding the generator's next output in a second copy
+/// of the stream (a measurement, not the model's documentation).
+double uniforms_per_sample(const Model& model, State s, std::size_t batch,
+                           std::uint64_t samples = 4096);
 /// Calls the vanilla oracle at s until `min_seconds` have passed (at least once).
 Timing vanilla_oracle(const Model& model, State s, std::int64_t width, std::int64_t depth,
                       double gamma, double min_seconds, std::uint64_t seed = 1);
-
 /// Calls the grid oracle (fresh tables each call) at s until `min_seconds` have passed.
 Timing grid_oracle(const Model& model, State s, std::int64_t width, std::int64_t depth,
                    double gamma, double eps, double min_seconds, std::uint64_t seed = 1);
 
-/// The grid oracle at each (C, H): decisions and samples per second next to the floor (the
-/// same number of model samples drawn alone, in batches of C) and to the raw uniforms.
+/// Bytes one stored grid state costs at most: a copy of grid_state_bytes in
+/// src/planning/grid_oracle.cpp (an internal function there), which GridOracle::memory_bound
+/// multiplies by its state bound.
+double grid_state_bytes(double dim, double actions, double width, double depth);
+
+// --- The reference --------------------------------------------------------------------------
+
+/// The vanilla sparse-sampling oracle on two_queue (defaults: lambda = (0.3, 0.3),
+/// mu = (0.9, 0.9), service first, reward 1 / (1 + q1 + q2)) written the way a peer C++
+/// implementation usually is: std::mt19937 with std::bernoulli_distribution, a std::vector state
+/// copied per sample, a recursion returning V. Leaves have V^H = 0 and, as in stablerl, the last
+/// level uses R(x, a) directly (no draws), so both draw the same samples per call.
+class PeerSparseSampling {
+ public:
+  PeerSparseSampling(int width, int depth, double gamma, unsigned seed,
+                     std::vector<double> lambda = {0.3, 0.3}, std::vector<double> mu = {0.9, 0.9});
+  /// Q^0(root, a) for a = serve1, serve2.
+  std::vector<double> q(const std::vector<double>& root);
+  /// Samples drawn since construction.
+  std::uint64_t samples() const { return samples_; }
+
+ private:
+  double reward(const std::vector<double>& x) const { return 1.0 / (1.0 + x[0] + x[1]); }
+  std::vector<double> step(const std::vector<double>& x, int a);
+  double q_value(const std::vector<double>& x, int a, int level);
+  double value(const std::vector<double>& x, int level);
+
+  int width_, depth_;
+  double gamma_;
+  std::mt19937 gen_;
+  std::vector<std::bernoulli_distribution> arrive_, serve_;
+  std::uint64_t samples_ = 0;
+};
+
+// --- Interleaved rounds ---------------------------------------------------------------------
+
+/// One piece of work timed in every round: `calls` is how many oracle calls one run stands for,
+/// so that per-call times compare across kernels that do different amounts of work.
+struct Kernel {
+  std::string name;
+  double calls = 1;
+  std::function<Timing()> run;
+};
+
+/// Runs kernels[0], kernels[1], ... back to back, `rounds` times. For each kernel: the median
+/// and minimum seconds per call over rounds and, for kernels[i], i >= 1, the median, minimum and
+/// maximum over rounds of the ratio (kernels[0] time / kernels[i] time) per call, both from the
+/// same round. Kernels run when their turn comes, so a later kernel may read what an earlier one
+/// of the same round stored (a floor sized to the oracle's samples).
+nlohmann::json interleaved(const std::vector<Kernel>& kernels, int rounds);
+
+/// How a report times its points: about `seconds` of the measured kernel per point, split over
+/// `rounds` rounds (each kernel runs at least once per round).
+struct RoundPlan {
+  double seconds = 1;
+  int rounds = 5;
+};
+
+/// Model samples alone (batches of 4 from s), with the pcg64 and one-uniform-per-sample floors.
+nlohmann::json model_samples_report(const Model& model, State s, RoundPlan plan);
+
+/// The vanilla oracle at each (C, H) with its three floors, on `model` from s.
+nlohmann::json oracle_report(const Model& model, State s,
+                             const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
+                             double gamma, RoundPlan plan);
+
+/// stablerl's vanilla oracle on two_queue (defaults) against PeerSparseSampling at (C, H), from
+/// s, in the same rounds, with the three floors; "speedup" is the reference's time per call
+/// over stablerl's.
+nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t width,
+                                std::int64_t depth, double gamma, RoundPlan plan);
+
+/// The grid oracle at each (C, H) with its three floors and its memory: the grid states stored
+/// (the most after any call), those times grid_state_bytes, GridOracle::memory_bound, and the
+/// growth of the process's peak RSS while the point ran (0 when an earlier point had already
+/// pushed the peak higher).
 nlohmann::json grid_report(const Model& model, State s,
                            const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                           double gamma, double eps, double uniforms_per_sample,
-                           double min_seconds);
+                           double gamma, double eps, RoundPlan plan);
 
 /// Samples per decision of both oracles at equal (C, H): the vanilla count is exact (its tree
 /// has a fixed shape), the grid count is measured from s.
@@ -59,14 +142,9 @@ nlohmann::json oracle_sample_counts(const Model& model, State s, std::int64_t wi
                                     const std::vector<std::int64_t>& depths, double gamma,
                                     double eps);
 
-/// The largest H whose vanilla oracle call at width C takes at most `seconds`, with its timing.
+/// The largest H whose vanilla oracle call at width C takes at most `seconds` of CPU time, with
+/// its timing.
 nlohmann::json vanilla_largest_within(const Model& model, State s, std::int64_t width, double gamma,
                                       double seconds);
-
-/// The oracle at each (C, H) with its two floors, on `model` from state s; `uniforms_per_sample`
-/// is how many uniforms one model sample consumes (K + 1 for single_server).
-nlohmann::json oracle_report(const Model& model, State s,
-                             const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                             double gamma, double uniforms_per_sample, double min_seconds);
 
 }  // namespace stablerl::bench

@@ -1,10 +1,14 @@
-// Google Benchmark: model sampling, the vanilla oracle, and their floor (the uniforms alone).
-// Items per second are generative-model samples (or uniforms, for the floor).
+// Google Benchmark: model sampling, the vanilla oracle, the peer-style reference
+// (bench_kernels.hpp PeerSparseSampling), the grid oracle, and their floor (the uniforms alone).
+// Items per second are generative-model samples (or uniforms, for the floor). Google
+// Benchmark's "CPU" column is the benchmark thread's CPU time; `stablerl bench` interleaves the
+// floors with each kernel and reports per-round ratios.
 
 #include <benchmark/benchmark.h>
 
 #include <vector>
 
+#include "bench_kernels.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
@@ -35,9 +39,8 @@ void BM_TwoQueueSamples(benchmark::State& state) {
 }
 BENCHMARK(BM_TwoQueueSamples)->Arg(4)->Arg(8)->Arg(64);
 
-// Calls the oracle from (5, 3) once per iteration, a fresh planning stream each call.
-void run_oracle(benchmark::State& state, Oracle& oracle) {
-  std::vector<double> s{5, 3};
+// Calls the oracle from s once per iteration, a fresh planning stream each call.
+void run_oracle(benchmark::State& state, Oracle& oracle, std::vector<double> s = {5, 3}) {
   std::uint64_t samples = 0, call = 0;
   for (auto _ : state) {
     Rng rng(1, 0, call++, Task::kPlanning);
@@ -49,17 +52,54 @@ void run_oracle(benchmark::State& state, Oracle& oracle) {
 
 void BM_VanillaOracle(benchmark::State& state) {
   auto model = builtin_models().create("two_queue");
-  SparseSamplingOracle oracle(*model, {state.range(0), state.range(1), 0.9, false});
+  SparseSamplingConfig cfg;
+  cfg.width = state.range(0);
+  cfg.depth = state.range(1);
+  cfg.gamma = 0.9;
+  SparseSamplingOracle oracle(*model, cfg);
   run_oracle(state, oracle);
 }
-BENCHMARK(BM_VanillaOracle)->Args({4, 6})->Args({8, 5})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_VanillaOracle)
+    ->Args({4, 6})
+    ->Args({8, 5})
+    ->Args({8, 6})
+    ->Unit(benchmark::kMillisecond);
+
+// The same tree written peer style (std::mt19937, std::bernoulli_distribution, vector copies).
+void BM_PeerReference(benchmark::State& state) {
+  bench::PeerSparseSampling peer(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)),
+                                 0.9, 1);
+  const std::vector<double> s{5, 3};
+  std::uint64_t call = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(peer.q(s));
+    ++call;
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(peer.samples()));
+  state.counters["samples_per_call"] =
+      static_cast<double>(peer.samples()) / static_cast<double>(call);
+}
+BENCHMARK(BM_PeerReference)->Args({8, 6})->Unit(benchmark::kMillisecond);
 
 void BM_GridOracle(benchmark::State& state) {
   auto model = builtin_models().create("two_queue");
-  GridOracle oracle(*model, GridOracleConfig{state.range(0), state.range(1)});
+  GridOracleConfig cfg;
+  cfg.width = state.range(0);
+  cfg.depth = state.range(1);
+  GridOracle oracle(*model, cfg);
   run_oracle(state, oracle);
 }
 BENCHMARK(BM_GridOracle)->Args({50, 30})->Args({200, 40})->Unit(benchmark::kMillisecond);
+
+void BM_GridOracleLuKumar(benchmark::State& state) {
+  auto model = builtin_models().create("lu_kumar");
+  GridOracleConfig cfg;
+  cfg.width = state.range(0);
+  cfg.depth = state.range(1);
+  GridOracle oracle(*model, cfg);
+  run_oracle(state, oracle, {5, 3, 5, 3});
+}
+BENCHMARK(BM_GridOracleLuKumar)->Args({20, 10})->Args({20, 20})->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -1,8 +1,10 @@
-// `stablerl bench`: model and oracle throughput, each next to its floor from the same run.
+// `stablerl bench`: model and oracle throughput, each next to its floors timed in the same
+// interleaved rounds, on the thread's CPU clock; --json writes every figure.
 
 #include <fmt/format.h>
 
 #include <iostream>
+#include <sstream>
 
 #include "bench_kernels.hpp"
 #include "cli_common.hpp"
@@ -15,83 +17,128 @@ namespace {
 
 struct BenchArgs {
   std::string seconds = "1";
+  std::string rounds = "5";
   std::string out;
+  std::string json;
+  CLI::Option* json_option = nullptr;
 };
 
+std::string format_root(const nlohmann::json& root) {
+  std::string s;
+  for (const auto& x : root) s += (s.empty() ? "" : ", ") + fmt::format("{:g}", x.get<double>());
+  return "(" + s + ")";
+}
+
+// One oracle row: ms/call, samples/call and the median ratio to each floor.
+std::string oracle_line(const nlohmann::json& row) {
+  return fmt::format("{:>4} {:>3} {:>10.4g} {:>13.0f} {:>9.2f} {:>9.2f} {:>9.2f}",
+                     row["C"].get<int>(), row["H"].get<int>(), row["ms_per_call"].get<double>(),
+                     row["samples_per_call"].get<double>(), row["ratio_to_rng_floor"].get<double>(),
+                     row["ratio_to_one_uniform_floor"].get<double>(),
+                     row["ratio_to_model_floor"].get<double>());
+}
+
+std::string oracle_header() {
+  return fmt::format("{:>4} {:>3} {:>10} {:>13} {:>9} {:>9} {:>9}", "C", "H", "ms/call",
+                     "samples/call", "x pcg64", "x 1u/smp", "x model");
+}
+
 int execute(const BenchArgs& a) {
-  double seconds = parse_double("--seconds", a.seconds);
+  const double seconds = parse_double("--seconds", a.seconds);
   require_in("--seconds", seconds, 0.0, 600.0, true, false);
+  const std::int64_t rounds = parse_int("--rounds", a.rounds);
+  require_in("--rounds", static_cast<double>(rounds), 1, 101, false, false);
+  const bench::RoundPlan plan{seconds, static_cast<int>(rounds)};
+  const bool json_to_stdout =
+      a.json_option && a.json_option->count() > 0 && (a.json.empty() || a.json == "-");
+  // With the JSON on stdout the table goes to stderr, so that stdout parses.
+  std::ostringstream text;
+
   auto model = builtin_models().create("two_queue");
   const std::vector<double> root{5, 3};
-  const double uniforms_per_sample = static_cast<double>(model->dim() + 1);
-
-  // Model samples alone, sized to take about `seconds`.
-  std::uint64_t n = 1 << 20;
-  bench::Timing ms = bench::model_samples(*model, root, n, 4);
-  while (ms.seconds < seconds * 0.5) {
-    n *= 2;
-    ms = bench::model_samples(*model, root, n, 4);
-  }
-  ms = bench::fastest_of_three([&] { return bench::model_samples(*model, root, n, 4); });
-  bench::Timing floor = bench::fastest_of_three([&] {
-    return bench::rng_uniforms(
-        static_cast<std::uint64_t>(static_cast<double>(ms.samples) * uniforms_per_sample));
-  });
+  const double gamma = 0.9;
   nlohmann::json j;
+  j["clock"] = "CLOCK_THREAD_CPUTIME_ID (the calling thread's CPU time)";
+  j["seconds"] = seconds;
+  j["rounds"] = rounds;
   j["model"] = model->name();
-  j["model_samples"] = {{"samples", ms.samples},
-                        {"samples_per_second", ms.per_second()},
-                        {"seconds", ms.seconds},
-                        {"floor_rng_seconds", floor.seconds},
-                        {"ratio_to_rng_floor", ms.seconds / floor.seconds}};
-  j["oracle"] =
-      bench::oracle_report(*model, root, {{4, 6}, {8, 5}}, 0.9, uniforms_per_sample, seconds);
+  j["root"] = root;
+  j["gamma"] = gamma;
+  j["model_samples"] = bench::model_samples_report(*model, root, plan);
+  j["oracle"] = bench::oracle_report(*model, root, {{4, 6}, {8, 5}}, gamma, plan);
+  j["reference"] = bench::reference_report(*model, root, 8, 6, gamma, plan);
+  j["oracle"].push_back(j["reference"]);
 
-  std::cout << fmt::format(
-      "two_queue model samples: {:.3g}/s ({:.2f}x the time of its {} "
-      "uniforms alone)\n",
-      ms.per_second(), ms.seconds / floor.seconds, uniforms_per_sample);
-  std::cout << fmt::format("{:>3} {:>3} {:>12} {:>12} {:>14} {:>12} {:>12}\n", "C", "H",
-                           "samples/call", "calls/s", "samples/s", "x model", "x uniforms");
-  for (const auto& row : j["oracle"]) {
-    std::cout << fmt::format(
-        "{:>3} {:>3} {:>12.0f} {:>12.4g} {:>14.4g} {:>12.2f} {:>12.2f}\n", row["C"].get<int>(),
-        row["H"].get<int>(), row["samples_per_call"].get<double>(),
-        1.0 / row["seconds_per_call"].get<double>(), row["oracle_samples_per_second"].get<double>(),
-        row["ratio_to_model_floor"].get<double>(), row["ratio_to_rng_floor"].get<double>());
+  const auto& ms = j["model_samples"];
+  text << fmt::format(
+      "stablerl bench: thread CPU time; every point runs {} interleaved rounds of the kernel and "
+      "its floors,\nratios are medians over rounds of the per-round ratios (minima in the "
+      "JSON).\n\n",
+      rounds);
+  text << fmt::format(
+      "two_queue model samples from (5, 3): {:.3g}/s; x pcg64 ({:g} uniforms/sample) {:.2f}, "
+      "x 1u/smp {:.2f}\n\n",
+      ms["samples_per_second"].get<double>(), ms["uniforms_per_sample"].get<double>(),
+      ms["ratio_to_rng_floor"].get<double>(), ms["ratio_to_one_uniform_floor"].get<double>());
+  text << "vanilla oracle, two_queue, root (5, 3), gamma 0.9:\n" << oracle_header() << "\n";
+  for (const auto& row : j["oracle"]) text << oracle_line(row) << "\n";
+  const auto& ref = j["reference"]["reference"];
+  text << fmt::format(
+      "peer-style reference (std::mt19937, std::bernoulli_distribution, vector copies) at "
+      "C = 8, H = 6:\n  {:.4g} ms/call ({:.0f} samples/call); stablerl is {:.1f}x faster "
+      "(rounds: {:.1f} to {:.1f})\n",
+      ref["ms_per_call"].get<double>(), ref["samples_per_call"].get<double>(),
+      ref["speedup_median"].get<double>(), ref["speedup_min"].get<double>(),
+      ref["speedup_max"].get<double>());
+
+  j["grid"] = bench::grid_report(*model, root, {{50, 30}, {200, 40}}, gamma, 1.0, plan);
+  auto lu_kumar = builtin_models().create("lu_kumar");
+  const std::vector<double> lk_root{5, 3, 5, 3};
+  for (auto& row : bench::grid_report(*lu_kumar, lk_root, {{20, 10}, {20, 20}}, gamma, 1.0, plan)) {
+    j["grid"].push_back(row);
   }
-  j["grid"] = bench::grid_report(*model, root, {{50, 30}, {200, 40}}, 0.9, 1.0, uniforms_per_sample,
-                                 seconds);
-  j["vanilla_within_one_second"] = bench::vanilla_largest_within(*model, root, 50, 0.9, 1.0);
-  j["sample_counts"] = bench::oracle_sample_counts(*model, root, 50, {4, 6, 8}, 0.9, 1.0);
-  std::cout << "\ngrid oracle (eps = 1), fresh tables every call:\n";
-  std::cout << fmt::format("{:>3} {:>3} {:>12} {:>12} {:>14} {:>12} {:>12}\n", "C", "H",
-                           "samples/call", "calls/s", "samples/s", "x model", "x uniforms");
+  text << "\ngrid oracle (eps = 1), fresh tables every call; memory per decision: stored grid "
+          "states,\nthose x grid_state_bytes, and the growth of the process's peak RSS:\n";
+  text << fmt::format("{:<10} {:<13} ", "model", "root") << oracle_header()
+       << fmt::format(" {:>8} {:>9} {:>8}\n", "states", "MiB est", "RSS+MiB");
   for (const auto& row : j["grid"]) {
-    std::cout << fmt::format(
-        "{:>3} {:>3} {:>12.0f} {:>12.4g} {:>14.4g} {:>12.2f} {:>12.2f}\n", row["C"].get<int>(),
-        row["H"].get<int>(), row["samples_per_call"].get<double>(),
-        row["decisions_per_second"].get<double>(), row["samples_per_second"].get<double>(),
-        row["ratio_to_model_floor"].get<double>(), row["ratio_to_rng_floor"].get<double>());
+    const auto& m = row["memory"];
+    text << fmt::format("{:<10} {:<13} ", row["model"].get<std::string>(), format_root(row["root"]))
+         << oracle_line(row)
+         << fmt::format(" {:>8} {:>9.2f} {:>8.1f}\n", m["stored_states"].get<std::uint64_t>(),
+                        m["stored_bytes"].get<double>() / (1 << 20),
+                        static_cast<double>(m["rss_peak_growth_kib"].get<std::int64_t>()) / 1024);
   }
+
+  j["vanilla_within_one_second"] = bench::vanilla_largest_within(*model, root, 50, gamma, 1.0);
+  j["sample_counts"] = bench::oracle_sample_counts(*model, root, 50, {4, 6, 8}, gamma, 1.0);
   const auto& v = j["vanilla_within_one_second"];
   if (!v.is_null()) {
-    std::cout << fmt::format(
-        "vanilla oracle at C = 50 within 1 s per call: H = {} ({:.0f} "
-        "samples, {:.3g} s per call)\n",
+    text << fmt::format(
+        "\nvanilla oracle at C = 50 within 1 s (CPU) per call: H = {} ({:.0f} samples, {:.3g} s "
+        "per call)\n",
         v["H"].get<int>(), v["samples_per_call"].get<double>(),
         v["seconds_per_call"].get<double>());
   }
-  std::cout << "samples per decision at equal (C, H):\n";
+  text << "samples per decision at equal (C, H):\n";
   for (const auto& row : j["sample_counts"]) {
-    std::cout << fmt::format(
+    text << fmt::format(
         "  C = {}, H = {}: vanilla {:.4g}, grid {} ({} distinct states)\n", row["C"].get<int>(),
         row["H"].get<int>(), row["vanilla_samples"].get<double>(),
         row["grid_samples"].get<std::uint64_t>(), row["grid_distinct_states"].get<std::uint64_t>());
   }
-  std::cout << "x model: oracle time / time to draw the same model samples alone;\n"
-               "x uniforms: oracle time / time to draw the same uniforms alone.\n";
-  if (!a.out.empty()) write_file_atomic(a.out, j.dump(2) + "\n");
+  text << "x pcg64: oracle time / time to draw the pcg64 uniforms its samples consume;\n"
+          "x 1u/smp: oracle time / time to draw one uniform per sample;\n"
+          "x model: oracle time / time to draw the same model samples alone (batches of C).\n";
+
+  (json_to_stdout ? std::cerr : std::cout) << text.str();
+  const std::string dump = j.dump(2) + "\n";
+  if (!a.out.empty()) write_file_atomic(a.out, dump);
+  if (json_to_stdout) {
+    std::cout << dump;
+  } else if (!a.json.empty()) {
+    write_file_atomic(a.json, dump);
+  }
   return 0;
 }
 
@@ -100,9 +147,18 @@ int execute(const BenchArgs& a) {
 Runner add_bench_command(CLI::App& app) {
   auto args = std::make_shared<BenchArgs>();
   CLI::App* cmd = app.add_subcommand("bench", "throughput of the model and the oracle");
-  cmd->add_option("--seconds", args->seconds, "minimum time per measurement")
+  cmd->add_option("--seconds", args->seconds,
+                  "CPU seconds of the measured kernel per point, over all rounds")
+      ->capture_default_str();
+  cmd->add_option("--rounds", args->rounds,
+                  "interleaved rounds per point (kernel, then each floor, back to back)")
       ->capture_default_str();
   cmd->add_option("--out", args->out, "also write the figures as JSON to this file");
+  args->json_option =
+      cmd->add_option("--json", args->json,
+                      "write the figures as JSON to this file (no file or -: to stdout, and the "
+                      "table to stderr)")
+          ->expected(0, 1);
   return [args] { return execute(*args); };
 }
 

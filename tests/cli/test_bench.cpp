@@ -1,0 +1,244 @@
+// bench/'s kernels and `stablerl bench`: the peer-style reference estimates what stablerl's
+// vanilla oracle estimates, the interleaved rounds compute per-round ratios, and the command's
+// JSON carries every figure. No test asserts on a time.
+
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "bench_kernels.hpp"
+#include "stablerl/models/registry.hpp"
+#include "stablerl/planning/grid_oracle.hpp"
+#include "stablerl/planning/sparse_sampling.hpp"
+
+namespace {
+
+using namespace stablerl;
+
+struct Moments {
+  double sum = 0, sum_sq = 0;
+  int n = 0;
+  void add(double x) {
+    sum += x;
+    sum_sq += x * x;
+    ++n;
+  }
+  double mean() const { return sum / n; }
+  double variance() const { return (sum_sq - sum * sum / n) / (n - 1); }
+};
+
+SparseSamplingConfig vanilla(std::int64_t c, std::int64_t h) {
+  SparseSamplingConfig cfg;
+  cfg.width = c;
+  cfg.depth = h;
+  cfg.gamma = 0.9;
+  return cfg;
+}
+
+// Means of Q(s, serve1), Q(s, serve2) and their difference over 2000 seeded calls of each
+// implementation agree within 4.5 standard errors of the difference of two means (Welch).
+TEST(BenchReference, AgreesWithSparseSamplingInDistribution) {
+  auto model = builtin_models().create("two_queue");
+  const std::vector<double> root{5, 3};
+  SparseSamplingOracle oracle(*model, vanilla(4, 3));
+  bench::PeerSparseSampling peer(4, 3, 0.9, 20240611u);
+  constexpr int kCalls = 2000;
+  std::array<Moments, 3> ours, theirs;
+  for (int i = 0; i < kCalls; ++i) {
+    Rng rng(7, 0, static_cast<std::uint64_t>(i), Task::kPlanning);
+    const OracleEstimate& est = oracle.estimate(root, rng);
+    ours[0].add(est.q[0]);
+    ours[1].add(est.q[1]);
+    ours[2].add(est.q[0] - est.q[1]);
+    const std::vector<double> q = peer.q(root);
+    theirs[0].add(q[0]);
+    theirs[1].add(q[1]);
+    theirs[2].add(q[0] - q[1]);
+  }
+  for (std::size_t k = 0; k < 3; ++k) {
+    const double se = std::sqrt(ours[k].variance() / kCalls + theirs[k].variance() / kCalls);
+    ASSERT_GT(se, 0);
+    EXPECT_LE(std::fabs(ours[k].mean() - theirs[k].mean()), 4.5 * se)
+        << "statistic " << k << ": stablerl " << ours[k].mean() << ", reference "
+        << theirs[k].mean() << ", standard error " << se;
+  }
+  // Same tree, same leaf skipping: the same number of samples per call.
+  EXPECT_EQ(static_cast<double>(peer.samples()) / kCalls, oracle.samples_per_call());
+}
+
+TEST(BenchReference, DrawsTheVanillaSampleCountAtEightSix) {
+  auto model = builtin_models().create("two_queue");
+  SparseSamplingOracle oracle(*model, vanilla(8, 6));
+  EXPECT_EQ(oracle.samples_per_call(), 1118480.0);
+  bench::PeerSparseSampling peer(8, 6, 0.9, 1);
+  const std::vector<double> q = peer.q({5, 3});
+  EXPECT_EQ(q.size(), 2u);
+  EXPECT_EQ(peer.samples(), 1118480u);
+  Rng rng(1, 0, 0, Task::kPlanning);
+  EXPECT_EQ(oracle.estimate(std::vector<double>{5, 3}, rng).samples, 1118480u);
+}
+
+TEST(BenchKernels, InterleavedRatiosArePerRound) {
+  // Fake kernels with fixed "times": kernel 0 costs 2 s for 2 calls, kernel 1 costs 1, 2, 4 s
+  // in rounds 1, 2, 3 for 1 call.
+  int round = 0;
+  const std::array<double, 3> floor_seconds{1, 2, 4};
+  std::vector<bench::Kernel> k;
+  k.push_back({"measured", 2, [] {
+                 bench::Timing t;
+                 t.seconds = 2;
+                 return t;
+               }});
+  k.push_back({"floor", 1, [&] {
+                 bench::Timing t;
+                 t.seconds = floor_seconds[static_cast<std::size_t>(round++)];
+                 return t;
+               }});
+  const nlohmann::json r = bench::interleaved(k, 3);
+  ASSERT_EQ(r["kernels"].size(), 2u);
+  const auto& m = r["kernels"][0];
+  const auto& f = r["kernels"][1];
+  EXPECT_DOUBLE_EQ(m["seconds_per_call_median"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(f["seconds_per_call_median"].get<double>(), 2.0);
+  EXPECT_DOUBLE_EQ(f["seconds_per_call_min"].get<double>(), 1.0);
+  // Per round: 1 / 1, 1 / 2, 1 / 4.
+  EXPECT_DOUBLE_EQ(f["ratio_median"].get<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(f["ratio_min"].get<double>(), 0.25);
+  EXPECT_DOUBLE_EQ(f["ratio_max"].get<double>(), 1.0);
+  EXPECT_FALSE(m.contains("ratio_median"));
+}
+
+TEST(BenchKernels, CountsTheUniformsASampleConsumes) {
+  auto model = builtin_models().create("two_queue");
+  // One service draw and one arrival draw per queue, whatever the state.
+  EXPECT_EQ(bench::uniforms_per_sample(*model, std::vector<double>{5, 3}, 4), 3.0);
+  EXPECT_EQ(bench::uniforms_per_sample(*model, std::vector<double>{0, 0}, 8), 3.0);
+}
+
+TEST(BenchKernels, GridStateBytesIsTheOraclesFormula) {
+  // memory_bound = min(state_bound, max_nodes) x grid_state_bytes + buffers + 1024 (see
+  // src/planning/grid_oracle.cpp): the bench's copy must stay the library's formula.
+  auto model = builtin_models().create("two_queue");
+  for (auto [c, h] : std::vector<std::pair<std::int64_t, std::int64_t>>{{50, 30}, {4, 3}}) {
+    const double states = std::min(GridOracle::state_bound(*model, c, h, 1.0, false),
+                                   static_cast<double>(std::uint64_t{1} << 24));
+    const double d = 2, a = 2, cc = static_cast<double>(c);
+    const double buffers = cc * (16 * d + 8) + a * cc * 8;
+    EXPECT_DOUBLE_EQ(
+        GridOracle::memory_bound(*model, c, h, 1.0, false, std::uint64_t{1} << 24),
+        states * bench::grid_state_bytes(d, a, cc, static_cast<double>(h)) + buffers + 1024);
+  }
+}
+
+// Runs stablerl with its stdout on a pipe and its stderr discarded (no shell).
+std::pair<int, std::string> stdout_of(std::vector<std::string> args) {
+  args.insert(args.begin(), STABLERL_BIN);
+  std::vector<char*> argv;
+  for (auto& s : args) argv.push_back(s.data());
+  argv.push_back(nullptr);
+  int fds[2];
+  if (::pipe(fds) != 0) return {-1, ""};
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
+  posix_spawn_file_actions_addclose(&actions, fds[0]);
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  ::close(fds[1]);
+  std::string out;
+  std::array<char, 4096> buf{};
+  for (ssize_t n; (n = ::read(fds[0], buf.data(), buf.size())) > 0;) {
+    out.append(buf.data(), static_cast<std::size_t>(n));
+  }
+  ::close(fds[0]);
+  if (rc != 0) return {-1, ""};
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+void expect_floors(const nlohmann::json& row) {
+  for (const char* f : {"pcg64_uniforms", "one_uniform_per_sample", "model_samples"}) {
+    ASSERT_TRUE(row["floors"].contains(f)) << f;
+    EXPECT_GT(row["floors"][f]["ratio_median"].get<double>(), 0) << f;
+    EXPECT_LE(row["floors"][f]["ratio_min"].get<double>(),
+              row["floors"][f]["ratio_median"].get<double>())
+        << f;
+  }
+  EXPECT_EQ(row["seconds_per_call_rounds"].size(), 3u);
+}
+
+// --json to stdout (the table then on stderr) and --out FILE write the same figures.
+TEST(BenchCli, JsonCarriesEveryFigure) {
+  const auto file = std::filesystem::temp_directory_path() / "stablerl_bench_test.json";
+  std::filesystem::remove(file);
+  auto [status, out] =
+      stdout_of({"bench", "--seconds", "0.01", "--rounds", "3", "--json", "--out", file.string()});
+  ASSERT_EQ(status, 0) << out;
+  const nlohmann::json j = nlohmann::json::parse(out);
+  std::ifstream in(file);
+  EXPECT_EQ(nlohmann::json::parse(in), j);
+  EXPECT_EQ(j["rounds"], 3);
+  EXPECT_EQ(j["model_samples"]["uniforms_per_sample"], 3.0);
+  ASSERT_EQ(j["oracle"].size(), 3u);
+  for (const auto& row : j["oracle"]) {
+    expect_floors(row);
+    EXPECT_EQ(row["samples_per_call"].get<double>(), row["samples_per_call_exact"].get<double>());
+  }
+  EXPECT_EQ(j["oracle"][2]["C"], 8);
+  EXPECT_EQ(j["oracle"][2]["H"], 6);
+  EXPECT_EQ(j["oracle"][2]["samples_per_call"], 1118480.0);
+  EXPECT_EQ(j["reference"]["reference"]["samples_per_call"], 1118480.0);
+  EXPECT_GT(j["reference"]["reference"]["speedup_median"].get<double>(), 0);
+  ASSERT_EQ(j["grid"].size(), 4u);
+  const std::vector<std::pair<std::string, std::pair<int, int>>> points{{"two_queue", {50, 30}},
+                                                                        {"two_queue", {200, 40}},
+                                                                        {"lu_kumar", {20, 10}},
+                                                                        {"lu_kumar", {20, 20}}};
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const auto& row = j["grid"][i];
+    EXPECT_EQ(row["model"], points[i].first);
+    EXPECT_EQ(row["C"], points[i].second.first);
+    EXPECT_EQ(row["H"], points[i].second.second);
+    expect_floors(row);
+    const auto& m = row["memory"];
+    EXPECT_GT(m["stored_states"].get<double>(), 0);
+    EXPECT_DOUBLE_EQ(m["stored_bytes"].get<double>(),
+                     m["stored_states"].get<double>() * m["bytes_per_state"].get<double>());
+    EXPECT_LE(m["stored_bytes"].get<double>(), m["memory_bound_bytes"].get<double>());
+    EXPECT_GE(m["rss_peak_growth_kib"].get<double>(), 0);
+  }
+}
+
+TEST(BenchCli, WritesJsonToAFileAndTheTableToStdout) {
+  const auto file = std::filesystem::temp_directory_path() / "stablerl_bench_test_file.json";
+  std::filesystem::remove(file);
+  auto [status, out] =
+      stdout_of({"bench", "--seconds", "0.01", "--rounds", "1", "--json", file.string()});
+  ASSERT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("x pcg64"), std::string::npos) << out;
+  EXPECT_NE(out.find("lu_kumar"), std::string::npos) << out;
+  std::ifstream in(file);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["rounds"], 1);
+}
+
+TEST(BenchCli, RejectsZeroRounds) {
+  auto [status, out] = stdout_of({"bench", "--seconds", "0.01", "--rounds", "0"});
+  EXPECT_NE(status, 0);
+}
+
+}  // namespace
