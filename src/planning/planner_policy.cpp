@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
+#include "stablerl/models/queueing.hpp"
 #include "stablerl/planning/boltzmann.hpp"
 
 namespace stablerl {
@@ -37,6 +39,21 @@ Decision PlannerPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
   std::size_t a = sample_boltzmann(est.q, tau, action_rng);
   if (view_) a = view_->effective(s, a);
   return {a, est.samples, est.distinct_states};
+}
+
+PolicyReport PlannerPolicy::report() const {
+  const ParamMap p = oracle_->params();
+  const double depth = std::stod(p.at("H")), gamma = std::stod(p.at("gamma"));
+  const QueueingModel* q = oracle_->model().queueing();
+  const double per_time = q ? q->time_scale() : 1.0;
+  PolicyReport r;
+  r.section = "lookahead";
+  r.figures = {{"gamma", gamma},
+               {"events", depth},
+               {"events_per_time", per_time},
+               {"time", depth / per_time},
+               {"discount_horizon_time", 1.0 / ((1.0 - gamma) * per_time)}};
+  return r;
 }
 
 std::unique_ptr<Policy> PlannerPolicy::clone() const {

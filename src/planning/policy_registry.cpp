@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 
 #include "registry_parts.hpp"
@@ -103,6 +104,19 @@ ParamDef ties_param(TieBreak fallback) {
           "longest queue (then the lowest index)");
 }
 
+// gamma per event for a discount per unit of time: one event lasts 1 / B time units.
+double per_event_discount(const Model& m, double gamma_time) {
+  const double events_per_time = m.queueing() ? m.queueing()->time_scale() : 1.0;
+  const double gamma = std::pow(gamma_time, 1.0 / events_per_time);
+  if (!(gamma < 1.0)) {
+    throw Error("gamma_time", format_double(gamma_time),
+                fmt::format("a discount per unit time whose per-event value gamma_time^(1/{}) "
+                            "stays below 1 in double precision",
+                            format_double(events_per_time)));
+  }
+  return gamma;
+}
+
 // A planner over `oracle_name`; `preset` replaces the oracle's defaults (a named configuration
 // such as rollout), and a preset planner reports `name` as its own.
 void add_planner(PolicyRegistry& r, const std::string& name, const std::string& oracle_name,
@@ -122,6 +136,12 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
                         "(max Q - min Q) at each root, so the choice does not turn uniform "
                         "where the reward's differences are small"));
   }
+  params.add(ParamDef("gamma_time", ParamType::kDouble)
+                 .derived()
+                 .open_range(0, 1)
+                 .doc("planners: the discount per unit of time; when set, gamma per event is "
+                      "gamma_time^(1/B), B the events per unit of time (a uniformized network's "
+                      "rate, 1 for slotted models), so the horizon means the same time at any B"));
   params.add(ParamDef("work_conserving", ParamType::kChoice)
                  .choices({"auto", "on", "off"})
                  .def(std::string("auto"))
@@ -144,7 +164,12 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
            if (wc == "on" || (wc == "auto" && m.queueing() && m.queueing()->num_servers() > 1)) {
              view = std::make_shared<const WorkConservingModel>(m);
            }
-           auto o = oracle->make(view ? static_cast<const Model&>(*view) : m, p);
+           Params given = p;
+           if (p.has("gamma_time")) {
+             const double per_event = per_event_discount(m, p.real("gamma_time"));
+             given.set("gamma", per_event, format_double(per_event));
+           }
+           auto o = oracle->make(view ? static_cast<const Model&>(*view) : m, given);
            o->set_sample_limit(c.budget);
            o->set_memory_limit(c.memory);
            auto policy = std::make_unique<PlannerPolicy>(std::move(o), greedy ? 0.0 : p.real("tau"),

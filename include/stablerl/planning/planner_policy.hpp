@@ -34,6 +34,9 @@ class PlannerPolicy final : public Policy {
   ParamMap params() const override;
   Decision decide(State s, Rng& plan_rng, Rng& action_rng) override;
   std::unique_ptr<Policy> clone() const override;
+  /// Section "lookahead": what the oracle sees ahead, in events (H) and in units of time (H / B,
+  /// B the model's events per unit time), and the discount's horizon 1 / ((1 - gamma) B).
+  PolicyReport report() const override;
   double expected_samples_per_decision() const override { return oracle_->samples_per_call(); }
   void set_stop_flag(const std::atomic<bool>* stop) override { oracle_->set_stop_flag(stop); }
 
