@@ -73,6 +73,14 @@ QueueingRule::QueueingRule(const Model& model, Kind kind, TieBreak ties,
     for (std::size_t k = 0; k < classes_; ++k) mu_[sv * classes_ + k] = q_->service_rate(sv, k);
   }
   for (std::size_t k = 0; k < classes_; ++k) cost_.push_back(q_->holding_cost(k));
+  // Each server scores only the classes it can serve (in index order, so ties and random
+  // draws are the same as over all classes).
+  serves_.resize(servers_);
+  for (std::size_t sv = 0; sv < servers_; ++sv) {
+    for (std::size_t k = 0; k < classes_; ++k) {
+      if (mu_[sv * classes_ + k] > 0) serves_[sv].push_back(k);
+    }
+  }
 }
 
 double QueueingRule::score(State q, std::size_t s, std::size_t k) const {
@@ -172,10 +180,11 @@ Decision QueueingRule::decide(State q, Rng&, Rng& action_rng) {
     return d;
   }
   for (std::size_t s = 0; s < servers_; ++s) {
-    const long k = pick_best(
-        classes_, [&](std::size_t c) { return score(q, s, c); },
-        [&](std::size_t c) { return q[c]; }, ties_, action_rng);
-    choice_[s] = static_cast<int>(k);
+    const std::vector<std::size_t>& classes = serves_[s];
+    const long i = pick_best(
+        classes.size(), [&](std::size_t c) { return score(q, s, classes[c]); },
+        [&](std::size_t c) { return q[classes[c]]; }, ties_, action_rng);
+    choice_[s] = i < 0 ? -1 : static_cast<int>(classes[static_cast<std::size_t>(i)]);
   }
   d.action = q_->action_for(choice_);
   return d;

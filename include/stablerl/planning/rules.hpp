@@ -62,6 +62,7 @@ class QueueingRule final : public Policy {
   ParamMap params_;
   std::vector<int> choice_;
   std::vector<double> mu_, cost_;  // service_rate(s, k) at [s * classes + k]; holding costs
+  std::vector<std::vector<std::size_t>> serves_;  // per server, the classes it can serve
 };
 
 /// A uniformly random action; may serve an empty queue (so it can be unstable at loads < 1).
