@@ -175,13 +175,15 @@ void bind_runs(pyb::module_& m) {
   m.def(
       "simulate",
       [](const PolicyHandle& policy, std::uint64_t steps, std::uint64_t reps, std::uint64_t seed,
-         int threads, std::uint64_t every, std::vector<double> levels, const pyb::object& init) {
+         int threads, std::uint64_t every, std::vector<double> levels, const pyb::object& init,
+         std::uint64_t warmup) {
         SimulationConfig c;
         c.steps = steps;
         c.reps = reps;
         c.seed = seed;
         c.threads = threads;
         c.every = every;
+        c.warmup = warmup;
         c.levels = std::move(levels);
         if (!init.is_none()) c.initial_state = to_state(init, *policy.model, "init");
         SimulationResult result;
@@ -194,8 +196,10 @@ void bind_runs(pyb::module_& m) {
       pyb::arg("policy"), pyb::arg("steps") = 1000, pyb::arg("reps") = 4, pyb::arg("seed") = 1,
       pyb::arg("threads") = 0, pyb::arg("every") = 1,
       pyb::arg("levels") = std::vector<double>{10, 20, 50}, pyb::arg("init") = pyb::none(),
+      pyb::arg("warmup") = 0,
       "Simulates the policy's model under it: R replications of T steps on streams keyed by "
-      "(seed, r, t), identical for any thread count.");
+      "(seed, r, t), identical for any thread count; the averages leave out the first `warmup` "
+      "steps.");
 
   m.def(
       "run",

@@ -50,6 +50,7 @@ std::string equivalent_command(const RunSpec& spec) {
   if (s.seed != d.seed) add("seed", std::to_string(s.seed));
   if (s.threads != d.threads) add("threads", std::to_string(s.threads));
   if (s.every != d.every) add("every", std::to_string(s.every));
+  if (s.warmup != d.warmup) add("warmup", std::to_string(s.warmup));
   if (s.levels != d.levels) add("levels", format_double_list(s.levels));
   if (spec.budget != defaults.budget) add("budget", format_double(spec.budget));
   if (spec.delta) add("delta", format_double(*spec.delta));

@@ -139,6 +139,7 @@ nlohmann::json summary_json(const RunResult& run) {
   j["simulation"] = {{"steps", cfg.steps},
                      {"reps", cfg.reps},
                      {"every", cfg.every},
+                     {"warmup", cfg.warmup},
                      {"levels", cfg.levels},
                      {"initial_state",
                       cfg.initial_state.empty() ? run.model->initial_state() : cfg.initial_state}};

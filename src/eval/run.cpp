@@ -29,6 +29,9 @@ const ParamSchema& run_schema() {
       ParamDef("every", ParamType::kUInt)
           .def(std::int64_t{1})
           .doc("keep every N-th step in trajectory.csv (0: none)"),
+      ParamDef("warmup", ParamType::kUInt)
+          .def(std::int64_t{0})
+          .doc("steps at the start left out of the averages (steady state after a warm-up)"),
       ParamDef("levels", ParamType::kDoubleList)
           .def(std::vector<double>{10, 20, 50})
           .at_least(0)
@@ -56,6 +59,7 @@ void apply_run_params(RunSpec& spec, const ParamMap& params, const FieldNamer& n
   spec.simulation.seed = p.count("seed");
   spec.simulation.threads = static_cast<int>(p.integer("threads"));
   spec.simulation.every = p.count("every");
+  spec.simulation.warmup = p.count("warmup");
   spec.simulation.levels = p.list("levels");
   spec.budget = p.real("budget");
   if (p.has("delta")) spec.delta = p.real("delta");

@@ -18,6 +18,12 @@ namespace stablerl {
 void SimulationConfig::validate(const Model& model) const {
   if (steps < 1) throw Error("steps", std::to_string(steps), "an integer >= 1");
   if (reps < 1) throw Error("reps", std::to_string(reps), "an integer >= 1");
+  if (warmup >= steps) {
+    throw Error("warmup", std::to_string(warmup),
+                fmt::format("fewer steps than the run's {} (the averages need at least one step "
+                            "after the warm-up)",
+                            steps));
+  }
   if (threads < 0) throw Error("threads", std::to_string(threads), "0 (all cores) or >= 1");
   for (double b : levels) require_in("levels", b, 0.0, INFINITY, false, true);
   if (!initial_state.empty() && !model.valid_state(initial_state)) {
@@ -82,10 +88,12 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
     model.sample(s, dec.action, 1, env, next, std::span<double>(&reward, 1));
 
     const double l1 = l1_norm(s);
-    sum_l1 += l1;
     out.max_l1 = std::max(out.max_l1, l1);
-    sum_reward += reward;
-    for (std::size_t i = 0; i < cfg.levels.size(); ++i) above[i] += l1 > cfg.levels[i];
+    if (t >= cfg.warmup) {
+      sum_l1 += l1;
+      sum_reward += reward;
+      for (std::size_t i = 0; i < cfg.levels.size(); ++i) above[i] += l1 > cfg.levels[i];
+    }
     out.total_samples += static_cast<double>(dec.samples);
     out.total_states += static_cast<double>(dec.states);
     if (cfg.record_norms) {
@@ -107,7 +115,7 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
   }
   out.wall_seconds = std::chrono::duration<double>(Clock::now() - start).count();
   out.steps_done = t;
-  const double n = t ? static_cast<double>(t) : 1.0;
+  const double n = t > cfg.warmup ? static_cast<double>(t - cfg.warmup) : 1.0;
   out.time_avg_l1 = sum_l1 / n;
   out.mean_reward = sum_reward / n;
   for (std::size_t i = 0; i < above.size(); ++i)

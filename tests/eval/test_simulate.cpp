@@ -129,6 +129,37 @@ TEST(Simulate, LongestQueueTimeAverageMatchesTheExactStationaryMean) {
       << "exact stationary mean " << exact;
 }
 
+TEST(Simulate, WarmupStepsLeaveTheAveragesButNotTheTrajectory) {
+  auto m = builtin_models().create("two_queue", {{"reward", "linear"}, {"init", "30,20"}});
+  auto p = builtin_policies().create(*m, "longest-queue");
+  SimulationConfig c = config(1);
+  c.warmup = 120;
+  const SimulationResult warm = simulate(*m, *p, c);
+  c.warmup = 0;
+  const SimulationResult cold = simulate(*m, *p, c);
+  for (std::size_t r = 0; r < warm.reps.size(); ++r) {
+    const ReplicationResult& w = warm.reps[r];
+    ASSERT_EQ(w.rewards.size(), 300u);
+    EXPECT_EQ(w.states, cold.reps[r].states);  // the same run, only the averages differ
+    double reward = 0, l1 = 0;
+    for (std::size_t t = 120; t < 300; ++t) {
+      reward += w.rewards[t];
+      l1 += w.states[2 * t] + w.states[2 * t + 1];
+    }
+    EXPECT_NEAR(w.mean_reward, reward / 180, 1e-12);
+    EXPECT_NEAR(w.time_avg_l1, l1 / 180, 1e-12);
+    // From (30, 20) the first steps hold the most jobs: leaving them out lowers the average.
+    EXPECT_LT(w.time_avg_l1, cold.reps[r].time_avg_l1);
+  }
+  c.warmup = 300;
+  try {
+    simulate(*m, *p, c);
+    FAIL() << "a warm-up as long as the run was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("warmup"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Simulate, BadConfigurationNamesTheField) {
   auto m = builtin_models().create("two_queue");
   auto p = builtin_policies().create(*m, "random");

@@ -22,6 +22,9 @@ struct SimulationConfig {
   std::uint64_t seed = 1;
   int threads = 0;          ///< 0: one per core
   std::uint64_t every = 1;  ///< keep every N-th step in the trajectory (0: keep none)
+  /// Steps at the start left out of the averages (mean reward, time-average ||s||_1, the level
+  /// fractions): steady-state figures after a discarded warm-up. < steps.
+  std::uint64_t warmup = 0;
   std::vector<double> levels{10, 20, 50};  ///< report the fraction of steps with ||q||_1 > b
   std::vector<double> initial_state;       ///< empty: the model's
   bool record_norms = true;  ///< keep ||s_t|| and L(s_t) of every step for diagnostics
@@ -36,11 +39,11 @@ double simulation_bytes(const SimulationConfig& config, std::size_t dim, std::si
 /// One replication: online summaries over all its steps and the kept trajectory rows.
 struct ReplicationResult {
   std::uint64_t steps_done = 0;
-  double time_avg_l1 = 0;          ///< (1/T) sum_{t<T} ||s_t||_1
+  double time_avg_l1 = 0;          ///< (1/(T - W)) sum_{W<=t<T} ||s_t||_1, W the warm-up
   double max_l1 = 0;               ///< max_{t<T} ||s_t||_1
   double final_l1 = 0;             ///< ||s_T||_1
-  double mean_reward = 0;          ///< (1/T) sum_t R(s_t, a_t)
-  std::vector<double> frac_above;  ///< per level b: fraction of t < T with ||s_t||_1 > b
+  double mean_reward = 0;          ///< (1/(T - W)) sum_{W<=t<T} R(s_t, a_t)
+  std::vector<double> frac_above;  ///< per level b: fraction of W <= t < T with ||s_t||_1 > b
   double total_samples = 0;        ///< generative-model samples over the run
   double total_states = 0;         ///< distinct states the planner evaluated, summed over steps
   double wall_seconds = 0;
