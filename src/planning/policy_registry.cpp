@@ -202,6 +202,18 @@ void add_planners(PolicyRegistry& r) {
                {"crn", "true"},
                {"leaf", "rollout"},
                {"rollout_steps", "200"}});
+  // The one configuration recommended across networks (README, "planner"): measured on every
+  // benchmark network against the baselines, not tuned per network.
+  add_planner(r, "planner", "vanilla", true,
+              "the recommended planner: rollout over maxweight (C = 4 rollouts of 100 steps per "
+              "action, gamma 0.99, common random numbers, work-conserving on networks); any "
+              "parameter can still be set",
+              {{"C", "4"},
+               {"H", "1"},
+               {"gamma", "0.99"},
+               {"crn", "true"},
+               {"leaf", "rollout"},
+               {"rollout_steps", "100"}});
   r.add({"adaptive",
          "Section 3.3: delta halves whenever ||s_t|| >= ln^2 t; tau, C and H follow delta",
          AdaptivePolicy::schema(),

@@ -298,6 +298,53 @@ TEST(LeafValue, CommonRandomNumbersShrinkTheVarianceOfQDifferences) {
   }
 }
 
+// The decisions an oracle gets right at equal samples: the argmax of its Q against the argmax of
+// the exact H-step Q^H of the box (finite-horizon value iteration), over the states near the
+// empty corner where the exact gap (0.6 to 2.1 here) is small enough for noise to matter.
+TEST(LeafValue, CommonRandomNumbersGetMoreDecisionsRight) {
+  const ParamMap params{
+      {"lambda", "0.2,0.1"}, {"mu", "0.3,0.95"}, {"cost", "1,2"}, {"reward", "linear"}};
+  auto model = builtin_models().create("two_queue", params);
+  auto box = truncate(*model, 40);
+  const std::int64_t depth = 4;
+  ValueIterationConfig vc{kGamma, 40};
+  vc.horizon = depth;
+  const ValueIterationSolution exact = solve_discounted(*box, vc);
+  std::vector<std::vector<double>> states;
+  for (double x = 0; x <= 12; ++x) {
+    for (double y = 0; y <= 12; ++y) {
+      const std::vector<double> s{x, y};
+      const double gap = std::fabs(exact.q_value(s, 0) - exact.q_value(s, 1));
+      if (gap > 1e-6 && gap < 2.5) states.push_back(s);
+    }
+  }
+  ASSERT_GE(states.size(), 5u);
+  double right[2] = {0, 0}, total = 0;
+  for (bool crn : {false, true}) {
+    auto o = builtin_oracles().create(
+        *box,
+        ComponentSpec{"vanilla",
+                      {{"C", "4"}, {"H", "4"}, {"gamma", "0.9"}, {"crn", crn ? "true" : "false"}},
+                      ""});
+    for (std::size_t i = 0; i < states.size(); ++i) {
+      const std::size_t best = exact.q_value(states[i], 1) > exact.q_value(states[i], 0);
+      for (int seed = 0; seed < 100; ++seed) {
+        Rng rng(static_cast<std::uint64_t>(seed), i, 13, Task::kPlanning);
+        const auto& est = o->estimate(states[i], rng);
+        right[crn] += (est.q[1] > est.q[0]) == (best == 1);
+        if (crn) total += 1;
+      }
+    }
+  }
+  const double p0 = right[0] / total, p1 = right[1] / total;
+  // Two-proportion z test at 1% (one-sided), each decision an independent Bernoulli trial.
+  const double pooled = (right[0] + right[1]) / (2 * total);
+  const double se = std::sqrt(2 * pooled * (1 - pooled) / total);
+  std::cout << "decisions right at C = 4, H = 4 on " << states.size() << " close states: " << p0
+            << " without crn, " << p1 << " with\n";
+  EXPECT_GT(p1 - p0, 2.33 * se);
+}
+
 // The rollout policy's Q at a root is the base policy's exact Q^pi(s, a) = R(s, a) + gamma
 // E V^pi(s'), within sampling noise and the rollouts' truncation bound; its decisions are
 // therefore the policy-improvement step, whose average cost is below the base policy's.
