@@ -223,10 +223,12 @@ void Network::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<
                      std::span<double> rewards) const {
   const double r = reward(s, a);
   const std::size_t servers = spec_.num_servers();
+  // Every field apply() reads is set below for each sample, so the buffers only need their
+  // size (a rollout calls this once per step: refilling them cost more than the sample).
   thread_local Outcome o;
-  o.success.assign(servers, 0);
-  o.target.assign(std::max<std::size_t>(servers, 1), -1);
-  o.arrival.assign(k_, 0);
+  o.success.resize(servers);
+  o.target.resize(std::max<std::size_t>(servers, 1));
+  o.arrival.resize(k_);
   for (std::size_t i = 0; i < n; ++i) {
     if (spec_.time == TimeModel::kUniformized) {
       const double u = rng.uniform();
