@@ -104,19 +104,6 @@ ParamDef ties_param(TieBreak fallback) {
           "longest queue (then the lowest index)");
 }
 
-// gamma per event for a discount per unit of time: one event lasts 1 / B time units.
-double per_event_discount(const Model& m, double gamma_time) {
-  const double events_per_time = m.queueing() ? m.queueing()->time_scale() : 1.0;
-  const double gamma = std::pow(gamma_time, 1.0 / events_per_time);
-  if (!(gamma < 1.0)) {
-    throw Error("gamma_time", format_double(gamma_time),
-                fmt::format("a discount per unit time whose per-event value gamma_time^(1/{}) "
-                            "stays below 1 in double precision",
-                            format_double(events_per_time)));
-  }
-  return gamma;
-}
-
 // A planner over `oracle_name`; `preset` replaces the oracle's defaults (a named configuration
 // such as rollout), and a preset planner reports `name` as its own.
 void add_planner(PolicyRegistry& r, const std::string& name, const std::string& oracle_name,
@@ -136,19 +123,8 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
                         "(max Q - min Q) at each root, so the choice does not turn uniform "
                         "where the reward's differences are small"));
   }
-  params.add(ParamDef("gamma_time", ParamType::kDouble)
-                 .derived()
-                 .open_range(0, 1)
-                 .doc("planners: the discount per unit of time; when set, gamma per event is "
-                      "gamma_time^(1/B), B the events per unit of time (a uniformized network's "
-                      "rate, 1 for slotted models), so the horizon means the same time at any B"));
-  params.add(ParamDef("work_conserving", ParamType::kChoice)
-                 .choices({"auto", "on", "off"})
-                 .def(std::string("auto"))
-                 .doc("planners: plan and act only with actions that keep every server busy "
-                      "while a class it can serve holds jobs (idling ones act as the server's "
-                      "nonempty class of largest c mu); auto: on for queueing models with "
-                      "several servers (the networks), off otherwise (the paper's setting)"));
+  params.add(detail::gamma_time_param());
+  params.add(detail::work_conserving_param());
   r.add({name,
          description,
          params,
@@ -159,16 +135,8 @@ void add_planner(PolicyRegistry& r, const std::string& name, const std::string& 
          },
          [oracle, greedy, name, named = !preset.empty()](
              const Model& m, const Params& p, const PolicyContext& c) -> std::unique_ptr<Policy> {
-           const std::string wc = p.text("work_conserving");
-           std::shared_ptr<const WorkConservingModel> view;
-           if (wc == "on" || (wc == "auto" && m.queueing() && m.queueing()->num_servers() > 1)) {
-             view = std::make_shared<const WorkConservingModel>(m);
-           }
-           Params given = p;
-           if (p.has("gamma_time")) {
-             const double per_event = per_event_discount(m, p.real("gamma_time"));
-             given.set("gamma", per_event, format_double(per_event));
-           }
+           std::shared_ptr<const WorkConservingModel> view = detail::work_conserving_view(m, p);
+           const Params given = detail::with_gamma_time(m, p);
            auto o = oracle->make(view ? static_cast<const Model&>(*view) : m, given);
            o->set_sample_limit(c.budget);
            o->set_memory_limit(c.memory);
@@ -192,28 +160,6 @@ void add_planners(PolicyRegistry& r) {
               "Boltzmann choice over the epsilon-grid oracle's Q (Section 3.2)");
   add_planner(r, "greedy-grid-sparse-sampling", "grid", true,
               "argmax of the epsilon-grid oracle's Q");
-  add_planner(r, "rollout", "vanilla", true,
-              "rollout policy improvement: one step ahead over every action, C rollouts of the "
-              "base policy (rollout_policy, default maxweight) for rollout_steps steps at the "
-              "leaves, common random numbers across actions; the argmax",
-              {{"C", "8"},
-               {"H", "1"},
-               {"gamma", "0.99"},
-               {"crn", "true"},
-               {"leaf", "rollout"},
-               {"rollout_steps", "200"}});
-  // The one configuration recommended across networks (README, "planner"): measured on every
-  // benchmark network against the baselines, not tuned per network.
-  add_planner(r, "planner", "vanilla", true,
-              "the recommended planner: rollout over maxweight (C = 4 rollouts of 100 steps per "
-              "action, gamma 0.99, common random numbers, work-conserving on networks); any "
-              "parameter can still be set",
-              {{"C", "4"},
-               {"H", "1"},
-               {"gamma", "0.99"},
-               {"crn", "true"},
-               {"leaf", "rollout"},
-               {"rollout_steps", "100"}});
   r.add({"adaptive",
          "Section 3.3: delta halves whenever ||s_t|| >= ln^2 t; tau, C and H follow delta",
          AdaptivePolicy::schema(),
@@ -417,6 +363,7 @@ void register_builtin_policies(PolicyRegistry& registry) {
   add_rules(registry);
   add_value_iteration(registry);
   detail::add_tabular_learners(registry);
+  detail::add_rollout_policies(registry);
 }
 
 PolicyRegistry& policy_registry() {

@@ -353,11 +353,13 @@ TEST(RolloutPolicy, QEstimatesAreTheBasePolicysQ) {
       {{"lambda", "0.2,0.1"}, {"mu", "0.3,0.95"}, {"cost", "1,2"}, {"reward", "linear"}});
   auto base = policy_registry().create(*b.box, "priority:1,2");
   const std::vector<double> v = evaluate_discounted(*b.box, *b.solution, *base);
+  // The rollout policy's Q: the vanilla oracle at depth 1 with the rollout leaf.
   auto policy = policy_registry().create(
-      *b.box, "rollout(C=16,gamma=0.9,rollout_steps=150,rollout_policy=\"priority:1,2\")");
+      *b.box,
+      "greedy-sparse-sampling(C=16,H=1,gamma=0.9,leaf=rollout,crn=true,rollout_steps=150,"
+      "rollout_policy=\"priority:1,2\")");
   auto* planner = dynamic_cast<PlannerPolicy*>(policy.get());
   ASSERT_NE(planner, nullptr);
-  EXPECT_EQ(planner->name(), "rollout");
   EXPECT_EQ(planner->params().at("rollout_policy"), "priority:1,2");
   const int seeds = 20;
   const double t = testing::t_multiplier(seeds, 2 * kStates.size());
@@ -385,6 +387,39 @@ TEST(RolloutPolicy, QEstimatesAreTheBasePolicysQ) {
       EXPECT_LE(std::fabs(m.mean()), t * m.se() + tail + 1e-9) << "state " << i;
     }
   }
+}
+
+TEST(RolloutPolicy, KeepsTheBaseActionUnlessTheBestClearsTheMargin) {
+  auto m = builtin_models().create(
+      "two_queue",
+      {{"lambda", "0.2,0.1"}, {"mu", "0.3,0.95"}, {"cost", "1,2"}, {"reward", "linear"}});
+  auto base = policy_registry().create(*m, "priority:1,2");
+  auto stubborn = policy_registry().create(
+      *m, "rollout(C=4,rollout_steps=30,margin=1e9,rollout_policy=\"priority:1,2\")");
+  auto greedy = policy_registry().create(
+      *m, "rollout(C=4,rollout_steps=30,margin=0,rollout_policy=\"priority:1,2\")");
+  auto normal =
+      policy_registry().create(*m, "rollout(C=4,rollout_steps=30,rollout_policy=\"priority:1,2\")");
+  EXPECT_EQ(normal->name(), "rollout");
+  int greedy_differs = 0, normal_differs = 0, stubborn_differs = 0;
+  for (double x = 0; x <= 6; ++x) {
+    for (double y = 0; y <= 6; ++y) {
+      const std::vector<double> s{x, y};
+      Rng r1(static_cast<std::uint64_t>(x * 7 + y), 0, 1, Task::kPlanning), r2 = r1, r3 = r1;
+      Rng a1(1), a2(1), a3(1), a4(1);
+      const std::size_t b = base->decide(s, a1, a1).action;
+      stubborn_differs += stubborn->decide(s, r1, a2).action != b;
+      greedy_differs += greedy->decide(s, r2, a3).action != b;
+      normal_differs += normal->decide(s, r3, a4).action != b;
+    }
+  }
+  // c mu says serve class 2 wherever it holds jobs: the plain argmax leaves the base there,
+  // and the margin keeps it only where the rollouts cannot tell; a huge margin leaves it only
+  // where all C paired differences agree exactly (zero spread: no noise to guard against).
+  EXPECT_GT(greedy_differs, 10);
+  EXPECT_GT(normal_differs, 5);
+  EXPECT_LE(normal_differs, greedy_differs);
+  EXPECT_LT(stubborn_differs, normal_differs);
 }
 
 TEST(RolloutPolicy, ImprovesOnItsBasePolicy) {

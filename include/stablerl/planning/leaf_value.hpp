@@ -72,6 +72,8 @@ class RolloutLeaf final : public LeafValue {
   /// bound on |V^pi| at the state reached (see the file comment); +inf when the model gives no
   /// increment bound and the reward is unbounded.
   double tail_bound(State s) const;
+  /// The base policy (its decide() is what the rollouts follow).
+  Policy& base() const { return *base_; }
 
  private:
   const Model& model_;
