@@ -251,6 +251,9 @@ void add_priority(PolicyRegistry& r) {
 void add_rules(PolicyRegistry& r) {
   add_rule(r, "maxweight", Kind::kMaxWeight, TieBreak::kIndex,
            "each server serves the nonempty class with the largest q_k mu[s][k]");
+  add_rule(r, "cost-maxweight", Kind::kCostMaxWeight, TieBreak::kIndex,
+           "each server serves the nonempty class with the largest c_k q_k mu[s][k] (MaxWeight "
+           "weighted by holding cost; the same as maxweight when all costs are equal)");
   add_rule(r, "backpressure", Kind::kBackpressure, TieBreak::kIndex,
            "each server serves the class with the largest positive (q_k - sum_j R_kj q_j) "
            "mu[s][k], else idles");

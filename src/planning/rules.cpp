@@ -89,6 +89,8 @@ double QueueingRule::score(State q, std::size_t s, std::size_t k) const {
   switch (kind_) {
     case Kind::kMaxWeight:
       return q[k] * mu;
+    case Kind::kCostMaxWeight:
+      return cost_[k] * q[k] * mu;
     case Kind::kBackpressure: {
       double downstream = 0;
       for (std::size_t j = 0; j < classes_; ++j) downstream += q_->routing(k, j) * q[j];

@@ -227,6 +227,21 @@ TEST(Network, BaselinesPickPerServer) {
   EXPECT_THROW(builtin_policies().create(*m, "priority:1,2"), Error);
 }
 
+TEST(Network, CostMaxWeightWeighsQueuesByHoldingCost) {
+  // Harrison's N-model: server 2 serves class 1 at rate 1/2 or class 2 at rate 1; costs (3, 1).
+  auto m = builtin_models().create("n_model_harrison");
+  const auto& net = dynamic_cast<const Network&>(*m);
+  auto second = [&](const std::string& policy, std::vector<double> q) {
+    auto p = builtin_policies().create(*m, policy);
+    Rng a(1), b(2);
+    return net.choice(p->decide(q, a, b).action, 1);
+  };
+  EXPECT_EQ(second("cost-maxweight", {2, 5}), 1);  // 3 * 2 / 2 = 3 < 5
+  EXPECT_EQ(second("cost-maxweight", {4, 5}), 0);  // 3 * 4 / 2 = 6 > 5
+  EXPECT_EQ(second("maxweight", {4, 5}), 1);       // 4 / 2 = 2 < 5: blind to the costs
+  EXPECT_EQ(second("cost-maxweight", {4, 0}), 0);  // never an empty class
+}
+
 TEST(Network, SwitchActionsAreMatchingsAndMaxWeightPicksTheHeaviest) {
   auto m = builtin_models().create("switch_2x2");
   const auto& net = dynamic_cast<const Network&>(*m);

@@ -38,7 +38,15 @@ std::vector<std::size_t> route_depths(const QueueingModel& q);
 /// One of the queueing rules above.
 class QueueingRule final : public Policy {
  public:
-  enum class Kind { kMaxWeight, kBackpressure, kCMu, kPriority, kLongestQueue, kRandomNonempty };
+  enum class Kind {
+    kMaxWeight,
+    kCostMaxWeight,  ///< c_k q_k mu[s][k]: MaxWeight weighted by holding cost
+    kBackpressure,
+    kCMu,
+    kPriority,
+    kLongestQueue,
+    kRandomNonempty
+  };
   /// `model` must offer queueing() and outlive the rule. rank[k]: priority rank of class k for
   /// kPriority (lower first). `name` and `params` are what name() and params() report.
   QueueingRule(const Model& model, Kind kind, TieBreak ties, std::vector<std::size_t> rank,
