@@ -60,6 +60,11 @@ class RolloutPolicy final : public Policy {
   std::string name_ = "rollout";
   std::vector<std::size_t> distinct_;
   std::vector<double> values_, next_;
+  struct Worker {
+    RolloutLeaf leaf;
+    std::vector<double> next;
+  };
+  std::vector<std::unique_ptr<Worker>> workers_;  // one per thread of the arena
   std::uint64_t decisions_ = 0, kept_base_ = 0, switched_ = 0;
 };
 
