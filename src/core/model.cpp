@@ -21,6 +21,12 @@ double Model::max_reward(State s) const {
   return best;
 }
 
+void Model::max_rewards(std::span<const double> states, std::size_t n,
+                        std::span<double> out) const {
+  const std::size_t d = dim();
+  for (std::size_t i = 0; i < n; ++i) out[i] = max_reward(states.subspan(i * d, d));
+}
+
 bool Model::transitions(State, std::size_t, Transitions&) const {
   return false;
 }

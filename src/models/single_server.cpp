@@ -3,8 +3,14 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
+#include <bit>
 #include <cmath>
 #include <numeric>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "stablerl/core/error.hpp"
 
@@ -96,6 +102,107 @@ double SingleServer::reward(State s, std::size_t) const {
   return queue_reward(p_.reward, cost_, s);
 }
 
+namespace {
+
+// 1.0 if a < b, else +0.0: static_cast<double>(a < b), formed in double registers. With SSE2
+// (every x86-64) from the compare's all-ones mask, so the compiler has no boolean to turn into
+// a branch: on a random outcome, a branch is mispredicted about as often as the rarer outcome.
+inline double one_if_less(double a, double b) {
+#if defined(__SSE2__)
+  const __m128d mask = _mm_cmplt_sd(_mm_set_sd(a), _mm_set_sd(b));
+  return _mm_cvtsd_f64(_mm_and_pd(mask, _mm_set_sd(1.0)));
+#else
+  return static_cast<double>(a < b);
+#endif
+}
+
+// One batch of samples of (s, a) for a fixed number K of queues, bit-identical to the general
+// loop in SingleServer::sample: the same uniforms in the same order (the service, then one per
+// queue) and the same double operations on every coordinate. What changes is what the compiler
+// is left to do. The generator is a local copy, and each Bernoulli outcome compares its 53 bits
+// with the threshold as doubles (integers up to 2^53, exact in a double, so the outcome is
+// bernoulli_below's): that leaves the integer registers to the generator, whose state then
+// stays in registers over the batch (spilled, every draw waits on a store and a load). The
+// served queue is picked by a 0/1 factor instead of an index (x - 0 * y is x), so nothing is
+// copied or branched on per sample.
+template <std::size_t K, bool ServiceFirst>
+void sample_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double* next, double cap,
+                  std::uint64_t mu_bits, const std::uint64_t* lambda_bits) {
+  std::array<double, K> q, served, room, lambda;
+  for (std::size_t k = 0; k < K; ++k) {
+    q[k] = s[k];
+    served[k] = static_cast<double>(k == a);
+    room[k] = static_cast<double>(q[k] < cap);
+    lambda[k] = static_cast<double>(lambda_bits[k]);
+  }
+  const double mu = static_cast<double>(mu_bits);
+  const double busy = static_cast<double>(q[a] > 0);
+  Rng g = rng;
+  const auto draw = [&g](double threshold) {
+    return one_if_less(static_cast<double>(static_cast<std::int64_t>(g.next_u64() >> 11)),
+                       threshold);
+  };
+  for (double* out = next; out != next + n * K; out += K) {
+    const double completes = draw(mu);
+    for (std::size_t k = 0; k < K; ++k) {
+      const double arrives = draw(lambda[k]);
+      if constexpr (ServiceFirst) {
+        // q_a - completes [q_a > 0], then the arrival if the queue has room.
+        const double x = q[k] - completes * busy * served[k];
+        out[k] = x + arrives * one_if_less(x, cap);
+      } else {
+        const double x = q[k] + arrives * room[k];
+        out[k] = x - completes * served[k] * one_if_less(0, x);
+      }
+    }
+  }
+  rng = g;
+}
+
+template <std::size_t K>
+void sample_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double* next, double cap,
+                  bool service_first, std::uint64_t mu_a, const std::uint64_t* lambda_bits) {
+  if (service_first) {
+    sample_fixed<K, true>(s, a, n, rng, next, cap, mu_a, lambda_bits);
+  } else {
+    sample_fixed<K, false>(s, a, n, rng, next, cap, mu_a, lambda_bits);
+  }
+}
+
+// queue_reward for n states of K queues: the weighted sum in the same order (0 + c_0 q_0 +
+// c_1 q_1 + ...), then the same 1 / (1 + w) or -w, so each value is queue_reward's bit for bit.
+template <std::size_t K>
+void rewards_fixed(const double* states, std::size_t n, const double* cost, bool bounded,
+                   double* out) {
+  std::array<double, K> c;
+  for (std::size_t k = 0; k < K; ++k) c[k] = cost[k];
+  for (std::size_t i = 0; i < n; ++i) {
+    const double* x = states + i * K;
+    double weighted = 0;
+    for (std::size_t k = 0; k < K; ++k) weighted += c[k] * x[k];
+    out[i] = bounded ? 1.0 / (1.0 + weighted) : -weighted;
+  }
+}
+
+}  // namespace
+
+void SingleServer::max_rewards(std::span<const double> states, std::size_t n,
+                               std::span<double> out) const {
+  const bool bounded = p_.reward == RewardKind::kBounded;
+  switch (k_) {
+    case 1:
+      return rewards_fixed<1>(states.data(), n, cost_.data(), bounded, out.data());
+    case 2:
+      return rewards_fixed<2>(states.data(), n, cost_.data(), bounded, out.data());
+    case 3:
+      return rewards_fixed<3>(states.data(), n, cost_.data(), bounded, out.data());
+    case 4:
+      return rewards_fixed<4>(states.data(), n, cost_.data(), bounded, out.data());
+    default:
+      for (std::size_t i = 0; i < n; ++i) out[i] = reward(states.subspan(i * k_, k_), 0);
+  }
+}
+
 void SingleServer::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
                           std::span<double> rewards) const {
   const double r = reward(s, a);
@@ -103,6 +210,20 @@ void SingleServer::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::
   const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
   const std::uint64_t mu_a = mu_bits_[a];
   const std::uint64_t* lambda = lambda_bits_.data();
+  // The rewards first: the fixed-size loops below then use every register for the draws.
+  std::fill(rewards.begin(), rewards.begin() + static_cast<std::ptrdiff_t>(n), r);
+  switch (k_) {
+    case 1:
+      return sample_fixed<1>(s.data(), a, n, rng, next.data(), cap, service_first, mu_a, lambda);
+    case 2:
+      return sample_fixed<2>(s.data(), a, n, rng, next.data(), cap, service_first, mu_a, lambda);
+    case 3:
+      return sample_fixed<3>(s.data(), a, n, rng, next.data(), cap, service_first, mu_a, lambda);
+    case 4:
+      return sample_fixed<4>(s.data(), a, n, rng, next.data(), cap, service_first, mu_a, lambda);
+    default:
+      break;
+  }
   // Branch-free updates: the Bernoulli outcomes are unpredictable, and mispredicted branches
   // would cost more than the random numbers themselves.
   for (std::size_t i = 0; i < n; ++i) {
@@ -115,7 +236,6 @@ void SingleServer::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::
           static_cast<double>(rng.bernoulli_below(lambda[k])) * static_cast<double>(out[k] < cap);
     }
     if (!service_first) out[a] -= completes * static_cast<double>(out[a] > 0);
-    rewards[i] = r;
   }
 }
 

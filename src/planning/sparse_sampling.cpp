@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/theory.hpp"
@@ -55,31 +56,39 @@ void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
   ++result_.nodes;
   poll_stop();
   const bool last = level + 1 == depth_;
-  const double inv_c = 1.0 / static_cast<double>(width_);
+  const bool crn = config_.crn;
   // With common random numbers every action's samples (and its i-th child's leaf value) come
   // from streams keyed by one draw per node, so the actions see the same uniforms.
-  const std::uint64_t key = config_.crn ? rng_->next_u64() : 0;
+  const std::uint64_t key = crn ? rng_->next_u64() : 0;
+  if (last && skip_leaves_) {
+    // V^H = 0: the C children would only contribute their reward (H = 1; deeper trees stop
+    // one level above, below).
+    for (std::size_t a = 0; a < actions_; ++a) q[a] = model_.reward(s, a);
+    return;
+  }
+  // Children sit on the last level, where V^{H-1}(x) = max_a R(x, a): no recursion needed.
+  const bool above_last = !last && skip_leaves_ && level + 2 == depth_;
+  const double inv_c = 1.0 / static_cast<double>(width_);
+  const double gamma = config_.gamma;
+  const std::span<double> next(next_[level]);
+  const std::span<double> rewards(rewards_[level]);
+  std::optional<Rng> node_stream;
+  if (crn) node_stream.emplace(key, 0, 0, Task::kPlanning);
   for (std::size_t a = 0; a < actions_; ++a) {
-    if (last && skip_leaves_) {
-      q[a] = model_.reward(s, a);  // V^H = 0: the C children would only contribute their reward
-      continue;
-    }
-    std::span<double> next(next_[level]);
-    std::span<double> rewards(rewards_[level]);
-    if (config_.crn) {
-      Rng stream(key, 0, 0, Task::kPlanning);
+    if (crn) {
+      Rng stream = *node_stream;  // the same stream for every action
       model_.sample(s, a, width_, stream, next, rewards);
     } else {
       model_.sample(s, a, width_, *rng_, next, rewards);
     }
     result_.samples += width_;
     double reward_sum = 0;
-    for (double r : rewards) reward_sum += r;
+    for (std::size_t i = 0; i < width_; ++i) reward_sum += rewards[i];
     double value_sum = 0;
     if (last && leaf_) {
       for (std::size_t i = 0; i < width_; ++i) {
         const State child(next.data() + i * dim_, dim_);
-        if (config_.crn) {
+        if (crn) {
           Rng stream(key, i + 1, 0, Task::kPlanning);
           value_sum += leaf_->value(child, stream);
         } else {
@@ -87,18 +96,17 @@ void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
         }
       }
       result_.samples += static_cast<std::uint64_t>(leaf_->samples_per_value()) * width_;
-    } else if (!last && skip_leaves_ && level + 2 == depth_) {
-      // Children sit on the last level, where V^{H-1}(x) = max_a R(x, a): no recursion needed.
-      for (std::size_t i = 0; i < width_; ++i) {
-        value_sum += model_.max_reward(State(next.data() + i * dim_, dim_));
-      }
+    } else if (above_last) {
+      // One batched call for the C children (the values of rewards are used up above).
+      model_.max_rewards(next, width_, rewards);
+      for (std::size_t i = 0; i < width_; ++i) value_sum += rewards[i];
       result_.nodes += width_;
     } else if (!last) {
       for (std::size_t i = 0; i < width_; ++i) {
         value_sum += node_value(level + 1, State(next.data() + i * dim_, dim_));
       }
     }
-    q[a] = reward_sum * inv_c + config_.gamma * value_sum * inv_c;
+    q[a] = reward_sum * inv_c + gamma * value_sum * inv_c;
   }
 }
 

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
@@ -103,6 +105,89 @@ TEST(SingleServer, BadParametersNameTheirField) {
   EXPECT_EQ(field_of({{"cost", "1,-1"}}), "cost[2]");
   EXPECT_EQ(field_of({{"colour", "red"}}), "model two_queue parameter");
   EXPECT_EQ(field_of({}, "three_queue"), "model");
+}
+
+// The slot as the general loop of SingleServer::sample computes it, one uniform for the service
+// and then one per queue: the fixed-size fast paths must give these states bit for bit and leave
+// the generator where this leaves it.
+void reference_sample(const SingleServerParams& p, State s, std::size_t a, std::size_t n, Rng& rng,
+                      std::vector<double>& next) {
+  const std::size_t k_n = s.size();
+  const double cap = p.buffer > 0 ? static_cast<double>(p.buffer) : INFINITY;
+  const bool service_first = p.slot_order == SlotOrder::kServiceFirst;
+  next.assign(n * k_n, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    double* out = next.data() + i * k_n;
+    std::copy(s.begin(), s.end(), out);
+    const double completes = static_cast<double>(rng.bernoulli_below(bernoulli_threshold(p.mu[a])));
+    if (service_first) out[a] -= completes * static_cast<double>(out[a] > 0);
+    for (std::size_t k = 0; k < k_n; ++k) {
+      out[k] += static_cast<double>(rng.bernoulli_below(bernoulli_threshold(p.lambda[k]))) *
+                static_cast<double>(out[k] < cap);
+    }
+    if (!service_first) out[a] -= completes * static_cast<double>(out[a] > 0);
+  }
+}
+
+TEST(SingleServer, SamplesAreBitIdenticalToTheGeneralSlotForEveryQueueCount) {
+  for (std::size_t queues = 1; queues <= 6; ++queues) {
+    for (SlotOrder order : {SlotOrder::kServiceFirst, SlotOrder::kArrivalsFirst}) {
+      for (std::int64_t buffer : {std::int64_t{0}, std::int64_t{2}}) {
+        SingleServerParams p;
+        p.lambda.clear();
+        p.mu.clear();
+        for (std::size_t k = 0; k < queues; ++k) {
+          p.lambda.push_back(0.15 + 0.1 * static_cast<double>(k % 3));
+          p.mu.push_back(k == 0 ? 1.0 : 0.5 + 0.1 * static_cast<double>(k % 4));
+        }
+        p.slot_order = order;
+        p.buffer = buffer;
+        SingleServer m(p);
+        Rng states(queues * 10 + static_cast<std::size_t>(buffer));
+        for (int trial = 0; trial < 20; ++trial) {
+          std::vector<double> s(queues);
+          for (double& x : s) x = static_cast<double>(states.below(buffer > 0 ? 3 : 5));
+          for (std::size_t a = 0; a < queues; ++a) {
+            const std::size_t n = 1 + static_cast<std::size_t>(trial) % 9;
+            Rng fast(trial + 1), slow(trial + 1);
+            std::vector<double> next(n * queues), rewards(n), expected;
+            m.sample(s, a, n, fast, next, rewards);
+            reference_sample(p, s, a, n, slow, expected);
+            ASSERT_EQ(std::memcmp(next.data(), expected.data(), next.size() * sizeof(double)), 0)
+                << queues << " queues, a = " << a << ", trial " << trial;
+            for (double r : rewards) ASSERT_EQ(r, m.reward(s, a));
+            ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(SingleServer, BatchedMaxRewardsAreMaxRewardBitForBit) {
+  for (RewardKind kind : {RewardKind::kBounded, RewardKind::kLinear}) {
+    for (std::size_t queues = 1; queues <= 6; ++queues) {
+      SingleServerParams p;
+      p.lambda.assign(queues, 0.1);
+      p.mu.assign(queues, 0.9);
+      for (std::size_t k = 0; k < queues; ++k) p.cost.push_back(0.7 + 0.3 * static_cast<double>(k));
+      p.reward = kind;
+      SingleServer m(p);
+      const std::size_t n = 13;
+      std::vector<double> states(n * queues), out(n);
+      Rng rng(queues);
+      for (double& x : states) x = static_cast<double>(rng.below(40));
+      m.max_rewards(states, n, out);
+      for (std::size_t i = 0; i < n; ++i) {
+        const double one = m.max_reward(State(states.data() + i * queues, queues));
+        ASSERT_EQ(std::memcmp(&out[i], &one, sizeof one), 0) << queues << " queues, state " << i;
+        // The base class's loop, which every other model uses.
+        std::vector<double> via_base(n);
+        m.Model::max_rewards(states, n, via_base);
+        ASSERT_EQ(std::memcmp(&via_base[i], &one, sizeof one), 0);
+      }
+    }
+  }
 }
 
 }  // namespace

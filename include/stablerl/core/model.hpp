@@ -88,6 +88,12 @@ class Model {
   /// max_a R(s, a), where deterministic_reward(): the value of a node one step above the
   /// oracle's leaves. Models whose reward ignores the action override it to skip the loop.
   virtual double max_reward(State s) const;
+  /// max_reward of n states at once: out[i] = max_reward(state i) for the state at
+  /// states[i * dim(), (i + 1) * dim()), i < n (the oracle's last level before its leaves,
+  /// one call per batch of children). The default loops over max_reward; models override it
+  /// only with the same values, bit for bit.
+  virtual void max_rewards(std::span<const double> states, std::size_t n,
+                           std::span<double> out) const;
 
   /// The explicit next-state distribution, where the model offers it (returns false if not).
   virtual bool transitions(State s, std::size_t a, Transitions& out) const;
