@@ -305,7 +305,8 @@ def main():
            "few percent between their MaxWeight or c-mu and ours are not evidence of an error "
            "on either side; the large gap on criss_cross_bh (their MaxWeight about 15.3, ours "
            "18.6) is open. QGym's protocol (the first 10,000 events from empty, 100 "
-           "trajectories) is not reported.",
+           "trajectories) reads lower than the steady state because the network starts empty; "
+           "the README reports it for dg_reentrant_6.",
            "", "## Commands", "", "```"] + log + ["```", ""]
     (ROOT / args.page).parent.mkdir(parents=True, exist_ok=True)
     (ROOT / args.page).write_text("\n".join(md))
