@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/memory.hpp"
@@ -451,13 +452,7 @@ ParamMap GridOracle::params() const {
              {"skips_leaves", skip_leaves_ ? "true" : "false"},
              {"reuse_across_steps", config_.reuse_across_steps ? "true" : "false"},
              {"crn", config_.crn ? "true" : "false"}};
-  for (const auto& [k, v] : recorded_params()) m.emplace(k, v);
-  if (leaf_) {
-    for (const auto& [k, v] : leaf_->params()) m[k] = v;
-  } else {
-    m["leaf"] = "zero";
-  }
-  return m;
+  return with_leaf_params(std::move(m), leaf_.get());
 }
 
 std::unique_ptr<Oracle> GridOracle::clone() const {

@@ -217,15 +217,19 @@ std::shared_ptr<const LeafValue> make_leaf(const Model& model, const Params& p, 
     }
     return std::make_shared<FluidLeaf>(model, gamma);
   }
-  const std::string spec = p.text("rollout_policy");
+  return std::make_shared<RolloutLeaf>(model, make_base_policy(model, p.text("rollout_policy")),
+                                       p.integer("rollout_steps"), p.integer("rollout_count"),
+                                       gamma);
+}
+
+std::unique_ptr<Policy> make_base_policy(const Model& model, const std::string& spec) {
   const ResolvedPolicy r = policy_registry().resolve(model, parse_component_spec(spec, "policy"));
   if (r.samples_per_decision > 0) {
     throw Error("rollout_policy", spec,
                 "a policy that does not plan (a rule such as maxweight, lbfs or cmu, or a "
                 "solved value-iteration policy)");
   }
-  return std::make_shared<RolloutLeaf>(model, r.build(model, {}), p.integer("rollout_steps"),
-                                       p.integer("rollout_count"), gamma);
+  return r.build(model, {});
 }
 
 }  // namespace stablerl

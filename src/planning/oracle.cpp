@@ -7,6 +7,7 @@
 #include "stablerl/core/error.hpp"
 
 #include "stablerl/planning/grid_oracle.hpp"
+#include "stablerl/planning/leaf_value.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 
 namespace stablerl {
@@ -59,6 +60,16 @@ void Oracle::check_samples(std::uint64_t drawn) const {
                             "lower C or H",
                             drawn, kind()));
   }
+}
+
+ParamMap Oracle::with_leaf_params(ParamMap own, const LeafValue* leaf) const {
+  for (const auto& [k, v] : recorded_) own.emplace(k, v);
+  if (leaf) {
+    for (const auto& [k, v] : leaf->params()) own[k] = v;
+  } else {
+    own["leaf"] = "zero";
+  }
+  return own;
 }
 
 void validate_oracle_shape(std::int64_t width, std::int64_t depth, double gamma) {

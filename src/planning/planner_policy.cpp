@@ -41,19 +41,22 @@ Decision PlannerPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
   return {a, est.samples, est.distinct_states};
 }
 
-PolicyReport PlannerPolicy::report() const {
-  const ParamMap p = oracle_->params();
-  const double depth = std::stod(p.at("H")), gamma = std::stod(p.at("gamma"));
-  const QueueingModel* q = oracle_->model().queueing();
+PolicyReport lookahead_report(const Model& model, double gamma, double events) {
+  const QueueingModel* q = model.queueing();
   const double per_time = q ? q->time_scale() : 1.0;
   PolicyReport r;
   r.section = "lookahead";
   r.figures = {{"gamma", gamma},
-               {"events", depth},
+               {"events", events},
                {"events_per_time", per_time},
-               {"time", depth / per_time},
+               {"time", events / per_time},
                {"discount_horizon_time", 1.0 / ((1.0 - gamma) * per_time)}};
   return r;
+}
+
+PolicyReport PlannerPolicy::report() const {
+  const ParamMap p = oracle_->params();
+  return lookahead_report(oracle_->model(), std::stod(p.at("gamma")), std::stod(p.at("H")));
 }
 
 std::unique_ptr<Policy> PlannerPolicy::clone() const {

@@ -8,7 +8,7 @@
 #include <tbb/task_arena.h>
 
 #include "stablerl/core/error.hpp"
-#include "stablerl/models/queueing.hpp"
+#include "stablerl/planning/planner_policy.hpp"
 
 namespace stablerl {
 
@@ -20,11 +20,8 @@ RolloutPolicy::RolloutPolicy(const Model& model, std::unique_ptr<Policy> base, R
       config_(config),
       leaf_(plan_model_, std::move(base), config.steps, 1, config.gamma) {
   if (!model.deterministic_reward()) {
-    throw Error("policy", "rollout",
-                "a model whose reward R(s, a) is deterministic (the rollout sums sampled "
-                "rewards, but the root's R(s, a) is taken as given)");
+    throw Error("policy", "rollout", "a model whose reward R(s, a) is deterministic");
   }
-  next_.resize(model.dim());
 }
 
 ParamMap RolloutPolicy::params() const {
@@ -125,21 +122,12 @@ double RolloutPolicy::expected_samples_per_decision() const {
 }
 
 PolicyReport RolloutPolicy::report() const {
-  const QueueingModel* q = model_.queueing();
-  const double per_time = q ? q->time_scale() : 1.0;
-  const double events = static_cast<double>(config_.steps + 1);
-  PolicyReport r;
-  r.section = "lookahead";
-  r.figures = {
-      {"gamma", config_.gamma},
-      {"events", events},
-      {"events_per_time", per_time},
-      {"time", events / per_time},
-      {"discount_horizon_time", 1.0 / ((1.0 - config_.gamma) * per_time)},
-      {"kept_base_fraction",
-       decisions_ ? static_cast<double>(kept_base_) / static_cast<double>(decisions_) : 0.0},
-      {"switched_fraction",
-       decisions_ ? static_cast<double>(switched_) / static_cast<double>(decisions_) : 0.0}};
+  PolicyReport r = lookahead_report(model_, config_.gamma, static_cast<double>(config_.steps + 1));
+  const auto fraction = [this](std::uint64_t n) {
+    return decisions_ ? static_cast<double>(n) / static_cast<double>(decisions_) : 0.0;
+  };
+  r.figures.emplace_back("kept_base_fraction", fraction(kept_base_));
+  r.figures.emplace_back("switched_fraction", fraction(switched_));
   return r;
 }
 

@@ -100,21 +100,14 @@ void add_rollout(PolicyRegistry& r, const std::string& name, const std::string& 
            const Params p = with_gamma_time(m, given);
            std::shared_ptr<const WorkConservingModel> view = work_conserving_view(m, p);
            const Model& plan = view ? static_cast<const Model&>(*view) : m;
-           const std::string spec = p.text("rollout_policy");
-           const ResolvedPolicy base =
-               policy_registry().resolve(plan, parse_component_spec(spec, "policy"));
-           if (base.samples_per_decision > 0) {
-             throw Error("rollout_policy", spec,
-                         "a policy that does not plan (a rule such as maxweight, lbfs or cmu, or "
-                         "a solved value-iteration policy)");
-           }
            RolloutConfig c;
            c.width = p.integer("C");
            c.steps = p.integer("rollout_steps");
            c.gamma = p.real("gamma");
            c.margin = p.real("margin");
            c.crn = p.flag("crn");
-           auto policy = std::make_unique<RolloutPolicy>(m, base.build(plan, {}), c, view);
+           auto policy = std::make_unique<RolloutPolicy>(
+               m, make_base_policy(plan, p.text("rollout_policy")), c, view);
            policy->set_name(name);
            return policy;
          }});

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <optional>
+#include <utility>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/theory.hpp"
@@ -118,13 +119,7 @@ ParamMap SparseSamplingOracle::params() const {
              {"draw_leaves", config_.draw_leaves ? "true" : "false"},
              {"skips_leaves", skip_leaves_ ? "true" : "false"},
              {"crn", config_.crn ? "true" : "false"}};
-  for (const auto& [k, v] : recorded_params()) m.emplace(k, v);
-  if (leaf_) {
-    for (const auto& [k, v] : leaf_->params()) m[k] = v;
-  } else {
-    m["leaf"] = "zero";
-  }
-  return m;
+  return with_leaf_params(std::move(m), leaf_.get());
 }
 
 std::unique_ptr<Oracle> SparseSamplingOracle::clone() const {

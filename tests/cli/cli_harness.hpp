@@ -2,6 +2,7 @@
 // How the CLI tests run the stablerl command: as a child process started with an argv vector
 // (no shell), in the foreground or the background, with its output captured.
 
+#include <fcntl.h>
 #include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -51,8 +52,12 @@ inline std::vector<std::string> words(const std::string& line) {
   return out;
 }
 
+// What the child's stderr joins: the captured output, or nothing (/dev/null).
+enum class Stderr { kCaptured, kDiscarded };
+
 // Any program with an argv vector (argv[0] its path).
-inline Outcome run_program(std::vector<std::string> all, const char* cwd = nullptr) {
+inline Outcome run_program(std::vector<std::string> all, const char* cwd = nullptr,
+                           Stderr err = Stderr::kCaptured) {
   std::vector<char*> argv;
   for (auto& a : all) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -62,7 +67,11 @@ inline Outcome run_program(std::vector<std::string> all, const char* cwd = nullp
   posix_spawn_file_actions_init(&actions);
   if (cwd) posix_spawn_file_actions_addchdir_np(&actions, cwd);
   posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
-  posix_spawn_file_actions_adddup2(&actions, fds[1], STDERR_FILENO);
+  if (err == Stderr::kCaptured) {
+    posix_spawn_file_actions_adddup2(&actions, fds[1], STDERR_FILENO);
+  } else {
+    posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
+  }
   posix_spawn_file_actions_addclose(&actions, fds[0]);
   pid_t pid = 0;
   const int rc = posix_spawn(&pid, all[0].c_str(), &actions, nullptr, argv.data(), environ);

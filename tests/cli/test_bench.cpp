@@ -2,22 +2,18 @@
 // vanilla oracle estimates, the interleaved rounds compute per-round ratios, and the command's
 // JSON carries every figure. No test asserts on a time.
 
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "bench_kernels.hpp"
+#include "cli_harness.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
@@ -144,30 +140,9 @@ TEST(BenchKernels, GridStateBytesIsTheOraclesFormula) {
 // Runs stablerl with its stdout on a pipe and its stderr discarded (no shell).
 std::pair<int, std::string> stdout_of(std::vector<std::string> args) {
   args.insert(args.begin(), STABLERL_BIN);
-  std::vector<char*> argv;
-  for (auto& s : args) argv.push_back(s.data());
-  argv.push_back(nullptr);
-  int fds[2];
-  if (::pipe(fds) != 0) return {-1, ""};
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_adddup2(&actions, fds[1], STDOUT_FILENO);
-  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
-  posix_spawn_file_actions_addclose(&actions, fds[0]);
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, argv[0], &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  ::close(fds[1]);
-  std::string out;
-  std::array<char, 4096> buf{};
-  for (ssize_t n; (n = ::read(fds[0], buf.data(), buf.size())) > 0;) {
-    out.append(buf.data(), static_cast<std::size_t>(n));
-  }
-  ::close(fds[0]);
-  if (rc != 0) return {-1, ""};
-  int status = 0;
-  ::waitpid(pid, &status, 0);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+  const stablerl::testing::Outcome o = stablerl::testing::run_program(
+      std::move(args), nullptr, stablerl::testing::Stderr::kDiscarded);
+  return {o.status, o.output};
 }
 
 void expect_floors(const nlohmann::json& row) {

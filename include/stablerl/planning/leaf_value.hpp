@@ -93,6 +93,10 @@ ParamSchema leaf_params();
 /// the model without planning).
 std::shared_ptr<const LeafValue> make_leaf(const Model& model, const Params& params, double gamma);
 
+/// The base policy `spec` for rollouts on `model`; throws stablerl::Error naming rollout_policy
+/// when it plans (a rollout of a planner would nest one search in every step of another).
+std::unique_ptr<Policy> make_base_policy(const Model& model, const std::string& spec);
+
 /// The fluid leaf's discounted sum for one coordinate: sum_{t >= 0} gamma^t max(0, x + d t).
 double fluid_discounted_sum(double x, double d, double gamma);
 

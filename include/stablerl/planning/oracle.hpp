@@ -17,6 +17,8 @@
 
 namespace stablerl {
 
+class LeafValue;
+
 /// Q estimates at the root and what they cost.
 struct OracleEstimate {
   std::vector<double> q;                       ///< Q^0(s, a) for every action a
@@ -77,6 +79,9 @@ class Oracle {
   /// Throws when `drawn` exceeds the sample limit.
   void check_samples(std::uint64_t drawn) const;
   const ParamMap& recorded_params() const { return recorded_; }
+  /// `own` (an oracle's parameters) with what every oracle adds: the recorded texts, then the
+  /// leaf's parameters (or leaf = zero when there is none).
+  ParamMap with_leaf_params(ParamMap own, const LeafValue* leaf) const;
 
  private:
   const std::atomic<bool>* stop_ = nullptr;

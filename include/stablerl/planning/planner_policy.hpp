@@ -13,6 +13,11 @@
 
 namespace stablerl {
 
+/// Section "lookahead" of a planner's report: gamma, the look-ahead in events and in units of
+/// time (B = the model's events per unit time, 1 without a queueing structure), and the
+/// discount's horizon 1 / ((1 - gamma) B).
+PolicyReport lookahead_report(const Model& model, double gamma, double events);
+
 /// Monte Carlo oracle + Boltzmann choice.
 class PlannerPolicy final : public Policy {
  public:

@@ -59,7 +59,7 @@ class RolloutPolicy final : public Policy {
   RolloutLeaf leaf_;
   std::string name_ = "rollout";
   std::vector<std::size_t> distinct_;
-  std::vector<double> values_, next_;
+  std::vector<double> values_;
   struct Worker {
     RolloutLeaf leaf;
     std::vector<double> next;
