@@ -30,6 +30,20 @@ double grid_state_bytes(double dim, double actions, double width, double depth) 
   return 16 * dim + actions * (25 + 8 * width) + 56 + 4 * depth;
 }
 
+// The dense index's arrays at most: two 4-byte words per cell of the box the root's reach
+// spans (see GridOracle::prepare_dense), when that box is small enough to be used.
+double dense_index_bytes(const Model& model, std::int64_t depth, double eps) {
+  if (!model.integer_states() || eps != 1.0) return 0;
+  const std::optional<StepBounds> b = model.step_bounds();
+  if (!b) return 0;
+  double cells = 1;
+  for (std::size_t i = 0; i < model.dim(); ++i) {
+    cells *= std::floor(static_cast<double>(depth) * b->down[i]) +
+             std::floor(static_cast<double>(depth) * b->up[i]) + 1;
+  }
+  return 8 * std::min(cells, static_cast<double>(GridOracle::kDenseCells));
+}
+
 }  // namespace
 
 void GridOracleConfig::validate() const {
@@ -89,6 +103,7 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   if (config_.leaf) leaf_ = config_.leaf->clone();
   skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !leaf_;
   integer_grid_ = model.integer_states() && config_.eps == 1.0;
+  if (integer_grid_) step_bounds_ = model.step_bounds();
   levels_.resize(depth_ + 1);  // level H holds the leaves when a leaf value is set
   root_edges_.resize(actions_);
   root_reward_.resize(actions_);
@@ -119,9 +134,45 @@ void GridOracle::reset_tables() {
   seen_call_.clear();
 }
 
-std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
-  auto it = index_->set.find(KeyView{key});
-  if (it != index_->set.end()) return *it;
+void GridOracle::prepare_dense(State root) {
+  dense_ = false;
+  if (!integer_grid_ || config_.reuse_across_steps || !step_bounds_) return;
+  const StepBounds& b = *step_bounds_;
+  const double h = static_cast<double>(depth_);
+  box_lo_.resize(dim_);
+  box_hi_.resize(dim_);
+  box_stride_.resize(dim_);
+  double cells = 1;
+  for (std::size_t i = 0; i < dim_; ++i) {
+    const double centre = std::floor(root[i] + 0.5);
+    if (!(std::fabs(centre) < 0x1.0p52)) return;
+    // Queue lengths never go below 0; a model whose states do still gets exact answers, as
+    // keys outside the box go to the hash set.
+    const double lo = std::max(centre - std::floor(h * b.down[i]), std::min(centre, 0.0));
+    const double hi = centre + std::floor(h * b.up[i]);
+    cells *= hi - lo + 1;
+    if (!(cells <= static_cast<double>(kDenseCells))) return;
+    box_lo_[i] = static_cast<std::int64_t>(lo);
+    box_hi_[i] = static_cast<std::int64_t>(hi);
+  }
+  if (!(8 * cells <= memory_limit_ / 2)) return;  // leave the limit to the stored states
+  std::size_t stride = 1;
+  for (std::size_t i = dim_; i-- > 0;) {
+    box_stride_[i] = stride;
+    stride *= static_cast<std::size_t>(box_hi_[i] - box_lo_[i] + 1);
+  }
+  if (cell_stamp_.size() < stride) {
+    cell_stamp_.resize(stride, 0);
+    cell_id_.resize(stride, 0);
+  }
+  if (++cell_gen_ == 0) {  // the stamps wrapped: start over
+    std::fill(cell_stamp_.begin(), cell_stamp_.end(), 0);
+    cell_gen_ = 1;
+  }
+  dense_ = true;
+}
+
+std::uint32_t GridOracle::add_node(const std::int64_t* key) {
   const std::size_t id = stored_states();
   if (id >= config_.max_nodes || static_cast<double>(id + 1) * bytes_per_state_ > memory_limit_) {
     throw Error("memory", format_bytes(memory_limit_),
@@ -139,8 +190,33 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
   expanded_.resize(expanded_.size() + actions_, 0);
   seen_level_.push_back(0);
   seen_call_.push_back(0);
-  index_->set.insert(static_cast<std::uint32_t>(id));
   return static_cast<std::uint32_t>(id);
+}
+
+std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
+  if (dense_) {
+    std::size_t cell = 0;
+    bool inside = true;
+    for (std::size_t i = 0; i < dim_; ++i) {
+      if (key[i] < box_lo_[i] || key[i] > box_hi_[i]) {
+        inside = false;
+        break;
+      }
+      cell += static_cast<std::size_t>(key[i] - box_lo_[i]) * box_stride_[i];
+    }
+    if (inside) {
+      if (cell_stamp_[cell] == cell_gen_) return cell_id_[cell];
+      const std::uint32_t id = add_node(key);
+      cell_stamp_[cell] = cell_gen_;
+      cell_id_[cell] = id;
+      return id;
+    }
+  }
+  auto it = index_->set.find(KeyView{key});
+  if (it != index_->set.end()) return *it;
+  const std::uint32_t id = add_node(key);
+  index_->set.insert(id);
+  return id;
 }
 
 double GridOracle::sample_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng) {
@@ -243,6 +319,7 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
                 std::to_string(dim_) + " coordinates");
   }
   if (!config_.reuse_across_steps || stored_states() > config_.max_nodes / 2) reset_tables();
+  prepare_dense(s);
   rng_ = &rng;
   ++stamp_;
   result_.samples = 0;
@@ -439,7 +516,7 @@ double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int
   const double per_state = grid_state_bytes(d, a, c, h);
   // Per call: the sample buffers and the root's children.
   const double buffers = c * (16 * d + 8) + a * c * 8;
-  return states * per_state + buffers + 1024;
+  return states * per_state + buffers + dense_index_bytes(model, depth, eps) + 1024;
 }
 
 ParamMap GridOracle::params() const {

@@ -299,3 +299,66 @@ TEST(GridOracle, ARuntimeMemoryLimitStopsACallWithAnErrorNamingMemory) {
 
 }  // namespace
 }  // namespace stablerl
+
+namespace stablerl {
+namespace {
+
+// A model that forwards everything to another but states its own step bounds (none, or bounds
+// the model breaks), so that the grid oracle's dense index is off or misses keys.
+class Rebounded final : public Model {
+ public:
+  Rebounded(const Model& inner, std::optional<StepBounds> bounds)
+      : inner_(inner), bounds_(std::move(bounds)) {}
+  std::string name() const override { return inner_.name(); }
+  ParamMap params() const override { return inner_.params(); }
+  std::size_t dim() const override { return inner_.dim(); }
+  std::size_t num_actions() const override { return inner_.num_actions(); }
+  std::string action_name(std::size_t a) const override { return inner_.action_name(a); }
+  RewardBounds reward_bounds() const override { return inner_.reward_bounds(); }
+  void sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
+              std::span<double> rewards) const override {
+    inner_.sample(s, a, n, rng, next, rewards);
+  }
+  bool deterministic_reward() const override { return inner_.deterministic_reward(); }
+  double reward(State s, std::size_t a) const override { return inner_.reward(s, a); }
+  double max_reward(State s) const override { return inner_.max_reward(s); }
+  bool integer_states() const override { return inner_.integer_states(); }
+  std::optional<StepBounds> step_bounds() const override { return bounds_; }
+
+ private:
+  const Model& inner_;
+  std::optional<StepBounds> bounds_;
+};
+
+// The dense index only changes how node ids are found, never which ids nodes get: estimates,
+// sample counts and distinct states must equal the hash index's bit for bit, also when the
+// stated bounds are too tight and keys fall outside the box.
+TEST(GridOracle, TheDenseIndexGivesTheHashIndexResultsBitForBit) {
+  for (const char* name : {"two_queue", "lu_kumar"}) {
+    auto m = builtin_models().create(name);
+    StepBounds tight{std::vector<double>(m->dim(), 0.25), std::vector<double>(m->dim(), 0.25), 1,
+                     1};
+    Rebounded hashed(*m, std::nullopt), broken(*m, tight);
+    for (bool leaf_level : {false, true}) {
+      GridOracleConfig cfg;
+      cfg.width = 6;
+      cfg.depth = 7;
+      cfg.draw_leaves = leaf_level;
+      GridOracle dense(*m, cfg), hash(hashed, cfg), partly(broken, cfg);
+      std::vector<double> s = m->initial_state();
+      for (std::uint64_t t = 0; t < 6; ++t) {
+        for (double& x : s) x += static_cast<double>(t % 3);
+        Rng r1(3, 0, t, Task::kPlanning), r2 = r1, r3 = r1;
+        const OracleEstimate a = dense.estimate(s, r1);
+        const OracleEstimate& b = hash.estimate(s, r2);
+        EXPECT_EQ(a.q, b.q) << name << " t=" << t;
+        EXPECT_EQ(a.samples, b.samples);
+        EXPECT_EQ(a.distinct_states, b.distinct_states);
+        EXPECT_EQ(partly.estimate(s, r3).q, b.q) << name << " t=" << t;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace stablerl

@@ -25,6 +25,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "stablerl/planning/leaf_value.hpp"
@@ -88,6 +89,8 @@ class GridOracle final : public Oracle {
   const GridOracleConfig& config() const { return config_; }
   /// Stops a call whose tables would outgrow `bytes` with a stablerl::Error naming memory.
   void set_memory_limit(double bytes) override { memory_limit_ = bytes; }
+  /// The most cells of the dense index (8 bytes each) an oracle uses; larger boxes use the hash.
+  static constexpr std::size_t kDenseCells = std::size_t{1} << 21;
   /// Grid states stored right now (across calls when reuse_across_steps).
   std::size_t stored_states() const { return points_.size() / dim_; }
 
@@ -102,8 +105,11 @@ class GridOracle final : public Oracle {
   struct Index;  // the hash set from grid keys to node ids (abseil), kept out of this header
 
   void reset_tables();
+  // Sets up the dense index for this call's root (see dense_).
+  void prepare_dense(State root);
   std::size_t hash_key(const std::int64_t* key) const;
   std::uint32_t find_or_add(const std::int64_t* key);
+  std::uint32_t add_node(const std::int64_t* key);  // appends a new node (the memory guard)
   // Samples C next states of (from, a), snaps them and appends the distinct children with
   // their counts to edges_; returns the mean sampled reward.
   double sample_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng);
@@ -126,6 +132,16 @@ class GridOracle final : public Oracle {
   std::vector<std::uint8_t> expanded_;
   std::vector<Edge> edges_;
   std::unique_ptr<Index> index_;
+  // Integer grids whose reach from the root fits a small box (by the model's step bounds) look
+  // node ids up in an array over that box instead of the hash set: a cell holds an id when its
+  // stamp is this call's, so the array is reused between calls without being cleared. Keys
+  // outside the box (a model breaking its bounds) still go to the hash set.
+  bool dense_ = false;
+  std::optional<StepBounds> step_bounds_;
+  std::vector<std::int64_t> box_lo_, box_hi_;
+  std::vector<std::size_t> box_stride_;
+  std::vector<std::uint32_t> cell_stamp_, cell_id_;
+  std::uint32_t cell_gen_ = 0;
 
   // Per call.
   std::uint64_t stamp_ = 0;
