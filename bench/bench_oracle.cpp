@@ -86,20 +86,33 @@ void BM_GridOracle(benchmark::State& state) {
   GridOracleConfig cfg;
   cfg.width = state.range(0);
   cfg.depth = state.range(1);
+  cfg.counts = state.range(2) != 0;
   GridOracle oracle(*model, cfg);
   run_oracle(state, oracle);
 }
-BENCHMARK(BM_GridOracle)->Args({50, 30})->Args({200, 40})->Unit(benchmark::kMillisecond);
+// Third argument: outcome counts (1) or model samples (0).
+BENCHMARK(BM_GridOracle)
+    ->Args({50, 30, 0})
+    ->Args({50, 30, 1})
+    ->Args({200, 40, 0})
+    ->Args({200, 40, 1})
+    ->Unit(benchmark::kMillisecond);
 
 void BM_GridOracleLuKumar(benchmark::State& state) {
   auto model = builtin_models().create("lu_kumar");
   GridOracleConfig cfg;
   cfg.width = state.range(0);
   cfg.depth = state.range(1);
+  cfg.counts = state.range(2) != 0;
   GridOracle oracle(*model, cfg);
   run_oracle(state, oracle, {5, 3, 5, 3});
 }
-BENCHMARK(BM_GridOracleLuKumar)->Args({20, 10})->Args({20, 20})->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_GridOracleLuKumar)
+    ->Args({20, 10, 0})
+    ->Args({20, 10, 1})
+    ->Args({20, 20, 0})
+    ->Args({20, 20, 1})
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

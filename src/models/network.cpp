@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <functional>
 
 #include "stablerl/core/error.hpp"
 
@@ -98,6 +97,30 @@ Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_
     for (const auto& sv : spec_.servers) {
       for (double m : sv.mu) event_cumulative_.push_back(acc += m / b);
     }
+    // The explicit distribution's entries, in the order and with the probabilities the
+    // per-state enumeration used to compute them: every event with a positive rate (a service
+    // token once per route target), then "nothing happens" with the rest.
+    double used = 0;
+    for (std::size_t e = 0; e < k_ + spec_.num_servers() * k_; ++e) {
+      const double rate =
+          e < k_ ? spec_.classes[e].lambda : spec_.servers[(e - k_) / k_].mu[(e - k_) % k_];
+      if (rate <= 0) continue;
+      used += rate / b;
+      if (e < k_) {
+        events_.push_back({rate / b, static_cast<int>(e), -1});
+        continue;
+      }
+      const auto& route = spec_.classes[(e - k_) % k_].route;
+      double rest = 1;
+      for (std::size_t j = 0; j < k_; ++j) {
+        if (route[j] > 0) {
+          events_.push_back({rate / b * route[j], static_cast<int>(e), static_cast<int>(j)});
+          rest -= route[j];
+        }
+      }
+      if (rest > 1e-15) events_.push_back({rate / b * rest, static_cast<int>(e), -1});
+    }
+    events_.push_back({1.0 - used, -1, -1});
   }
   for (double x : initial_state()) {
     if (cap_ > 0 && x > static_cast<double>(cap_)) {
@@ -262,91 +285,113 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
   out.clear();
   out.reward = reward(s, a);
   const std::size_t servers = spec_.num_servers();
-  Outcome o;
+  out.lost.assign(k_, 0.0);
+  if (spec_.time == TimeModel::kUniformized) {
+    // No allocation once the caller's buffers have grown: the grid oracle calls this once per
+    // (grid state, action) when it draws outcome counts.
+    thread_local Outcome u;
+    u.target.resize(1);
+    double x[64], lost[64];
+    std::vector<double> x_heap, lost_heap;
+    double* xs = x;
+    double* ls = lost;
+    if (k_ > 64) {
+      x_heap.resize(k_);
+      lost_heap.resize(k_);
+      xs = x_heap.data();
+      ls = lost_heap.data();
+    }
+    for (const UniformEvent& e : events_) {
+      if (e.prob <= 0) continue;
+      u.event = e.event;
+      u.target[0] = e.target;
+      std::fill(ls, ls + k_, 0.0);
+      apply(s, a, u, xs, ls);
+      for (std::size_t k = 0; k < k_; ++k) out.lost[k] += e.prob * ls[k];
+      out.prob.push_back(e.prob);
+      out.states.insert(out.states.end(), xs, xs + k_);
+    }
+    return true;
+  }
+  // Slotted: every server's success and route, then every class's arrival, enumerated as an
+  // odometer over per-digit options (server 1 the slowest digit), each entry's probability the
+  // running product in digit order. No allocation once the buffers have grown.
+  struct Option {
+    double factor, route;  // probability factor, then the route's (or 1: none)
+    bool has_route;
+    char flag;  // success of the server, or the arrival
+    int target;
+  };
+  thread_local Outcome o;
+  thread_local std::vector<Option> options;
+  thread_local std::vector<std::size_t> first, count, pick;
+  thread_local std::vector<double> prefix, x, lost;
   o.success.assign(servers, 0);
   o.target.assign(std::max<std::size_t>(servers, 1), -1);
   o.arrival.assign(k_, 0);
-  std::vector<double> x(k_);
-  out.lost.assign(k_, 0.0);
-  std::vector<double> lost(k_);
-  auto emit = [&](double p) {
-    if (p <= 0) return;
-    std::fill(lost.begin(), lost.end(), 0.0);
-    apply(s, a, o, x.data(), lost.data());
-    for (std::size_t k = 0; k < k_; ++k) out.lost[k] += p * lost[k];
-    out.prob.push_back(p);
-    out.states.insert(out.states.end(), x.begin(), x.end());
-  };
-  // Where a completed job of class k goes: (target, probability) pairs, -1 = exit.
-  auto targets = [&](std::size_t k) {
-    std::vector<std::pair<int, double>> t;
-    double rest = 1;
-    for (std::size_t j = 0; j < k_; ++j) {
-      if (spec_.classes[k].route[j] > 0) {
-        t.emplace_back(static_cast<int>(j), spec_.classes[k].route[j]);
-        rest -= spec_.classes[k].route[j];
-      }
-    }
-    if (rest > 1e-15) t.emplace_back(-1, rest);
-    return t;
-  };
-  if (spec_.time == TimeModel::kUniformized) {
-    const double b = spec_.event_rate();
-    double used = 0;
-    for (std::size_t e = 0; e < k_ + servers * k_; ++e) {
-      const double rate =
-          e < k_ ? spec_.classes[e].lambda : spec_.servers[(e - k_) / k_].mu[(e - k_) % k_];
-      if (rate <= 0) continue;
-      used += rate / b;
-      o.event = static_cast<int>(e);
-      if (e < k_) {
-        o.target[0] = -1;
-        emit(rate / b);
-      } else {
-        for (auto [t, p] : targets((e - k_) % k_)) {
-          o.target[0] = t;
-          emit(rate / b * p);
-        }
-      }
-    }
-    o.event = -1;
-    emit(1.0 - used);
-    return true;
-  }
-  // Slotted: every server's success and route, then every class's arrival.
-  std::vector<std::size_t> arrivals;
-  for (std::size_t k = 0; k < k_; ++k) {
-    if (spec_.classes[k].lambda > 0) arrivals.push_back(k);
-  }
-  std::function<void(std::size_t, double)> arrive = [&](std::size_t i, double p) {
-    if (i == arrivals.size()) return emit(p);
-    const double l = spec_.classes[arrivals[i]].lambda;
-    o.arrival[arrivals[i]] = 1;
-    if (l > 0) arrive(i + 1, p * l);
-    o.arrival[arrivals[i]] = 0;
-    if (l < 1) arrive(i + 1, p * (1 - l));
-  };
-  std::function<void(std::size_t, double)> serve = [&](std::size_t sv, double p) {
-    if (sv == servers) return arrive(0, p);
+  x.resize(k_);
+  lost.resize(k_);
+  options.clear();
+  first.clear();
+  count.clear();
+  for (std::size_t sv = 0; sv < servers; ++sv) {
+    first.push_back(options.size());
     const int k = choice(a, sv);
     if (k < 0) {
-      o.success[sv] = 0;
-      return serve(sv + 1, p);
+      options.push_back({1.0, 1.0, false, 0, -1});
+    } else {
+      const auto kk = static_cast<std::size_t>(k);
+      const double m = spec_.servers[sv].mu[kk];
+      if (m < 1) options.push_back({1 - m, 1.0, false, 0, -1});
+      double rest = 1;
+      for (std::size_t j = 0; j < k_; ++j) {
+        const double q = spec_.classes[kk].route[j];
+        if (q > 0) {
+          options.push_back({m, q, true, 1, static_cast<int>(j)});
+          rest -= q;
+        }
+      }
+      if (rest > 1e-15) options.push_back({m, rest, true, 1, -1});
     }
-    const double m = spec_.servers[sv].mu[static_cast<std::size_t>(k)];
-    if (m < 1) {
-      o.success[sv] = 0;
-      o.target[sv] = -1;
-      serve(sv + 1, p * (1 - m));
+    count.push_back(options.size() - first.back());
+  }
+  for (std::size_t k = 0; k < k_; ++k) {
+    const double l = spec_.classes[k].lambda;
+    if (!(l > 0)) continue;
+    first.push_back(options.size());
+    options.push_back({l, 1.0, false, 1, static_cast<int>(k)});
+    if (l < 1) options.push_back({1 - l, 1.0, false, 0, static_cast<int>(k)});
+    count.push_back(options.size() - first.back());
+  }
+  const std::size_t digits = first.size();
+  pick.assign(digits, 0);
+  prefix.assign(digits + 1, 1.0);
+  std::size_t from = 0;  // digits below this one keep their prefix
+  for (;;) {
+    for (std::size_t d = from; d < digits; ++d) {
+      const Option& op = options[first[d] + pick[d]];
+      prefix[d + 1] = op.has_route ? prefix[d] * op.factor * op.route : prefix[d] * op.factor;
+      if (d < servers) {
+        o.success[d] = op.flag;
+        o.target[d] = op.target;
+      } else {
+        o.arrival[static_cast<std::size_t>(op.target)] = op.flag;
+      }
     }
-    o.success[sv] = 1;
-    for (auto [t, q] : targets(static_cast<std::size_t>(k))) {
-      o.target[sv] = t;
-      serve(sv + 1, p * m * q);
+    const double p = prefix[digits];
+    if (p > 0) {
+      std::fill(lost.begin(), lost.end(), 0.0);
+      apply(s, a, o, x.data(), lost.data());
+      for (std::size_t k = 0; k < k_; ++k) out.lost[k] += p * lost[k];
+      out.prob.push_back(p);
+      out.states.insert(out.states.end(), x.begin(), x.end());
     }
-    o.success[sv] = 0;
-  };
-  serve(0, 1.0);
+    std::size_t d = digits;
+    while (d > 0 && pick[d - 1] + 1 == count[d - 1]) pick[--d] = 0;
+    if (d == 0) break;
+    ++pick[d - 1];
+    from = d - 1;
+  }
   return true;
 }
 

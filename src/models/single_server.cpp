@@ -245,7 +245,14 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
   out.reward = reward(s, a);
   const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
   const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
-  std::vector<double> q(k_);
+  // A stack buffer: the grid oracle calls this once per (grid state, action) to draw counts.
+  double qb[64];
+  std::vector<double> q_heap;
+  double* q = qb;
+  if (k_ > 64) {
+    q_heap.resize(k_);
+    q = q_heap.data();
+  }
   out.lost.assign(k_, 0.0);
   for (int completes = 0; completes <= 1; ++completes) {
     const double p_service = completes ? p_.mu[a] : 1.0 - p_.mu[a];
@@ -256,7 +263,7 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
         prob *= (mask >> k) & 1 ? p_.lambda[k] : 1.0 - p_.lambda[k];
       }
       if (prob == 0.0) continue;
-      std::copy(s.begin(), s.end(), q.begin());
+      std::copy(s.begin(), s.end(), q);
       if (service_first && completes && q[a] > 0) q[a] -= 1;
       for (std::size_t k = 0; k < k_; ++k) {
         if (!((mask >> k) & 1)) continue;
@@ -268,7 +275,7 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
       }
       if (!service_first && completes && q[a] > 0) q[a] -= 1;
       out.prob.push_back(prob);
-      out.states.insert(out.states.end(), q.begin(), q.end());
+      out.states.insert(out.states.end(), q, q + k_);
     }
   }
   return true;

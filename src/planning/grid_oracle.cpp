@@ -104,6 +104,14 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !leaf_;
   integer_grid_ = model.integer_states() && config_.eps == 1.0;
   if (integer_grid_) step_bounds_ = model.step_bounds();
+  if (config_.counts && !(model.has_transitions() && model.deterministic_reward())) {
+    throw Error(
+        "counts", "true",
+        fmt::format("a model with explicit transitions and a deterministic reward ({} "
+                    "has {})",
+                    model.name(),
+                    model.has_transitions() ? "a random reward" : "no explicit transitions"));
+  }
   levels_.resize(depth_ + 1);  // level H holds the leaves when a leaf value is set
   root_edges_.resize(actions_);
   root_reward_.resize(actions_);
@@ -219,7 +227,62 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
   return id;
 }
 
+double GridOracle::count_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng) {
+  poll_stop();
+  model_.transitions(from, a, transitions_);
+  const std::size_t n = transitions_.size();
+  cumulative_.resize(n);
+  double acc = 0;
+  for (std::size_t j = 0; j < n; ++j) cumulative_[j] = acc += transitions_.prob[j];
+  outcome_hits_.assign(n, 0);
+  // Inverse CDF; a uniform above the last running sum (rounding) goes to the last outcome with
+  // positive probability.
+  std::size_t last = n;
+  while (last > 0 && !(transitions_.prob[last - 1] > 0)) --last;
+  if (last == 0) {
+    throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
+  }
+  // The outcome of a uniform is the number of running sums at or below it (at most last - 1),
+  // counted without a branch: an unpredictable branch per sample cost more than the draw, and
+  // so did a Walker alias table (its two dependent loads), measured on two_queue.
+  const double* cum = cumulative_.data();
+  const std::size_t bounds = last - 1;
+  if (bounds <= 16) {
+    for (std::size_t i = 0; i < width_; ++i) {
+      const double u = rng.uniform();
+      std::size_t j = 0;
+      for (std::size_t k = 0; k < bounds; ++k) j += static_cast<std::size_t>(u >= cum[k]);
+      ++outcome_hits_[j];
+    }
+  } else {
+    for (std::size_t i = 0; i < width_; ++i) {
+      const double u = rng.uniform();
+      ++outcome_hits_[static_cast<std::size_t>(std::upper_bound(cum, cum + bounds, u) - cum)];
+    }
+  }
+  result_.samples += width_;
+  check_samples(result_.samples);
+  // Snap every drawn outcome, then look the distinct ones up; outcomes that repeat a next state
+  // (an idle token, say) merge into one edge.
+  const std::size_t begin = edges.size();
+  for (std::size_t j = 0; j < n; ++j) {
+    if (!outcome_hits_[j]) continue;
+    std::int64_t* key = sample_keys_.data();
+    snap_to_grid(State(transitions_.states.data() + j * dim_, dim_), config_.eps, key);
+    const std::uint32_t child = find_or_add(key);
+    std::size_t e = begin;
+    while (e < edges.size() && edges[e].child != child) ++e;
+    if (e < edges.size()) {
+      edges[e].count += outcome_hits_[j];
+    } else {
+      edges.push_back({child, outcome_hits_[j]});
+    }
+  }
+  return transitions_.reward;
+}
+
 double GridOracle::sample_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng) {
+  if (config_.counts) return count_children(from, a, edges, rng);
   poll_stop();
   model_.sample(from, a, width_, rng, sample_states_, sample_rewards_);
   result_.samples += width_;
@@ -528,7 +591,8 @@ ParamMap GridOracle::params() const {
              {"draw_leaves", config_.draw_leaves ? "true" : "false"},
              {"skips_leaves", skip_leaves_ ? "true" : "false"},
              {"reuse_across_steps", config_.reuse_across_steps ? "true" : "false"},
-             {"crn", config_.crn ? "true" : "false"}};
+             {"crn", config_.crn ? "true" : "false"},
+             {"counts", config_.counts ? "true" : "false"}};
   return with_leaf_params(std::move(m), leaf_.get());
 }
 

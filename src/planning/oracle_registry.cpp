@@ -15,6 +15,14 @@ ParamDef crn_param() {
           "Q differences)");
 }
 
+ParamDef counts_param() {
+  return ParamDef("counts", ParamType::kBool)
+      .def(false)
+      .doc(
+          "draw each (grid state, action)'s C samples as outcome counts over the model's explicit "
+          "transitions (same distribution, fewer operations per sample)");
+}
+
 // The leaf and crn parameters every oracle takes, after its own.
 ParamSchema with_leaf(ParamSchema own) {
   own.add(crn_param());
@@ -26,7 +34,6 @@ bool has_leaf(const Params& p) {
   return p.text("leaf") != "zero";
 }
 
-// Model samples one leaf value draws, from the parameters alone.
 // The leaf settings as given, recorded by the oracle whatever its leaf.
 ParamMap leaf_texts(const Params& p) {
   ParamMap m;
@@ -36,6 +43,7 @@ ParamMap leaf_texts(const Params& p) {
   return m;
 }
 
+// Model samples one leaf value draws, from the parameters alone.
 double leaf_samples(const Params& p) {
   if (p.text("leaf") != "rollout") return 0.0;
   return static_cast<double>(p.integer("rollout_steps")) *
@@ -85,7 +93,7 @@ void register_builtin_oracles(OracleRegistry& registry) {
                 "epsilon-grid oracle (Section 3.2): states snapped to eps Z^d, C samples per (grid "
                 "state, action) drawn once and reused",
                 with_leaf({width_param(), depth_param(), gamma_param(), eps_param(),
-                           draw_leaves_param(), reuse_across_steps_param()}),
+                           draw_leaves_param(), reuse_across_steps_param(), counts_param()}),
                 [](const Model& model, const Params& p) -> std::unique_ptr<Oracle> {
                   GridOracleConfig c;
                   c.width = p.integer("C");
@@ -96,6 +104,7 @@ void register_builtin_oracles(OracleRegistry& registry) {
                   c.reuse_across_steps = p.flag("reuse_across_steps");
                   c.leaf = make_leaf(model, p, c.gamma);
                   c.crn = p.flag("crn");
+                  c.counts = p.flag("counts");
                   auto o = std::make_unique<GridOracle>(model, c);
                   o->set_recorded_params(leaf_texts(p));
                   return o;

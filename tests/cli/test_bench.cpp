@@ -123,17 +123,19 @@ TEST(BenchKernels, CountsTheUniformsASampleConsumes) {
 }
 
 TEST(BenchKernels, GridStateBytesIsTheOraclesFormula) {
-  // memory_bound = min(state_bound, max_nodes) x grid_state_bytes + buffers + 1024 (see
-  // src/planning/grid_oracle.cpp): the bench's copy must stay the library's formula.
+  // memory_bound = min(state_bound, max_nodes) x grid_state_bytes + buffers + the dense index
+  // (8 bytes per cell of the box within H steps: (2H + 1)^2 on two_queue, whose queues move by
+  // at most 1 per step) + 1024 (see src/planning/grid_oracle.cpp): the bench's copy must stay
+  // the library's formula.
   auto model = builtin_models().create("two_queue");
   for (auto [c, h] : std::vector<std::pair<std::int64_t, std::int64_t>>{{50, 30}, {4, 3}}) {
     const double states = std::min(GridOracle::state_bound(*model, c, h, 1.0, false),
                                    static_cast<double>(std::uint64_t{1} << 24));
     const double d = 2, a = 2, cc = static_cast<double>(c);
     const double buffers = cc * (16 * d + 8) + a * cc * 8;
-    EXPECT_DOUBLE_EQ(
-        GridOracle::memory_bound(*model, c, h, 1.0, false, std::uint64_t{1} << 24),
-        states * bench::grid_state_bytes(d, a, cc, static_cast<double>(h)) + buffers + 1024);
+    EXPECT_DOUBLE_EQ(GridOracle::memory_bound(*model, c, h, 1.0, false, std::uint64_t{1} << 24),
+                     states * bench::grid_state_bytes(d, a, cc, static_cast<double>(h)) + buffers +
+                         8 * std::pow(2.0 * static_cast<double>(h) + 1, 2) + 1024);
   }
 }
 

@@ -174,13 +174,18 @@ TEST(GridOracle, SampleCountGrowsPolynomiallyInTheHorizon) {
   }
 }
 
-TEST(GridOracle, AgainstValueIterationOnTwoQueue) {
+class GridAgainstValueIteration : public ::testing::TestWithParam<bool> {};
+
+// Outcome counts (GetParam) must meet the same truth as the per-sample path.
+TEST_P(GridAgainstValueIteration, OnTwoQueue) {
   auto m = builtin_models().create("two_queue");
   auto box = truncate(*m, 60);
   ValueIterationSolution exact = solve_discounted(*box, {0.9, 60});
   const int seeds = 6, h = 50;
   const double bound = std::pow(0.9, h) / (1 - 0.9);  // gamma^H V_max, R in [0, 1]
-  GridOracle grid(*m, {200, h, 0.9, 1.0, false, false});
+  GridOracleConfig cfg{200, h, 0.9, 1.0, false, false};
+  cfg.counts = GetParam();
+  GridOracle grid(*m, cfg);
   int clear = 0;
   const double t = testing::t_multiplier(seeds, 8);  // 4 states x 2 actions, df 5
   for (const std::vector<double>& s :
@@ -218,6 +223,9 @@ TEST(GridOracle, AgainstValueIterationOnTwoQueue) {
   }
   EXPECT_GE(clear, 2) << "states with one queue empty have a clear gap";
 }
+
+INSTANTIATE_TEST_SUITE_P(GridOracle, GridAgainstValueIteration, ::testing::Bool(),
+                         [](const auto& info) { return info.param ? "Counts" : "Samples"; });
 
 TEST(GridOracle, ReuseAcrossStepsSavesSamplesAndStaysReproducible) {
   auto m = builtin_models().create("two_queue");
@@ -357,6 +365,79 @@ TEST(GridOracle, TheDenseIndexGivesTheHashIndexResultsBitForBit) {
         EXPECT_EQ(partly.estimate(s, r3).q, b.q) << name << " t=" << t;
       }
     }
+  }
+}
+
+}  // namespace
+}  // namespace stablerl
+
+namespace stablerl {
+namespace {
+
+struct MeanVar {
+  double mean = 0, var = 0;
+};
+
+MeanVar mean_var(const std::vector<double>& x) {
+  MeanVar m;
+  for (double v : x) m.mean += v / static_cast<double>(x.size());
+  for (double v : x) m.var += (v - m.mean) * (v - m.mean) / static_cast<double>(x.size() - 1);
+  return m;
+}
+
+// Outcome counts draw the same multinomial as C model samples: on a slotted and two uniformized
+// networks the Q estimates of both paths agree in mean for every action (two-sample t-test with
+// df n - 1, conservative for Welch's, Bonferroni over every action of every model), and so do
+// the distinct states a call reaches.
+TEST(GridOracle, OutcomeCountsAgreeWithModelSamplesInDistribution) {
+  const std::vector<std::pair<std::string, std::vector<double>>> cases = {
+      {"lu_kumar", {3, 1, 2, 4}}, {"criss_cross_ih", {4, 2, 3}}, {"n_model_harrison", {6, 3}}};
+  const std::size_t seeds = 120;
+  std::size_t cells = 0;
+  for (const auto& c : cases) cells += builtin_models().create(c.first)->num_actions() + 1;
+  const double t = stablerl::testing::t_multiplier(seeds, cells);
+  for (const auto& [name, root] : cases) {
+    auto m = builtin_models().create(name);
+    GridOracleConfig cfg;
+    cfg.width = 4;
+    cfg.depth = 4;
+    GridOracle sampled(*m, cfg);
+    cfg.counts = true;
+    GridOracle counted(*m, cfg);
+    const std::size_t actions = m->num_actions();
+    std::vector<std::vector<double>> qs(actions), qc(actions);
+    std::vector<double> ds, dc;
+    for (std::size_t seed = 0; seed < seeds; ++seed) {
+      Rng r1(seed, 0, 0, Task::kPlanning), r2(seed, 1, 0, Task::kPlanning);
+      const OracleEstimate& a = sampled.estimate(root, r1);
+      for (std::size_t i = 0; i < actions; ++i) qs[i].push_back(a.q[i]);
+      ds.push_back(static_cast<double>(a.distinct_states));
+      const OracleEstimate& b = counted.estimate(root, r2);
+      for (std::size_t i = 0; i < actions; ++i) qc[i].push_back(b.q[i]);
+      dc.push_back(static_cast<double>(b.distinct_states));
+    }
+    auto expect_same = [&](const std::vector<double>& x, const std::vector<double>& y,
+                           const std::string& what) {
+      const MeanVar mx = mean_var(x), my = mean_var(y);
+      const double se = std::sqrt((mx.var + my.var) / static_cast<double>(seeds));
+      EXPECT_LE(std::fabs(mx.mean - my.mean), t * se + 1e-12)
+          << name << " " << what << ": samples " << mx.mean << ", counts " << my.mean;
+    };
+    for (std::size_t i = 0; i < actions; ++i) expect_same(qs[i], qc[i], m->action_name(i));
+    expect_same(ds, dc, "distinct states");
+  }
+}
+
+TEST(GridOracle, OutcomeCountsNeedExplicitTransitions) {
+  auto m = builtin_models().create("workload");
+  GridOracleConfig cfg;
+  cfg.counts = true;
+  try {
+    GridOracle oracle(*m, cfg);
+    FAIL() << "a model without explicit transitions was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "counts");
+    EXPECT_NE(std::string(e.what()).find("explicit transitions"), std::string::npos) << e.what();
   }
 }
 

@@ -112,6 +112,11 @@ class Network final : public Model, public QueueingModel {
   std::vector<long> compact_;             // mixed-radix index -> action, -1 if not allowed
   std::vector<int> fixed_next_;           // deterministic next class, -1 exit, -2 random route
   std::vector<double> event_cumulative_;  // uniformized: cumulative rates / B
+  struct UniformEvent {
+    double prob;
+    int event, target;  // Outcome::event and target[0]
+  };
+  std::vector<UniformEvent> events_;  // uniformized: the explicit distribution's entries
 };
 
 }  // namespace stablerl

@@ -46,6 +46,11 @@ struct GridOracleConfig {
   std::shared_ptr<const LeafValue> leaf = nullptr;
   /// Common random numbers: the C samples of every action at a grid state use one stream.
   bool crn = false;
+  /// Outcome counts: draw the C samples of (x, a) as counts over the model's explicit next-state
+  /// distribution (one uniform each, by inverse CDF, then one snap and lookup per distinct
+  /// outcome) instead of C model samples. The same distribution, a different use of the
+  /// stream; needs Model::has_transitions and a deterministic reward.
+  bool counts = false;
   std::uint64_t max_nodes = std::uint64_t{1} << 24;  ///< memory guard on stored grid states
   void validate() const;
 };
@@ -113,6 +118,8 @@ class GridOracle final : public Oracle {
   // Samples C next states of (from, a), snaps them and appends the distinct children with
   // their counts to edges_; returns the mean sampled reward.
   double sample_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng);
+  // The same from the explicit distribution of (from, a) (config counts).
+  double count_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng);
   // crn_key: the node's common stream (0: draw from rng_).
   void expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key);
   void visit(std::uint32_t node, std::size_t level);
@@ -153,6 +160,9 @@ class GridOracle final : public Oracle {
   std::vector<double> v_next_, v_cur_;
   std::vector<double> sample_states_, sample_rewards_;
   std::vector<std::int64_t> sample_keys_;
+  Transitions transitions_;                  // counts: the explicit distribution of (x, a)
+  std::vector<double> cumulative_;           // and its running sums
+  std::vector<std::uint32_t> outcome_hits_;  // draws per outcome
   Rng* rng_ = nullptr;
   OracleEstimate result_;
   double bytes_per_state_ = 0;
