@@ -8,6 +8,8 @@
 
 #include <vector>
 
+#include <tbb/task_arena.h>
+
 #include "bench_kernels.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
@@ -63,6 +65,24 @@ BENCHMARK(BM_VanillaOracle)
     ->Args({4, 6})
     ->Args({8, 5})
     ->Args({8, 6})
+    ->Unit(benchmark::kMillisecond);
+
+// The parallel root at (C, H) on two_queue in an arena of range(2) threads; wall time (the
+// process's CPU time is the sum over threads, which Google Benchmark does not measure here).
+void BM_VanillaOracleParallel(benchmark::State& state) {
+  auto model = builtin_models().create("two_queue");
+  SparseSamplingConfig cfg;
+  cfg.width = state.range(0);
+  cfg.depth = state.range(1);
+  cfg.parallel = true;
+  SparseSamplingOracle oracle(*model, cfg);
+  tbb::task_arena arena(static_cast<int>(state.range(2)));
+  arena.execute([&] { run_oracle(state, oracle); });
+}
+BENCHMARK(BM_VanillaOracleParallel)
+    ->Args({8, 6, 1})
+    ->Args({8, 6, 2})
+    ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
 // The same tree written peer style (std::mt19937, std::bernoulli_distribution, vector copies).

@@ -15,6 +15,14 @@ ParamDef crn_param() {
           "Q differences)");
 }
 
+ParamDef parallel_param() {
+  return ParamDef("parallel", ParamType::kBool)
+      .def(false)
+      .doc(
+          "both cores inside one decision: the root's subtrees run as parallel tasks on keyed "
+          "streams (the same result for any thread count)");
+}
+
 ParamDef counts_param() {
   return ParamDef("counts", ParamType::kBool)
       .def(false)
@@ -66,12 +74,14 @@ void register_builtin_oracles(OracleRegistry& registry) {
       {"vanilla",
        "Sparse Sampling Monte Carlo oracle (Section 3.1): C samples per action at every node "
        "to depth H, no stored tree",
-       with_leaf({width_param(), depth_param(), gamma_param(), draw_leaves_param()}),
+       with_leaf(
+           {width_param(), depth_param(), gamma_param(), draw_leaves_param(), parallel_param()}),
        [](const Model& model, const Params& p) -> std::unique_ptr<Oracle> {
          SparseSamplingConfig c{p.integer("C"), p.integer("H"), p.real("gamma"),
                                 p.flag("draw_leaves")};
          c.leaf = make_leaf(model, p, c.gamma);
          c.crn = p.flag("crn");
+         c.parallel = p.flag("parallel");
          auto o = std::make_unique<SparseSamplingOracle>(model, c);
          o->set_recorded_params(leaf_texts(p));
          return o;

@@ -1,5 +1,9 @@
 #include "stablerl/planning/sparse_sampling.hpp"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
 #include <algorithm>
 #include <cmath>
 #include <optional>
@@ -21,23 +25,39 @@ SparseSamplingOracle::SparseSamplingOracle(const Model& model, SparseSamplingCon
   actions_ = model.num_actions();
   width_ = static_cast<std::size_t>(config_.width);
   depth_ = static_cast<std::size_t>(config_.depth);
-  if (config_.leaf) leaf_ = config_.leaf->clone();
-  skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !leaf_;
-  next_.assign(depth_, std::vector<double>(width_ * dim_));
-  rewards_.assign(depth_, std::vector<double>(width_));
-  q_.assign(depth_, std::vector<double>(actions_));
+  skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !config_.leaf;
+  main_ = make_walker();
   result_.q.assign(actions_, 0.0);
+}
+
+std::unique_ptr<SparseSamplingOracle::Walker> SparseSamplingOracle::make_walker() const {
+  auto w = std::make_unique<Walker>();
+  w->next.assign(depth_, std::vector<double>(width_ * dim_));
+  w->rewards.assign(depth_, std::vector<double>(width_));
+  w->q.assign(depth_, std::vector<double>(actions_));
+  if (config_.leaf) w->leaf = config_.leaf->clone();
+  return w;
 }
 
 const OracleEstimate& SparseSamplingOracle::estimate(State s, Rng& rng) {
   if (s.size() != dim_)
     throw Error("state", std::to_string(s.size()) + " coordinates",
                 std::to_string(dim_) + " coordinates");
-  rng_ = &rng;
-  result_.samples = 0;
-  result_.nodes = 0;
-  expand(0, s, result_.q.data());
-  rng_ = nullptr;
+  Walker& w = *main_;
+  w.samples = 0;
+  w.nodes = 0;
+  // Below the root there is a subtree to walk unless the root's children are leaves (V = 0) or
+  // sit one level above them (their values are one batched max_rewards call).
+  const bool subtrees = depth_ >= 2 ? !(skip_leaves_ && depth_ == 2) : w.leaf != nullptr;
+  if (config_.parallel && subtrees) {
+    parallel_root(s, rng);
+  } else {
+    w.rng = &rng;
+    expand(w, 0, s, result_.q.data());
+    w.rng = nullptr;
+  }
+  result_.samples = w.samples;
+  result_.nodes = w.nodes;
   // The tree's shape is fixed: (|A| C)^h nodes at level h.
   result_.nodes_per_level.assign(depth_, 1);
   for (std::size_t h = 1; h < depth_; ++h) {
@@ -47,20 +67,81 @@ const OracleEstimate& SparseSamplingOracle::estimate(State s, Rng& rng) {
   return result_;
 }
 
-double SparseSamplingOracle::node_value(std::size_t level, State s) {
-  double* q = q_[level].data();
-  expand(level, s, q);
+void SparseSamplingOracle::parallel_root(State s, Rng& rng) {
+  Walker& root = *main_;
+  ++root.nodes;
+  poll_stop();
+  const bool crn = config_.crn;
+  const std::uint64_t key = rng.next_u64();
+  const std::size_t tasks = actions_ * width_;
+  root_next_.resize(tasks * dim_);
+  root_rewards_.resize(tasks);
+  child_values_.resize(tasks);
+  // The root's C samples of each action: on one stream for every action with common random
+  // numbers, else one per action.
+  for (std::size_t a = 0; a < actions_; ++a) {
+    Rng stream(key, crn ? 0 : a + 1, 0, Task::kPlanning);
+    model_.sample(s, a, width_, stream, std::span<double>(root_next_).subspan(a * width_ * dim_),
+                  std::span<double>(root_rewards_).subspan(a * width_, width_));
+    root.samples += width_;
+  }
+  const std::size_t slots = static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
+  while (workers_.size() < slots) workers_.push_back(make_walker());
+  for (auto& w : workers_) w->samples = w->nodes = 0;
+  const bool leaf_children = depth_ == 1;  // the root's children are leaves with V-hat
+  // Task t = a C + i walks the subtree below child i of action a on the stream keyed by
+  // (key, i) under common random numbers (the i-th child of every action sees the same
+  // uniforms, as in the sequential walk) and by (key, t) without. Isolated, so that a thread
+  // waiting here runs only this call's tasks.
+  tbb::this_task_arena::isolate([&] {
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, tasks, 1),
+        [&](const tbb::blocked_range<std::size_t>& range) {
+          const int slot = tbb::this_task_arena::current_thread_index();
+          Walker& w = *workers_[static_cast<std::size_t>(std::max(slot, 0)) % workers_.size()];
+          for (std::size_t t = range.begin(); t < range.end(); ++t) {
+            Rng stream(key, (crn ? t % width_ : t) + 1, 1, Task::kPlanning);
+            const State child(root_next_.data() + t * dim_, dim_);
+            if (leaf_children) {
+              child_values_[t] = w.leaf->value(child, stream);
+              w.samples += static_cast<std::uint64_t>(w.leaf->samples_per_value());
+            } else {
+              w.rng = &stream;
+              child_values_[t] = node_value(w, 1, child);
+              w.rng = nullptr;
+            }
+          }
+        });
+  });
+  for (const auto& w : workers_) {
+    root.samples += w->samples;
+    root.nodes += w->nodes;
+  }
+  const double inv_c = 1.0 / static_cast<double>(width_);
+  for (std::size_t a = 0; a < actions_; ++a) {
+    double reward_sum = 0, value_sum = 0;
+    for (std::size_t i = 0; i < width_; ++i) {
+      reward_sum += root_rewards_[a * width_ + i];
+      value_sum += child_values_[a * width_ + i];
+    }
+    result_.q[a] = reward_sum * inv_c + config_.gamma * value_sum * inv_c;
+  }
+}
+
+double SparseSamplingOracle::node_value(Walker& w, std::size_t level, State s) {
+  double* q = w.q[level].data();
+  expand(w, level, s, q);
   return *std::max_element(q, q + actions_);
 }
 
-void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
-  ++result_.nodes;
+void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double* q) {
+  ++w.nodes;
   poll_stop();
   const bool last = level + 1 == depth_;
   const bool crn = config_.crn;
   // With common random numbers every action's samples (and its i-th child's leaf value) come
   // from streams keyed by one draw per node, so the actions see the same uniforms.
-  const std::uint64_t key = crn ? rng_->next_u64() : 0;
+  const std::uint64_t key = crn ? w.rng->next_u64() : 0;
   if (last && skip_leaves_) {
     // V^H = 0: the C children would only contribute their reward (H = 1; deeper trees stop
     // one level above, below).
@@ -71,8 +152,8 @@ void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
   const bool above_last = !last && skip_leaves_ && level + 2 == depth_;
   const double inv_c = 1.0 / static_cast<double>(width_);
   const double gamma = config_.gamma;
-  const std::span<double> next(next_[level]);
-  const std::span<double> rewards(rewards_[level]);
+  const std::span<double> next(w.next[level]);
+  const std::span<double> rewards(w.rewards[level]);
   std::optional<Rng> node_stream;
   if (crn) node_stream.emplace(key, 0, 0, Task::kPlanning);
   for (std::size_t a = 0; a < actions_; ++a) {
@@ -80,31 +161,31 @@ void SparseSamplingOracle::expand(std::size_t level, State s, double* q) {
       Rng stream = *node_stream;  // the same stream for every action
       model_.sample(s, a, width_, stream, next, rewards);
     } else {
-      model_.sample(s, a, width_, *rng_, next, rewards);
+      model_.sample(s, a, width_, *w.rng, next, rewards);
     }
-    result_.samples += width_;
+    w.samples += width_;
     double reward_sum = 0;
     for (std::size_t i = 0; i < width_; ++i) reward_sum += rewards[i];
     double value_sum = 0;
-    if (last && leaf_) {
+    if (last && w.leaf) {
       for (std::size_t i = 0; i < width_; ++i) {
         const State child(next.data() + i * dim_, dim_);
         if (crn) {
           Rng stream(key, i + 1, 0, Task::kPlanning);
-          value_sum += leaf_->value(child, stream);
+          value_sum += w.leaf->value(child, stream);
         } else {
-          value_sum += leaf_->value(child, *rng_);
+          value_sum += w.leaf->value(child, *w.rng);
         }
       }
-      result_.samples += static_cast<std::uint64_t>(leaf_->samples_per_value()) * width_;
+      w.samples += static_cast<std::uint64_t>(w.leaf->samples_per_value()) * width_;
     } else if (above_last) {
       // One batched call for the C children (the values of rewards are used up above).
       model_.max_rewards(next, width_, rewards);
       for (std::size_t i = 0; i < width_; ++i) value_sum += rewards[i];
-      result_.nodes += width_;
+      w.nodes += width_;
     } else if (!last) {
       for (std::size_t i = 0; i < width_; ++i) {
-        value_sum += node_value(level + 1, State(next.data() + i * dim_, dim_));
+        value_sum += node_value(w, level + 1, State(next.data() + i * dim_, dim_));
       }
     }
     q[a] = reward_sum * inv_c + gamma * value_sum * inv_c;
@@ -118,8 +199,9 @@ ParamMap SparseSamplingOracle::params() const {
              {"gamma", format_double(config_.gamma)},
              {"draw_leaves", config_.draw_leaves ? "true" : "false"},
              {"skips_leaves", skip_leaves_ ? "true" : "false"},
-             {"crn", config_.crn ? "true" : "false"}};
-  return with_leaf_params(std::move(m), leaf_.get());
+             {"crn", config_.crn ? "true" : "false"},
+             {"parallel", config_.parallel ? "true" : "false"}};
+  return with_leaf_params(std::move(m), main_->leaf.get());
 }
 
 std::unique_ptr<Oracle> SparseSamplingOracle::clone() const {
@@ -132,17 +214,19 @@ double SparseSamplingOracle::log10_samples_per_call() const {
   std::int64_t levels = config_.depth - (skip_leaves_ ? 1 : 0);
   const double a = static_cast<double>(actions_), c = static_cast<double>(width_);
   const double tree = theory::vanilla_log10_samples(a, c, levels);
-  if (!leaf_ || leaf_->samples_per_value() <= 0) return tree;
+  const LeafValue* leaf = main_->leaf.get();
+  if (!leaf || leaf->samples_per_value() <= 0) return tree;
   // Plus (|A| C)^H leaf values of samples_per_value each.
   const double leaves = static_cast<double>(config_.depth) * std::log10(a * c) +
-                        std::log10(leaf_->samples_per_value());
+                        std::log10(leaf->samples_per_value());
   const double hi = std::max(tree, leaves);
   return hi + std::log10(std::pow(10.0, tree - hi) + std::pow(10.0, leaves - hi));
 }
 
 double SparseSamplingOracle::samples_per_call() const {
-  return sample_count(model_, config_.width, config_.depth, config_.draw_leaves, leaf_ != nullptr,
-                      leaf_ ? leaf_->samples_per_value() : 0.0);
+  const LeafValue* leaf = main_->leaf.get();
+  return sample_count(model_, config_.width, config_.depth, config_.draw_leaves, leaf != nullptr,
+                      leaf ? leaf->samples_per_value() : 0.0);
 }
 
 double SparseSamplingOracle::sample_count(const Model& model, std::int64_t width,

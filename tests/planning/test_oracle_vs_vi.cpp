@@ -27,8 +27,10 @@ struct ErrorStats {
 };
 
 ErrorStats oracle_error(const Model& m, const ValueIterationSolution& ref, std::int64_t c,
-                        std::int64_t h, double bound) {
-  SparseSamplingOracle oracle(m, {c, h, kGamma, false});
+                        std::int64_t h, double bound, bool parallel) {
+  SparseSamplingConfig cfg{c, h, kGamma, false};
+  cfg.parallel = parallel;
+  SparseSamplingOracle oracle(m, cfg);
   ErrorStats st;
   int cells = 0;
   for (std::size_t i = 0; i < kStates.size(); ++i) {
@@ -59,7 +61,9 @@ ErrorStats oracle_error(const Model& m, const ValueIterationSolution& ref, std::
   return st;
 }
 
-class OracleVsValueIteration : public ::testing::Test {
+// The parameter: the parallel root (subtrees as tasks on keyed streams) instead of the
+// sequential walk; both must meet the same truth.
+class OracleVsValueIteration : public ::testing::TestWithParam<bool> {
  protected:
   void SetUp() override {
     model_ = builtin_models().create("two_queue");
@@ -70,7 +74,7 @@ class OracleVsValueIteration : public ::testing::Test {
   ValueIterationSolution exact_;
 };
 
-TEST_F(OracleVsValueIteration, NeverBelowTheExactHStepValuesAndCloserToQStarWithCAndH) {
+TEST_P(OracleVsValueIteration, NeverBelowTheExactHStepValuesAndCloserToQStarWithCAndH) {
   // The oracle estimates the H-step values Q^H; the max over noisy estimates only biases it
   // upward (Jensen), so its mean never falls significantly below Q^H, at any (C, H). An oracle
   // that returned 0 (or dropped a level) would: the H-step values here are 0.2 to 6, far
@@ -80,30 +84,33 @@ TEST_F(OracleVsValueIteration, NeverBelowTheExactHStepValuesAndCloserToQStarWith
   for (auto [c, h] : std::vector<std::pair<int, int>>{{2, 2}, {4, 4}, {8, 6}}) {
     ValueIterationSolution finite = solve_discounted(*box, {kGamma, 40, 0, 1, h});
     for (const auto& s : kStates) ASSERT_GT(finite.q_value(s, 0), 0.2);
-    ErrorStats st = oracle_error(*model_, finite, c, h, 0.0);
+    ErrorStats st = oracle_error(*model_, finite, c, h, 0.0, GetParam());
     EXPECT_GE(st.min_error, 0.0) << "C=" << c << " H=" << h;
     // Against Q* itself the error is the truncation gamma^H E V(s_H) plus noise: it shrinks.
-    ErrorStats star = oracle_error(*model_, exact_, c, h, 0.0);
+    ErrorStats star = oracle_error(*model_, exact_, c, h, 0.0, GetParam());
     EXPECT_LT(star.mean_abs, previous) << "C=" << c << " H=" << h;
     previous = star.mean_abs;
   }
 }
 
-TEST_F(OracleVsValueIteration, MatchesTheExactFiniteHorizonValuesAndSharpensWithC) {
+TEST_P(OracleVsValueIteration, MatchesTheExactFiniteHorizonValuesAndSharpensWithC) {
   // Against the exact H-step values the only errors left are sampling noise and the upward
   // bias of max over noisy estimates, both of which shrink as C grows.
   const std::int64_t h = 4;
   auto box = truncate(*model_, 40);
   ValueIterationSolution finite = solve_discounted(*box, {kGamma, 40, 0, 1, h});
-  ErrorStats coarse = oracle_error(*model_, finite, 2, h, 0.0);
-  ErrorStats fine = oracle_error(*model_, finite, 16, h, 0.0);
+  ErrorStats coarse = oracle_error(*model_, finite, 2, h, 0.0, GetParam());
+  ErrorStats fine = oracle_error(*model_, finite, 16, h, 0.0, GetParam());
   EXPECT_LT(fine.mean_abs, coarse.mean_abs);
   EXPECT_LT(fine.mean_abs, 0.05);  // H-step values are about 3; 16 samples per node
   // At H = 2 the leaf level's Q is R(x), the same for every action, so V^1 has no max bias
   // and the oracle is unbiased: within t standard errors of the exact 2-step values.
   ValueIterationSolution two = solve_discounted(*box, {kGamma, 40, 0, 1, 2});
-  EXPECT_LE(oracle_error(*model_, two, 3, 2, 0.0).max_excess, 0.0);
+  EXPECT_LE(oracle_error(*model_, two, 3, 2, 0.0, GetParam()).max_excess, 0.0);
 }
+
+INSTANTIATE_TEST_SUITE_P(Vanilla, OracleVsValueIteration, ::testing::Bool(),
+                         [](const auto& info) { return info.param ? "Parallel" : "Sequential"; });
 
 TEST(GreedyPlanner, AgreesWithValueIterationWhereTheGapIsClear) {
   // Linear reward with c = (1, 2), mu = (0.9, 0.6): c mu = (0.9, 1.2), so the c-mu rule (optimal

@@ -30,6 +30,11 @@ struct SparseSamplingConfig {
   /// the i-th child of every action) use the same stream, so Q(s, a) - Q(s, b) has far less
   /// variance than either Q.
   bool crn = false;
+  /// Both cores inside one decision: the subtree below each of the root's |A| C children runs
+  /// as a TBB task on its own stream, keyed by one draw from the caller's rng and the child's
+  /// index, so an estimate is identical for any thread count. The same distribution as the
+  /// sequential walk, a different use of the stream.
+  bool parallel = false;
   /// Throws stablerl::Error naming C, H or gamma when out of range.
   void validate() const;
 };
@@ -59,18 +64,29 @@ class SparseSamplingOracle final : public Oracle {
   const Model& model() const override { return model_; }
 
  private:
-  double node_value(std::size_t level, State s);
-  void expand(std::size_t level, State s, double* q);
+  // One depth-first walk's scratch and counters: the oracle's own, and one per worker thread
+  // for the parallel root.
+  struct Walker {
+    std::vector<std::vector<double>> next;     // per level: C next states
+    std::vector<std::vector<double>> rewards;  // per level: C rewards
+    std::vector<std::vector<double>> q;        // per level: |A| Q values
+    std::unique_ptr<LeafValue> leaf;
+    Rng* rng = nullptr;
+    std::uint64_t samples = 0, nodes = 0;
+  };
+  std::unique_ptr<Walker> make_walker() const;
+  double node_value(Walker& w, std::size_t level, State s);
+  void expand(Walker& w, std::size_t level, State s, double* q);
+  // The root expanded here, the subtrees below its children as parallel tasks.
+  void parallel_root(State s, Rng& rng);
 
   const Model& model_;
   SparseSamplingConfig config_;
-  std::unique_ptr<LeafValue> leaf_;
   std::size_t dim_, actions_, width_, depth_;
   bool skip_leaves_;
-  Rng* rng_ = nullptr;
-  std::vector<std::vector<double>> next_;     // per level: C next states
-  std::vector<std::vector<double>> rewards_;  // per level: C rewards
-  std::vector<std::vector<double>> q_;        // per level: |A| Q values
+  std::unique_ptr<Walker> main_;
+  std::vector<std::unique_ptr<Walker>> workers_;  // parallel: one per arena thread slot
+  std::vector<double> root_next_, root_rewards_, child_values_;
   OracleEstimate result_;
 };
 

@@ -1,0 +1,88 @@
+// The oracles' parallel option (both cores inside one decision): an estimate depends only on
+// the caller's stream, never on how many threads ran its tasks, and its shape (samples and
+// nodes) is the sequential walk's. That the values are right in distribution is tested
+// against value iteration with the option on (test_oracle_vs_vi.cpp, test_grid_oracle.cpp).
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "stablerl/models/registry.hpp"
+#include "stablerl/planning/grid_oracle.hpp"
+#include "stablerl/planning/leaf_value.hpp"
+#include "stablerl/planning/policy_registry.hpp"
+#include "stablerl/planning/sparse_sampling.hpp"
+
+namespace stablerl {
+namespace {
+
+// Every estimate of `oracle` at the states, each on its own stream, run in an arena of
+// `threads` threads.
+std::vector<OracleEstimate> estimates(Oracle& oracle, int threads,
+                                      const std::vector<std::vector<double>>& states) {
+  std::vector<OracleEstimate> out;
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    for (std::size_t i = 0; i < states.size(); ++i) {
+      Rng rng(11, i, 0, Task::kPlanning);
+      out.push_back(oracle.estimate(states[i], rng));
+    }
+  });
+  return out;
+}
+
+void expect_same(const std::vector<OracleEstimate>& a, const std::vector<OracleEstimate>& b,
+                 const std::string& what) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].q, b[i].q) << what << " state " << i;
+    EXPECT_EQ(a[i].samples, b[i].samples) << what << " state " << i;
+    EXPECT_EQ(a[i].nodes, b[i].nodes) << what << " state " << i;
+    EXPECT_EQ(a[i].distinct_states, b[i].distinct_states) << what << " state " << i;
+  }
+}
+
+std::shared_ptr<const LeafValue> rollout_leaf(const Model& m, double gamma) {
+  return std::make_shared<RolloutLeaf>(m, builtin_policies().create(m, "maxweight"), 20, 1, gamma);
+}
+
+TEST(ParallelOracle, VanillaIsIdenticalForAnyThreadCountAndHasTheSequentialShape) {
+  for (const char* name : {"two_queue", "lu_kumar"}) {
+    auto m = builtin_models().create(name);
+    const std::vector<std::vector<double>> states = {m->initial_state(),
+                                                     std::vector<double>(m->dim(), 3.0)};
+    struct Case {
+      std::int64_t c, h;
+      bool crn, leaf, draw;
+    };
+    for (const Case& k : {Case{3, 4, false, false, false}, Case{3, 4, true, false, false},
+                          Case{2, 3, true, true, false}, Case{4, 1, false, true, false},
+                          Case{2, 3, false, false, true}}) {
+      SparseSamplingConfig cfg{k.c, k.h, 0.9, k.draw};
+      cfg.crn = k.crn;
+      if (k.leaf) cfg.leaf = rollout_leaf(*m, 0.9);
+      SparseSamplingOracle sequential(*m, cfg);
+      cfg.parallel = true;
+      SparseSamplingOracle parallel(*m, cfg);
+      const std::string what = std::string(name) + " C=" + std::to_string(k.c) +
+                               " H=" + std::to_string(k.h) + (k.crn ? " crn" : "") +
+                               (k.leaf ? " leaf" : "") + (k.draw ? " draw_leaves" : "");
+      const auto one = estimates(parallel, 1, states), two = estimates(parallel, 2, states);
+      expect_same(one, two, what);
+      // Four threads on two cores: more tasks in flight than the machine has.
+      expect_same(one, estimates(parallel, 4, states), what + " (4 threads)");
+      const auto seq = estimates(sequential, 2, states);
+      for (std::size_t i = 0; i < seq.size(); ++i) {
+        EXPECT_EQ(one[i].samples, seq[i].samples) << what;
+        EXPECT_EQ(one[i].nodes, seq[i].nodes) << what;
+        EXPECT_NE(one[i].q, seq[i].q) << what << ": the parallel walk uses its own streams";
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace stablerl
