@@ -1,6 +1,7 @@
 #include "bench_kernels.hpp"
 
 #include <sys/resource.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -402,11 +403,12 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
 
 nlohmann::json grid_report(const Model& model, State s,
                            const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                           double gamma, double eps, RoundPlan plan) {
+                           double gamma, double eps, RoundPlan plan, bool counts) {
   nlohmann::json rows = nlohmann::json::array();
   for (auto [c, h] : sizes) {
     const std::int64_t rss_before = peak_rss_kib();
-    const GridOracleConfig cfg = grid_config(c, h, gamma, eps);
+    GridOracleConfig cfg = grid_config(c, h, gamma, eps);
+    cfg.counts = counts;
     GridOracle oracle(model, cfg);
     std::size_t stored = 0;
     nlohmann::json row = oracle_point(oracle, model, s, static_cast<std::size_t>(c), plan,
@@ -421,6 +423,7 @@ nlohmann::json grid_report(const Model& model, State s,
     row["H"] = h;
     row["gamma"] = gamma;
     row["eps"] = eps;
+    row["counts"] = counts;
     row["decisions_per_second"] = 1 / row["seconds_per_call_median"].get<double>();
     row["memory"] = {{"stored_states", stored},
                      {"bytes_per_state", per_state},
@@ -472,6 +475,97 @@ nlohmann::json vanilla_largest_within(const Model& model, State s, std::int64_t 
             {"samples_per_second", static_cast<double>(t.samples) / t.seconds}};
   }
   return best;
+}
+
+}  // namespace stablerl::bench
+
+namespace stablerl::bench {
+namespace {
+
+double clock_seconds(clockid_t id) {
+  timespec ts{};
+  clock_gettime(id, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+struct WallCpu {
+  double wall = 0, cpu = 0;
+};
+
+// `calls` calls of `oracle` at s inside `arena`, call i on the planning stream (1, 0, i): the
+// wall time and the process's CPU time (every thread's) per call.
+WallCpu arena_calls(Oracle& oracle, State s, std::uint64_t calls, tbb::task_arena& arena,
+                    double& sink) {
+  WallCpu t;
+  arena.execute([&] {
+    const double w0 = clock_seconds(CLOCK_MONOTONIC), c0 = clock_seconds(CLOCK_PROCESS_CPUTIME_ID);
+    for (std::uint64_t i = 0; i < calls; ++i) {
+      Rng rng(1, 0, i, Task::kPlanning);
+      sink += oracle.estimate(s, rng).q[0];
+    }
+    t.wall = (clock_seconds(CLOCK_MONOTONIC) - w0) / static_cast<double>(calls);
+    t.cpu = (clock_seconds(CLOCK_PROCESS_CPUTIME_ID) - c0) / static_cast<double>(calls);
+  });
+  return t;
+}
+
+nlohmann::json ratio_stats(const std::vector<double>& r) {
+  return {{"median", median(r)},
+          {"min", *std::min_element(r.begin(), r.end())},
+          {"max", *std::max_element(r.begin(), r.end())},
+          {"rounds", r}};
+}
+
+}  // namespace
+
+nlohmann::json parallel_report(const Model& model, State s, const ParallelPoint& point,
+                               RoundPlan plan) {
+  auto make = [&](bool parallel) -> std::unique_ptr<Oracle> {
+    if (point.oracle == "vanilla") {
+      SparseSamplingConfig cfg = vanilla_config(point.width, point.depth, point.gamma);
+      cfg.parallel = parallel;
+      return std::make_unique<SparseSamplingOracle>(model, cfg);
+    }
+    GridOracleConfig cfg = grid_config(point.width, point.depth, point.gamma, 1.0);
+    cfg.counts = point.counts;
+    cfg.parallel = parallel;
+    return std::make_unique<GridOracle>(model, cfg);
+  };
+  auto sequential = make(false), parallel = make(true);
+  tbb::task_arena one(1), two(2);
+  double sink = 0;
+  // Warm-up calls that size the rounds and grow every buffer before any clock.
+  const WallCpu warm = arena_calls(*sequential, s, 1, one, sink);
+  arena_calls(*parallel, s, 1, one, sink);
+  arena_calls(*parallel, s, 1, two, sink);
+  const std::uint64_t calls = runs_per_round(warm.wall, plan);
+  std::vector<double> seq_ms, one_ms, two_ms, speedup, scaling, cpu_ratio;
+  for (int r = 0; r < plan.rounds; ++r) {
+    const WallCpu a = arena_calls(*sequential, s, calls, one, sink);
+    const WallCpu b = arena_calls(*parallel, s, calls, one, sink);
+    const WallCpu c = arena_calls(*parallel, s, calls, two, sink);
+    seq_ms.push_back(1e3 * a.wall);
+    one_ms.push_back(1e3 * b.wall);
+    two_ms.push_back(1e3 * c.wall);
+    speedup.push_back(a.wall / c.wall);
+    scaling.push_back(b.wall / c.wall);
+    cpu_ratio.push_back(c.cpu / b.cpu);
+  }
+  return {{"model", model.name()},
+          {"root", std::vector<double>(s.begin(), s.end())},
+          {"oracle", point.oracle},
+          {"C", point.width},
+          {"H", point.depth},
+          {"counts", point.counts},
+          {"calls_per_round", calls},
+          {"rounds", plan.rounds},
+          {"sequential_ms_median", median(seq_ms)},
+          {"parallel_1_thread_ms_median", median(one_ms)},
+          {"parallel_2_threads_ms_median", median(two_ms)},
+          {"speedup_over_sequential", ratio_stats(speedup)},
+          {"scaling_1_to_2_threads", ratio_stats(scaling)},
+          {"cpu_time_ratio_2_to_1_threads", ratio_stats(cpu_ratio)},
+          {"sink", sink}};
 }
 
 }  // namespace stablerl::bench

@@ -132,9 +132,10 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
 /// (the most after any call), those times grid_state_bytes, GridOracle::memory_bound, and the
 /// growth of the process's peak RSS while the point ran (0 when an earlier point had already
 /// pushed the peak higher).
+/// `counts`: with outcome counts (GridOracleConfig::counts).
 nlohmann::json grid_report(const Model& model, State s,
                            const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                           double gamma, double eps, RoundPlan plan);
+                           double gamma, double eps, RoundPlan plan, bool counts = false);
 
 /// Samples per decision of both oracles at equal (C, H): the vanilla count is exact (its tree
 /// has a fixed shape), the grid count is measured from s.
@@ -146,5 +147,22 @@ nlohmann::json oracle_sample_counts(const Model& model, State s, std::int64_t wi
 /// its timing.
 nlohmann::json vanilla_largest_within(const Model& model, State s, std::int64_t width, double gamma,
                                       double seconds);
+
+/// One oracle size for parallel_report.
+struct ParallelPoint {
+  std::string oracle;  ///< "vanilla" or "grid" (eps = 1)
+  std::int64_t width = 8, depth = 6;
+  double gamma = 0.9;
+  bool counts = false;  ///< grid: outcome counts
+};
+
+/// Both cores inside one decision: the oracle at `point` with parallel = false in an arena of
+/// one thread, and with parallel = true in arenas of one and two threads, the three timed back
+/// to back in each round on the wall clock (the process's CPU time beside it), the same calls
+/// in each. Reports the median time per call of each and, per round, the speed-up of two
+/// threads over the sequential oracle and over the parallel one on one thread, and the ratio of
+/// CPU time (two threads over one: the work the second thread adds).
+nlohmann::json parallel_report(const Model& model, State s, const ParallelPoint& point,
+                               RoundPlan plan);
 
 }  // namespace stablerl::bench

@@ -134,6 +134,32 @@ BENCHMARK(BM_GridOracleLuKumar)
     ->Args({20, 20, 1})
     ->Unit(benchmark::kMillisecond);
 
+// The parallel grid oracle (outcome counts) at (C, H) in an arena of range(2) threads, on
+// two_queue from (5, 3) or (range(3) = 1) lu_kumar from (5, 3, 5, 3); wall time.
+void BM_GridOracleParallel(benchmark::State& state) {
+  const bool lu_kumar = state.range(3) != 0;
+  auto model = builtin_models().create(lu_kumar ? "lu_kumar" : "two_queue");
+  GridOracleConfig cfg;
+  cfg.width = state.range(0);
+  cfg.depth = state.range(1);
+  cfg.counts = true;
+  cfg.parallel = true;
+  GridOracle oracle(*model, cfg);
+  tbb::task_arena arena(static_cast<int>(state.range(2)));
+  const std::vector<double> root =
+      lu_kumar ? std::vector<double>{5, 3, 5, 3} : std::vector<double>{5, 3};
+  arena.execute([&] { run_oracle(state, oracle, root); });
+}
+BENCHMARK(BM_GridOracleParallel)
+    ->Args({50, 30, 1, 0})
+    ->Args({50, 30, 2, 0})
+    ->Args({200, 40, 1, 0})
+    ->Args({200, 40, 2, 0})
+    ->Args({20, 10, 1, 1})
+    ->Args({20, 10, 2, 1})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
 }  // namespace
 
 BENCHMARK_MAIN();

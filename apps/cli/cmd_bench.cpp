@@ -5,6 +5,7 @@
 
 #include <iostream>
 #include <sstream>
+#include <tuple>
 
 #include "bench_kernels.hpp"
 #include "cli_common.hpp"
@@ -108,6 +109,47 @@ int execute(const BenchArgs& a) {
          << fmt::format(" {:>8} {:>9.2f} {:>8.1f}\n", m["stored_states"].get<std::uint64_t>(),
                         m["stored_bytes"].get<double>() / (1 << 20),
                         static_cast<double>(m["rss_peak_growth_kib"].get<std::int64_t>()) / 1024);
+  }
+
+  // Grid rows with outcome counts (same sizes), and both cores inside one decision.
+  for (const auto& [m, r, sizes] :
+       std::vector<std::tuple<const Model*, std::vector<double>,
+                              std::vector<std::pair<std::int64_t, std::int64_t>>>>{
+           {model.get(), root, {{50, 30}, {200, 40}}}, {lu_kumar.get(), lk_root, {{20, 10}}}}) {
+    for (auto& row : bench::grid_report(*m, r, sizes, gamma, 1.0, plan, true)) {
+      j["grid_counts"].push_back(row);
+    }
+  }
+  text
+      << "\nthe same with outcome counts (option counts: C draws over the explicit transitions):\n";
+  text << fmt::format("{:<10} {:<13} ", "model", "root") << oracle_header() << "\n";
+  for (const auto& row : j["grid_counts"]) {
+    text << fmt::format("{:<10} {:<13} ", row["model"].get<std::string>(), format_root(row["root"]))
+         << oracle_line(row) << "\n";
+  }
+  const std::vector<std::tuple<const Model*, std::vector<double>, bench::ParallelPoint>> points = {
+      {model.get(), root, {"vanilla", 8, 6, gamma, false}},
+      {model.get(), root, {"grid", 50, 30, gamma, true}},
+      {model.get(), root, {"grid", 200, 40, gamma, true}},
+      {lu_kumar.get(), lk_root, {"grid", 20, 10, gamma, true}}};
+  for (const auto& [m, r, p] : points)
+    j["parallel"].push_back(bench::parallel_report(*m, r, p, plan));
+  text << "\nboth cores inside one decision (option parallel; wall clock, medians over rounds of "
+          "per-round ratios):\n"
+       << fmt::format("{:<10} {:<13} {:<8} {:>4} {:>3} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
+                      "model", "root", "oracle", "C", "H", "seq ms", "1thr ms", "2thr ms", "x seq",
+                      "x 1thr", "cpu x");
+  for (const auto& row : j["parallel"]) {
+    text << fmt::format(
+        "{:<10} {:<13} {:<8} {:>4} {:>3} {:>9.4g} {:>9.4g} {:>9.4g} {:>8.2f} {:>8.2f} {:>7.2f}\n",
+        row["model"].get<std::string>(), format_root(row["root"]),
+        row["oracle"].get<std::string>() + (row["counts"].get<bool>() ? "+cnt" : ""),
+        row["C"].get<int>(), row["H"].get<int>(), row["sequential_ms_median"].get<double>(),
+        row["parallel_1_thread_ms_median"].get<double>(),
+        row["parallel_2_threads_ms_median"].get<double>(),
+        row["speedup_over_sequential"]["median"].get<double>(),
+        row["scaling_1_to_2_threads"]["median"].get<double>(),
+        row["cpu_time_ratio_2_to_1_threads"]["median"].get<double>());
   }
 
   j["vanilla_within_one_second"] = bench::vanilla_largest_within(*model, root, 50, gamma, 1.0);

@@ -2,11 +2,15 @@
 
 #include <absl/container/flat_hash_set.h>
 #include <fmt/format.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
 #include <utility>
 
+#include "grid_sampler.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/memory.hpp"
 #include "stablerl/core/theory.hpp"
@@ -91,6 +95,18 @@ struct GridOracle::Index {
   absl::flat_hash_set<std::uint32_t, Hash, Eq> set;
 };
 
+struct GridOracle::Worker {
+  detail::GridSampler sampler;
+  std::unique_ptr<LeafValue> leaf;
+  detail::GridDraw draw = {};
+  // Children of this level not stored when drawn: the edge each fills, its key.
+  std::vector<std::size_t> miss_edges = {};
+  std::vector<std::int64_t> miss_keys = {};
+  // Per node: a child of the level being expanded, found by this thread (each thread its own
+  // array: shared flags made every store a cache-line transfer between the cores).
+  std::vector<std::uint8_t> flags = {};
+};
+
 GridOracle::~GridOracle() = default;
 
 GridOracle::GridOracle(const Model& model, GridOracleConfig config)
@@ -115,9 +131,8 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   levels_.resize(depth_ + 1);  // level H holds the leaves when a leaf value is set
   root_edges_.resize(actions_);
   root_reward_.resize(actions_);
-  sample_states_.resize(width_ * dim_);
-  sample_rewards_.resize(width_);
-  sample_keys_.resize(width_ * dim_);
+  sampler_ = std::make_unique<detail::GridSampler>(model, width_, config_.eps, config_.counts);
+  drawn_ = std::make_unique<detail::GridDraw>();
   result_.q.assign(actions_, 0.0);
   bytes_per_state_ = grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
                                       static_cast<double>(width_), static_cast<double>(depth_));
@@ -201,6 +216,23 @@ std::uint32_t GridOracle::add_node(const std::int64_t* key) {
   return static_cast<std::uint32_t>(id);
 }
 
+std::uint32_t GridOracle::find(const std::int64_t* key) const {
+  if (dense_) {
+    std::size_t cell = 0;
+    bool inside = true;
+    for (std::size_t i = 0; i < dim_; ++i) {
+      if (key[i] < box_lo_[i] || key[i] > box_hi_[i]) {
+        inside = false;
+        break;
+      }
+      cell += static_cast<std::size_t>(key[i] - box_lo_[i]) * box_stride_[i];
+    }
+    if (inside) return cell_stamp_[cell] == cell_gen_ ? cell_id_[cell] : kNoNode;
+  }
+  auto it = index_->set.find(KeyView{key});
+  return it != index_->set.end() ? *it : kNoNode;
+}
+
 std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
   if (dense_) {
     std::size_t cell = 0;
@@ -227,117 +259,161 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
   return id;
 }
 
-double GridOracle::count_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng) {
+double GridOracle::sample_children(State from, std::size_t a, EdgeList& edges, Rng& rng) {
   poll_stop();
-  model_.transitions(from, a, transitions_);
-  const std::size_t n = transitions_.size();
-  cumulative_.resize(n);
-  double acc = 0;
-  for (std::size_t j = 0; j < n; ++j) cumulative_[j] = acc += transitions_.prob[j];
-  outcome_hits_.assign(n, 0);
-  // Inverse CDF; a uniform above the last running sum (rounding) goes to the last outcome with
-  // positive probability.
-  std::size_t last = n;
-  while (last > 0 && !(transitions_.prob[last - 1] > 0)) --last;
-  if (last == 0) {
-    throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
-  }
-  // The outcome of a uniform is the number of running sums at or below it (at most last - 1),
-  // counted without a branch: an unpredictable branch per sample cost more than the draw, and
-  // so did a Walker alias table (its two dependent loads), measured on two_queue.
-  const double* cum = cumulative_.data();
-  const std::size_t bounds = last - 1;
-  if (bounds <= 16) {
-    for (std::size_t i = 0; i < width_; ++i) {
-      const double u = rng.uniform();
-      std::size_t j = 0;
-      for (std::size_t k = 0; k < bounds; ++k) j += static_cast<std::size_t>(u >= cum[k]);
-      ++outcome_hits_[j];
-    }
-  } else {
-    for (std::size_t i = 0; i < width_; ++i) {
-      const double u = rng.uniform();
-      ++outcome_hits_[static_cast<std::size_t>(std::upper_bound(cum, cum + bounds, u) - cum)];
-    }
-  }
-  result_.samples += width_;
-  check_samples(result_.samples);
-  // Snap every drawn outcome, then look the distinct ones up; outcomes that repeat a next state
-  // (an idle token, say) merge into one edge.
-  const std::size_t begin = edges.size();
-  for (std::size_t j = 0; j < n; ++j) {
-    if (!outcome_hits_[j]) continue;
-    std::int64_t* key = sample_keys_.data();
-    snap_to_grid(State(transitions_.states.data() + j * dim_, dim_), config_.eps, key);
-    const std::uint32_t child = find_or_add(key);
-    std::size_t e = begin;
-    while (e < edges.size() && edges[e].child != child) ++e;
-    if (e < edges.size()) {
-      edges[e].count += outcome_hits_[j];
-    } else {
-      edges.push_back({child, outcome_hits_[j]});
-    }
-  }
-  return transitions_.reward;
+  sampler_->draw(from, a, rng, *drawn_);
+  return link(*drawn_, edges);
 }
 
-double GridOracle::sample_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng) {
-  if (config_.counts) return count_children(from, a, edges, rng);
-  poll_stop();
-  model_.sample(from, a, width_, rng, sample_states_, sample_rewards_);
+double GridOracle::link(const detail::GridDraw& d, EdgeList& edges) {
   result_.samples += width_;
   check_samples(result_.samples);
-  double reward = 0;
-  for (double r : sample_rewards_) reward += r;
-  // Snap every sample first: `from` may point into points_, which find_or_add can move.
-  if (integer_grid_) {
-    // Integer states on the unit grid are their own keys: floor(x + 1/2) = x.
-    for (std::size_t i = 0; i < width_ * dim_; ++i) {
-      const double x = sample_states_[i];
-      if (!(std::fabs(x) < 0x1.0p62)) snap_to_grid(State(&x, 1), 1.0, &sample_keys_[i]);  // throws
-      sample_keys_[i] = static_cast<std::int64_t>(x);
-    }
-  } else {
-    for (std::size_t i = 0; i < width_; ++i) {
-      snap_to_grid(State(sample_states_.data() + i * dim_, dim_), config_.eps,
-                   sample_keys_.data() + i * dim_);
-    }
-  }
-  // Distinct children of this batch through a small direct-mapped cache keyed by a cheap
-  // fingerprint (a wrapping linear form of the coordinates), confirmed on the full key. Integer
-  // models have a handful of outcomes per batch, so almost every sample is a cache hit and
-  // costs no hash lookup; a slot taken by another key sends the sample to the hash table and
-  // the overflow list, which keeps the result exact.
-  ++batch_;
-  std::vector<std::uint32_t> overflow;
-  for (std::size_t i = 0; i < width_; ++i) {
-    const std::int64_t* key = sample_keys_.data() + i * dim_;
-    std::uint64_t fp = 0;
-    for (std::size_t c = 0; c < dim_; ++c) {
-      fp = fp * 0x9e3779b97f4a7c15ULL + static_cast<std::uint64_t>(key[c]);
-    }
-    Slot& slot = cache_[fp & (kCacheSlots - 1)];
-    if (slot.batch == batch_) {
-      if (slot.fp == fp && keys_equal(key, sample_keys_.data() + slot.sample * dim_, dim_)) {
-        ++edges[slot.edge].count;
+  // Node ids in the draw's order (they decide the ids of new nodes); overflow entries, and on
+  // the counts path outcomes that share a next state, merge into one edge per child.
+  const std::size_t begin = edges.size();
+  overflow_ids_.clear();
+  for (std::size_t e = 0; e < d.size(); ++e) {
+    const std::uint32_t child = find_or_add(d.keys.data() + e * dim_);
+    if (d.overflow[e]) {
+      overflow_ids_.push_back(child);
+    } else if (config_.counts) {
+      std::size_t at = begin;
+      while (at < edges.size() && edges[at].child != child) ++at;
+      if (at < edges.size()) {
+        edges[at].count += d.counts[e];
       } else {
-        overflow.push_back(find_or_add(key));
+        edges.push_back({child, d.counts[e]});
       }
-      continue;
+    } else {
+      edges.push_back({child, d.counts[e]});
     }
-    slot = {batch_, fp, i, edges.size()};
-    edges.push_back({find_or_add(key), 1});
   }
-  if (!overflow.empty()) {
-    std::sort(overflow.begin(), overflow.end());
-    for (std::size_t i = 0; i < overflow.size();) {
+  if (!overflow_ids_.empty()) {
+    std::sort(overflow_ids_.begin(), overflow_ids_.end());
+    for (std::size_t i = 0; i < overflow_ids_.size();) {
       std::size_t j = i;
-      while (j < overflow.size() && overflow[j] == overflow[i]) ++j;
-      edges.push_back({overflow[i], static_cast<std::uint32_t>(j - i)});
+      while (j < overflow_ids_.size() && overflow_ids_[j] == overflow_ids_[i]) ++j;
+      edges.push_back({overflow_ids_[i], static_cast<std::uint32_t>(j - i)});
       i = j;
     }
   }
-  return reward / static_cast<double>(width_);
+  return d.reward;
+}
+
+void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect) {
+  const std::vector<std::uint32_t>& nodes = levels_[h];
+  // The (x, a) pairs to draw, numbered in level order; node i's first is node_pairs_[i].
+  node_pairs_.resize(nodes.size() + 1);
+  std::size_t pairs = 0;
+  for (std::size_t i = 0; i < nodes.size(); ++i) {
+    node_pairs_[i] = pairs;
+    const std::size_t base = static_cast<std::size_t>(nodes[i]) * actions_;
+    for (std::size_t a = 0; a < actions_; ++a) pairs += expanded_[base + a] ? 0 : 1;
+  }
+  node_pairs_[nodes.size()] = pairs;
+  ensure_workers();
+  for (auto& w : workers_) {
+    w->miss_edges.clear();
+    w->miss_keys.clear();
+    if (collect) w->flags.resize(stored_states(), 0);
+  }
+  // Each new (x, a) draws on the stream keyed by the call, the node and the action (the node
+  // alone under common random numbers) and writes its children straight into its own run of C
+  // edges, with the ids of children stored before this level; the rest (new nodes) are added
+  // after, in edge order, which makes the ids, and so the estimate, independent of the thread
+  // count. Nothing the tasks read (points_, the index) changes until then. A child may appear
+  // twice in one run (an outcome repeating a next state): the backup's sum is the same. The
+  // children with ids are flagged for the next level here, the new ones below.
+  const std::size_t base = edges_.size();
+  edges_.resize(base + pairs * width_);
+  tbb::this_task_arena::isolate([&] {
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, nodes.size(), 16),
+        [&](const tbb::blocked_range<std::size_t>& range) {
+          Worker& w = worker();
+          for (std::size_t i = range.begin(); i < range.end(); ++i) {
+            poll_stop();
+            const std::size_t node = nodes[i];
+            std::size_t p = node_pairs_[i];
+            for (std::size_t a = 0; a < actions_; ++a) {
+              const std::size_t slot = node * actions_ + a;
+              if (!expanded_[slot]) {
+                Rng stream(call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
+                w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
+                const std::size_t run = base + p++ * width_;
+                for (std::size_t e = 0; e < w.draw.size(); ++e) {
+                  const std::int64_t* key = w.draw.keys.data() + e * dim_;
+                  const std::uint32_t id = find(key);
+                  edges_[run + e] = {id, w.draw.counts[e]};
+                  if (id == kNoNode) {
+                    w.miss_edges.push_back(run + e);
+                    w.miss_keys.insert(w.miss_keys.end(), key, key + dim_);
+                  }
+                }
+                edge_begin_[slot] = run;
+                edge_end_[slot] = run + w.draw.size();
+                edge_reward_[slot] = w.draw.reward;
+                expanded_[slot] = 1;
+              }
+              if (!collect) continue;
+              for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
+                if (edges_[e].child != kNoNode) w.flags[edges_[e].child] = 1;
+              }
+            }
+          }
+        });
+  });
+  result_.samples += static_cast<std::uint64_t>(pairs) * width_;
+  check_samples(result_.samples);
+  misses_.clear();
+  for (std::size_t i = 0; i < workers_.size(); ++i) {
+    for (std::size_t m = 0; m < workers_[i]->miss_edges.size(); ++m) misses_.emplace_back(i, m);
+  }
+  std::sort(misses_.begin(), misses_.end(), [&](const auto& x, const auto& y) {
+    return workers_[x.first]->miss_edges[x.second] < workers_[y.first]->miss_edges[y.second];
+  });
+  for (const auto& [i, m] : misses_) {
+    const Worker& w = *workers_[i];
+    const std::uint32_t child = find_or_add(w.miss_keys.data() + m * dim_);
+    edges_[w.miss_edges[m]].child = child;
+    if (collect) {
+      workers_[0]->flags.resize(stored_states(), 0);
+      workers_[0]->flags[child] = 1;
+    }
+  }
+  if (!collect) return;
+  // The next level: the nodes any thread flagged, in id order, the same list for any thread
+  // count.
+  std::vector<std::uint32_t>& next = levels_[h + 1];
+  for (std::size_t id = 0; id < stored_states(); ++id) {
+    bool flagged = false;
+    for (auto& w : workers_) {
+      if (id < w->flags.size() && w->flags[id]) {
+        flagged = true;
+        w->flags[id] = 0;
+      }
+    }
+    if (!flagged) continue;
+    next.push_back(static_cast<std::uint32_t>(id));
+    if (seen_call_[id] != stamp_) {
+      seen_call_[id] = stamp_;
+      ++result_.distinct_states;
+    }
+  }
+}
+
+void GridOracle::ensure_workers() {
+  const auto slots = static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
+  while (workers_.size() < slots) {
+    workers_.push_back(std::make_unique<Worker>(
+        Worker{detail::GridSampler(model_, width_, config_.eps, config_.counts),
+               leaf_ ? leaf_->clone() : nullptr}));
+  }
+}
+
+GridOracle::Worker& GridOracle::worker() {
+  const int slot = tbb::this_task_arena::current_thread_index();
+  return *workers_[static_cast<std::size_t>(std::max(slot, 0)) % workers_.size()];
 }
 
 void GridOracle::expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key) {
@@ -391,14 +467,20 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
 
   // Level 0: the unsnapped root; its samples are its own.
   const bool root_is_last = depth_ == 1;
-  const std::uint64_t root_key = config_.crn ? rng_->next_u64() : 0;
+  const bool parallel = config_.parallel;
+  // Parallel: every stream of the call is keyed by this one draw (see expand_level_parallel).
+  const std::uint64_t call_key = parallel ? rng_->next_u64() : 0;
+  const std::uint64_t root_key = config_.crn && !parallel ? rng_->next_u64() : 0;
   for (std::size_t a = 0; a < actions_; ++a) {
     root_edges_[a].clear();
     if (root_is_last && skip_leaves_) {
       root_reward_[a] = model_.reward(s, a);
       continue;
     }
-    if (config_.crn) {
+    if (parallel) {
+      Rng stream(call_key, 0, config_.crn ? 0 : a + 1, Task::kPlanning);
+      root_reward_[a] = sample_children(s, a, root_edges_[a], stream);
+    } else if (config_.crn) {
       Rng stream(root_key, 0, 0, Task::kPlanning);
       root_reward_[a] = sample_children(s, a, root_edges_[a], stream);
     } else {
@@ -413,6 +495,10 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
   for (std::size_t h = 1; h < depth_; ++h) {
     const bool last = h + 1 == depth_;
     if (last && skip_leaves_) break;
+    if (parallel) {
+      expand_level_parallel(h, call_key, !last || leaf_);
+      continue;
+    }
     for (std::size_t i = 0; i < levels_[h].size(); ++i) {
       const std::uint32_t node = levels_[h][i];
       const std::uint64_t key = config_.crn ? rng_->next_u64() : 0;
@@ -433,21 +519,43 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
   v_cur_.resize(n);
   if (leaf_) {
     // V^H = V-hat, once per distinct leaf state, each on a stream keyed by the call and node.
-    const std::uint64_t key = rng_->next_u64();
-    for (std::uint32_t node : levels_[depth_]) {
-      poll_stop();
-      Rng stream(key, node, 0, Task::kPlanning);
-      v_next_[node] =
-          leaf_->value(State(points_.data() + static_cast<std::size_t>(node) * dim_, dim_), stream);
+    const std::vector<std::uint32_t>& leaves = levels_[depth_];
+    if (parallel) {
+      ensure_workers();
+      tbb::this_task_arena::isolate([&] {
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, leaves.size()),
+                          [&](const tbb::blocked_range<std::size_t>& range) {
+                            Worker& w = worker();
+                            for (std::size_t i = range.begin(); i < range.end(); ++i) {
+                              poll_stop();
+                              const std::size_t node = leaves[i];
+                              Rng stream(call_key, node + 1, actions_ + 1, Task::kPlanning);
+                              v_next_[node] =
+                                  w.leaf->value(State(points_.data() + node * dim_, dim_), stream);
+                            }
+                          });
+      });
+    } else {
+      const std::uint64_t key = rng_->next_u64();
+      for (std::uint32_t node : leaves) {
+        poll_stop();
+        Rng stream(key, node, 0, Task::kPlanning);
+        v_next_[node] = leaf_->value(
+            State(points_.data() + static_cast<std::size_t>(node) * dim_, dim_), stream);
+      }
     }
     result_.samples += static_cast<std::uint64_t>(leaf_->samples_per_value()) *
-                       static_cast<std::uint64_t>(levels_[depth_].size());
+                       static_cast<std::uint64_t>(leaves.size());
     check_samples(result_.samples);
   }
   const double discount = config_.gamma / static_cast<double>(width_);
   for (std::size_t h = depth_ - 1; h >= 1; --h) {
     const bool last = h + 1 == depth_;
-    for (std::uint32_t node : levels_[h]) {
+    const std::vector<std::uint32_t>& nodes = levels_[h];
+    // Each node's value reads the next level only, so the nodes of a level can be valued in
+    // any order, in parallel, with the same result.
+    auto value = [&](std::size_t i) {
+      const std::uint32_t node = nodes[i];
       const std::size_t base = static_cast<std::size_t>(node) * actions_;
       double best = -INFINITY;
       if (last && skip_leaves_) {
@@ -467,6 +575,16 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
         }
       }
       v_cur_[node] = best;
+    };
+    if (parallel && nodes.size() >= 512) {
+      tbb::this_task_arena::isolate([&] {
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 128),
+                          [&](const tbb::blocked_range<std::size_t>& range) {
+                            for (std::size_t i = range.begin(); i < range.end(); ++i) value(i);
+                          });
+      });
+    } else {
+      for (std::size_t i = 0; i < nodes.size(); ++i) value(i);
     }
     v_next_.swap(v_cur_);
   }
@@ -592,7 +710,8 @@ ParamMap GridOracle::params() const {
              {"skips_leaves", skip_leaves_ ? "true" : "false"},
              {"reuse_across_steps", config_.reuse_across_steps ? "true" : "false"},
              {"crn", config_.crn ? "true" : "false"},
-             {"counts", config_.counts ? "true" : "false"}};
+             {"counts", config_.counts ? "true" : "false"},
+             {"parallel", config_.parallel ? "true" : "false"}};
   return with_leaf_params(std::move(m), leaf_.get());
 }
 

@@ -99,36 +99,37 @@ void register_builtin_oracles(OracleRegistry& registry) {
                     (static_cast<double>(p.integer("C")) * (d + 1) + a) * 8 +
                 1024;
        }});
-  registry.add({"grid",
-                "epsilon-grid oracle (Section 3.2): states snapped to eps Z^d, C samples per (grid "
-                "state, action) drawn once and reused",
-                with_leaf({width_param(), depth_param(), gamma_param(), eps_param(),
-                           draw_leaves_param(), reuse_across_steps_param(), counts_param()}),
-                [](const Model& model, const Params& p) -> std::unique_ptr<Oracle> {
-                  GridOracleConfig c;
-                  c.width = p.integer("C");
-                  c.depth = p.integer("H");
-                  c.gamma = p.real("gamma");
-                  c.eps = p.real("eps");
-                  c.draw_leaves = p.flag("draw_leaves");
-                  c.reuse_across_steps = p.flag("reuse_across_steps");
-                  c.leaf = make_leaf(model, p, c.gamma);
-                  c.crn = p.flag("crn");
-                  c.counts = p.flag("counts");
-                  auto o = std::make_unique<GridOracle>(model, c);
-                  o->set_recorded_params(leaf_texts(p));
-                  return o;
-                },
-                [](const Model& model, const Params& p) {
-                  return GridOracle::sample_bound(model, p.integer("C"), p.integer("H"),
-                                                  p.real("eps"), p.flag("draw_leaves"), has_leaf(p),
-                                                  leaf_samples(p));
-                },
-                [](const Model& model, const Params& p) {
-                  return GridOracle::memory_bound(
-                      model, p.integer("C"), p.integer("H"), p.real("eps"),
-                      p.flag("draw_leaves") || has_leaf(p), GridOracleConfig{}.max_nodes);
-                }});
+  registry.add(
+      {"grid",
+       "epsilon-grid oracle (Section 3.2): states snapped to eps Z^d, C samples per (grid "
+       "state, action) drawn once and reused",
+       with_leaf({width_param(), depth_param(), gamma_param(), eps_param(), draw_leaves_param(),
+                  reuse_across_steps_param(), counts_param(), parallel_param()}),
+       [](const Model& model, const Params& p) -> std::unique_ptr<Oracle> {
+         GridOracleConfig c;
+         c.width = p.integer("C");
+         c.depth = p.integer("H");
+         c.gamma = p.real("gamma");
+         c.eps = p.real("eps");
+         c.draw_leaves = p.flag("draw_leaves");
+         c.reuse_across_steps = p.flag("reuse_across_steps");
+         c.leaf = make_leaf(model, p, c.gamma);
+         c.crn = p.flag("crn");
+         c.counts = p.flag("counts");
+         c.parallel = p.flag("parallel");
+         auto o = std::make_unique<GridOracle>(model, c);
+         o->set_recorded_params(leaf_texts(p));
+         return o;
+       },
+       [](const Model& model, const Params& p) {
+         return GridOracle::sample_bound(model, p.integer("C"), p.integer("H"), p.real("eps"),
+                                         p.flag("draw_leaves"), has_leaf(p), leaf_samples(p));
+       },
+       [](const Model& model, const Params& p) {
+         return GridOracle::memory_bound(model, p.integer("C"), p.integer("H"), p.real("eps"),
+                                         p.flag("draw_leaves") || has_leaf(p),
+                                         GridOracleConfig{}.max_nodes);
+       }});
 }
 
 const OracleRegistry& builtin_oracles() {

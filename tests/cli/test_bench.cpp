@@ -198,6 +198,29 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
     EXPECT_LE(m["stored_bytes"].get<double>(), m["memory_bound_bytes"].get<double>());
     EXPECT_GE(m["rss_peak_growth_kib"].get<double>(), 0);
   }
+  // The same points with outcome counts, and the parallel oracles with their three timings.
+  ASSERT_EQ(j["grid_counts"].size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const auto& row = j["grid_counts"][i];
+    EXPECT_EQ(row["counts"], true);
+    EXPECT_EQ(row["model"], points[i].first);
+    EXPECT_EQ(row["C"], points[i].second.first);
+    expect_floors(row);
+  }
+  ASSERT_EQ(j["parallel"].size(), 4u);
+  EXPECT_EQ(j["parallel"][0]["oracle"], "vanilla");
+  for (const auto& row : j["parallel"]) {
+    for (const char* k :
+         {"sequential_ms_median", "parallel_1_thread_ms_median", "parallel_2_threads_ms_median"}) {
+      EXPECT_GT(row[k].get<double>(), 0) << k;
+    }
+    for (const char* k :
+         {"speedup_over_sequential", "scaling_1_to_2_threads", "cpu_time_ratio_2_to_1_threads"}) {
+      EXPECT_EQ(row[k]["rounds"].size(), 3u) << k;
+      EXPECT_LE(row[k]["min"].get<double>(), row[k]["median"].get<double>()) << k;
+      EXPECT_LE(row[k]["median"].get<double>(), row[k]["max"].get<double>()) << k;
+    }
+  }
 }
 
 TEST(BenchCli, WritesJsonToAFileAndTheTableToStdout) {

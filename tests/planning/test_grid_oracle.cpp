@@ -174,9 +174,10 @@ TEST(GridOracle, SampleCountGrowsPolynomiallyInTheHorizon) {
   }
 }
 
-class GridAgainstValueIteration : public ::testing::TestWithParam<bool> {};
+// Bit 0 of the parameter: outcome counts; bit 1: the parallel oracle. Each must meet the same
+// truth as the sequential per-sample path.
+class GridAgainstValueIteration : public ::testing::TestWithParam<int> {};
 
-// Outcome counts (GetParam) must meet the same truth as the per-sample path.
 TEST_P(GridAgainstValueIteration, OnTwoQueue) {
   auto m = builtin_models().create("two_queue");
   auto box = truncate(*m, 60);
@@ -184,7 +185,8 @@ TEST_P(GridAgainstValueIteration, OnTwoQueue) {
   const int seeds = 6, h = 50;
   const double bound = std::pow(0.9, h) / (1 - 0.9);  // gamma^H V_max, R in [0, 1]
   GridOracleConfig cfg{200, h, 0.9, 1.0, false, false};
-  cfg.counts = GetParam();
+  cfg.counts = (GetParam() & 1) != 0;
+  cfg.parallel = (GetParam() & 2) != 0;
   GridOracle grid(*m, cfg);
   int clear = 0;
   const double t = testing::t_multiplier(seeds, 8);  // 4 states x 2 actions, df 5
@@ -224,8 +226,11 @@ TEST_P(GridAgainstValueIteration, OnTwoQueue) {
   EXPECT_GE(clear, 2) << "states with one queue empty have a clear gap";
 }
 
-INSTANTIATE_TEST_SUITE_P(GridOracle, GridAgainstValueIteration, ::testing::Bool(),
-                         [](const auto& info) { return info.param ? "Counts" : "Samples"; });
+INSTANTIATE_TEST_SUITE_P(GridOracle, GridAgainstValueIteration, ::testing::Values(0, 1, 2, 3),
+                         [](const auto& info) {
+                           return std::string(info.param & 1 ? "Counts" : "Samples") +
+                                  (info.param & 2 ? "Parallel" : "");
+                         });
 
 TEST(GridOracle, ReuseAcrossStepsSavesSamplesAndStaysReproducible) {
   auto m = builtin_models().create("two_queue");
@@ -385,46 +390,65 @@ MeanVar mean_var(const std::vector<double>& x) {
   return m;
 }
 
-// Outcome counts draw the same multinomial as C model samples: on a slotted and two uniformized
-// networks the Q estimates of both paths agree in mean for every action (two-sample t-test with
-// df n - 1, conservative for Welch's, Bonferroni over every action of every model), and so do
-// the distinct states a call reaches.
-TEST(GridOracle, OutcomeCountsAgreeWithModelSamplesInDistribution) {
+// Outcome counts draw the same multinomial as C model samples, and the parallel oracle draws
+// the sequential one's samples on other streams: on a slotted and two uniformized networks the
+// Q estimates of each variant agree in mean with the sequential per-sample path for every
+// action (two-sample t-test with df n - 1, conservative for Welch's, Bonferroni over every
+// action of every model and variant), and so do the distinct states a call reaches.
+TEST(GridOracle, OutcomeCountsAndTheParallelOracleAgreeWithModelSamplesInDistribution) {
   const std::vector<std::pair<std::string, std::vector<double>>> cases = {
       {"lu_kumar", {3, 1, 2, 4}}, {"criss_cross_ih", {4, 2, 3}}, {"n_model_harrison", {6, 3}}};
+  struct Variant {
+    const char* name;
+    bool counts, parallel;
+  };
+  const std::vector<Variant> variants = {
+      {"counts", true, false}, {"parallel", false, true}, {"parallel counts", true, true}};
   const std::size_t seeds = 120;
   std::size_t cells = 0;
   for (const auto& c : cases) cells += builtin_models().create(c.first)->num_actions() + 1;
-  const double t = stablerl::testing::t_multiplier(seeds, cells);
+  const double t = stablerl::testing::t_multiplier(seeds, cells * variants.size());
   for (const auto& [name, root] : cases) {
     auto m = builtin_models().create(name);
     GridOracleConfig cfg;
     cfg.width = 4;
     cfg.depth = 4;
     GridOracle sampled(*m, cfg);
-    cfg.counts = true;
-    GridOracle counted(*m, cfg);
     const std::size_t actions = m->num_actions();
-    std::vector<std::vector<double>> qs(actions), qc(actions);
-    std::vector<double> ds, dc;
-    for (std::size_t seed = 0; seed < seeds; ++seed) {
-      Rng r1(seed, 0, 0, Task::kPlanning), r2(seed, 1, 0, Task::kPlanning);
-      const OracleEstimate& a = sampled.estimate(root, r1);
-      for (std::size_t i = 0; i < actions; ++i) qs[i].push_back(a.q[i]);
-      ds.push_back(static_cast<double>(a.distinct_states));
-      const OracleEstimate& b = counted.estimate(root, r2);
-      for (std::size_t i = 0; i < actions; ++i) qc[i].push_back(b.q[i]);
-      dc.push_back(static_cast<double>(b.distinct_states));
+    // Per variant (0: the sequential samples) the Q estimates per action and the distinct
+    // states, over seeds.
+    std::vector<std::vector<std::vector<double>>> q(variants.size() + 1,
+                                                    std::vector<std::vector<double>>(actions));
+    std::vector<std::vector<double>> distinct(variants.size() + 1);
+    auto collect = [&](GridOracle& oracle, std::size_t v) {
+      for (std::size_t seed = 0; seed < seeds; ++seed) {
+        Rng rng(seed, v, 0, Task::kPlanning);
+        const OracleEstimate& e = oracle.estimate(root, rng);
+        for (std::size_t i = 0; i < actions; ++i) q[v][i].push_back(e.q[i]);
+        distinct[v].push_back(static_cast<double>(e.distinct_states));
+      }
+    };
+    collect(sampled, 0);
+    for (std::size_t v = 0; v < variants.size(); ++v) {
+      GridOracleConfig vc = cfg;
+      vc.counts = variants[v].counts;
+      vc.parallel = variants[v].parallel;
+      GridOracle oracle(*m, vc);
+      collect(oracle, v + 1);
     }
     auto expect_same = [&](const std::vector<double>& x, const std::vector<double>& y,
                            const std::string& what) {
       const MeanVar mx = mean_var(x), my = mean_var(y);
       const double se = std::sqrt((mx.var + my.var) / static_cast<double>(seeds));
       EXPECT_LE(std::fabs(mx.mean - my.mean), t * se + 1e-12)
-          << name << " " << what << ": samples " << mx.mean << ", counts " << my.mean;
+          << name << " " << what << ": samples " << mx.mean << ", variant " << my.mean;
     };
-    for (std::size_t i = 0; i < actions; ++i) expect_same(qs[i], qc[i], m->action_name(i));
-    expect_same(ds, dc, "distinct states");
+    for (std::size_t v = 0; v < variants.size(); ++v) {
+      for (std::size_t i = 0; i < actions; ++i) {
+        expect_same(q[0][i], q[v + 1][i], std::string(variants[v].name) + " " + m->action_name(i));
+      }
+      expect_same(distinct[0], distinct[v + 1], std::string(variants[v].name) + " distinct states");
+    }
   }
 }
 

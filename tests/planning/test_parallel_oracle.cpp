@@ -84,5 +84,42 @@ TEST(ParallelOracle, VanillaIsIdenticalForAnyThreadCountAndHasTheSequentialShape
   }
 }
 
+TEST(ParallelOracle, GridIsIdenticalForAnyThreadCount) {
+  struct Case {
+    const char* model;
+    std::int64_t c, h;
+    double eps;
+    bool crn, counts, leaf, reuse;
+  };
+  for (const Case& k : {Case{"two_queue", 20, 12, 1.0, false, false, false, false},
+                        Case{"two_queue", 20, 12, 1.0, true, true, false, false},
+                        Case{"lu_kumar", 6, 6, 1.0, false, true, false, false},
+                        Case{"lu_kumar", 4, 4, 1.0, true, false, true, false},
+                        Case{"criss_cross_ih", 8, 5, 2.0, false, false, false, false},
+                        Case{"two_queue", 10, 8, 1.0, false, false, false, true}}) {
+    auto m = builtin_models().create(k.model);
+    GridOracleConfig cfg;
+    cfg.width = k.c;
+    cfg.depth = k.h;
+    cfg.eps = k.eps;
+    cfg.crn = k.crn;
+    cfg.counts = k.counts;
+    cfg.reuse_across_steps = k.reuse;
+    cfg.parallel = true;
+    if (k.leaf) cfg.leaf = rollout_leaf(*m, cfg.gamma);
+    const std::string what = std::string(k.model) + " C=" + std::to_string(k.c) +
+                             " H=" + std::to_string(k.h) + (k.crn ? " crn" : "") +
+                             (k.counts ? " counts" : "") + (k.leaf ? " leaf" : "") +
+                             (k.reuse ? " reuse" : "");
+    std::vector<std::vector<double>> states = {m->initial_state()};
+    for (double x : {2.0, 5.0}) states.emplace_back(m->dim(), x);
+    // Fresh oracles, so that reuse_across_steps sees the same sequence of calls.
+    GridOracle a(*m, cfg), b(*m, cfg), c(*m, cfg);
+    const auto one = estimates(a, 1, states);
+    expect_same(one, estimates(b, 2, states), what);
+    expect_same(one, estimates(c, 4, states), what + " (4 threads)");
+  }
+}
+
 }  // namespace
 }  // namespace stablerl

@@ -26,12 +26,18 @@
 #include <limits>
 #include <memory>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include "stablerl/planning/leaf_value.hpp"
 #include "stablerl/planning/oracle.hpp"
 
 namespace stablerl {
+
+namespace detail {
+class GridSampler;
+struct GridDraw;
+}  // namespace detail
 
 /// The grid oracle's parameters.
 struct GridOracleConfig {
@@ -51,6 +57,12 @@ struct GridOracleConfig {
   /// outcome) instead of C model samples. The same distribution, a different use of the
   /// stream; needs Model::has_transitions and a deterministic reward.
   bool counts = false;
+  /// Both cores inside one decision: each level's (grid state, action) draws run as TBB tasks,
+  /// each on a stream keyed by one draw from the caller's rng, the node and the action, and
+  /// the backward values per level in parallel; node ids are assigned in a fixed order, so an
+  /// estimate is identical for any thread count. The same distribution as the sequential
+  /// oracle, a different use of the stream.
+  bool parallel = false;
   std::uint64_t max_nodes = std::uint64_t{1} << 24;  ///< memory guard on stored grid states
   void validate() const;
 };
@@ -104,6 +116,25 @@ class GridOracle final : public Oracle {
     std::uint32_t child;
     std::uint32_t count;
   };
+  // Edges are written in place: growing the list must not zero what the parallel expansion
+  // overwrites anyway (a default-initialising allocator).
+  template <class T>
+  struct DefaultInit : std::allocator<T> {
+    template <class U>
+    struct rebind {
+      using other = DefaultInit<U>;
+    };
+    using std::allocator<T>::allocator;
+    template <class U>
+    void construct(U* p) noexcept {
+      ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... Args>
+    void construct(U* p, Args&&... args) {
+      ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+    }
+  };
+  using EdgeList = std::vector<Edge, DefaultInit<Edge>>;
   struct KeyView {
     const std::int64_t* key;
   };
@@ -114,12 +145,21 @@ class GridOracle final : public Oracle {
   void prepare_dense(State root);
   std::size_t hash_key(const std::int64_t* key) const;
   std::uint32_t find_or_add(const std::int64_t* key);
-  std::uint32_t add_node(const std::int64_t* key);  // appends a new node (the memory guard)
+  static constexpr std::uint32_t kNoNode = 0xffffffffu;
+  std::uint32_t find(const std::int64_t* key) const;  // kNoNode when not stored; no writes
+  std::uint32_t add_node(const std::int64_t* key);    // appends a new node (the memory guard)
   // Samples C next states of (from, a), snaps them and appends the distinct children with
   // their counts to edges_; returns the mean sampled reward.
-  double sample_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng);
-  // The same from the explicit distribution of (from, a) (config counts).
-  double count_children(State from, std::size_t a, std::vector<Edge>& edges, Rng& rng);
+  double sample_children(State from, std::size_t a, EdgeList& edges, Rng& rng);
+  // Appends a draw's distinct children to edges (node ids by find_or_add, in the draw's order)
+  // and counts its samples; returns its mean reward.
+  double link(const detail::GridDraw& d, EdgeList& edges);
+  // Parallel: expands every (node, a) of level h not expanded yet and, with `collect`, lists
+  // level h + 1.
+  void expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect);
+  struct Worker;
+  void ensure_workers();
+  Worker& worker();  // the calling thread's
   // crn_key: the node's common stream (0: draw from rng_).
   void expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key);
   void visit(std::uint32_t node, std::size_t level);
@@ -137,7 +177,7 @@ class GridOracle final : public Oracle {
   std::vector<std::uint64_t> edge_begin_, edge_end_;  // into edges_, per node * |A| + a
   std::vector<double> edge_reward_;                   // R_xa
   std::vector<std::uint8_t> expanded_;
-  std::vector<Edge> edges_;
+  EdgeList edges_;
   std::unique_ptr<Index> index_;
   // Integer grids whose reach from the root fits a small box (by the model's step bounds) look
   // node ids up in an array over that box instead of the hash set: a cell holds an id when its
@@ -155,27 +195,22 @@ class GridOracle final : public Oracle {
   std::vector<std::uint64_t> seen_level_;  // stamp_ * (H + 1) + level of the last visit
   std::vector<std::uint64_t> seen_call_;   // stamp_ of the last call that reached the node
   std::vector<std::vector<std::uint32_t>> levels_;
-  std::vector<std::vector<Edge>> root_edges_;
+  std::vector<EdgeList> root_edges_;
   std::vector<double> root_reward_;
   std::vector<double> v_next_, v_cur_;
-  std::vector<double> sample_states_, sample_rewards_;
-  std::vector<std::int64_t> sample_keys_;
-  Transitions transitions_;                  // counts: the explicit distribution of (x, a)
-  std::vector<double> cumulative_;           // and its running sums
-  std::vector<std::uint32_t> outcome_hits_;  // draws per outcome
+  std::unique_ptr<detail::GridSampler> sampler_;
+  std::unique_ptr<detail::GridDraw> drawn_;
+  std::vector<std::uint32_t> overflow_ids_;
   Rng* rng_ = nullptr;
   OracleEstimate result_;
   double bytes_per_state_ = 0;
   double memory_limit_ = std::numeric_limits<double>::infinity();
 
-  // Per batch: distinct children so far (see sample_children).
-  static constexpr std::size_t kCacheSlots = 32;
-  struct Slot {
-    std::uint64_t batch = 0, fp = 0;
-    std::size_t sample = 0, edge = 0;
-  };
-  Slot cache_[kCacheSlots];
-  std::uint64_t batch_ = 0;
+  // Parallel: per arena thread a sampler and a leaf; the (node, action) pairs of a level and
+  // the draws of one chunk of them.
+  std::vector<std::unique_ptr<Worker>> workers_;
+  std::vector<std::size_t> node_pairs_;
+  std::vector<std::pair<std::size_t, std::size_t>> misses_;  // (edge, worker) in edge order
 };
 
 }  // namespace stablerl

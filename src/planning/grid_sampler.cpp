@@ -1,0 +1,130 @@
+#include "grid_sampler.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "stablerl/core/error.hpp"
+#include "stablerl/planning/grid_oracle.hpp"
+
+namespace stablerl::detail {
+namespace {
+
+// A plain loop: std::equal on int64 ranges becomes a memcmp call, which dominated the profile
+// for the short keys (d = 2..4) this compares.
+inline bool keys_equal(const std::int64_t* a, const std::int64_t* b, std::size_t d) {
+  for (std::size_t i = 0; i < d; ++i) {
+    if (a[i] != b[i]) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+GridSampler::GridSampler(const Model& model, std::size_t width, double eps, bool counts)
+    : model_(model),
+      dim_(model.dim()),
+      width_(width),
+      eps_(eps),
+      counts_(counts),
+      integer_grid_(model.integer_states() && eps == 1.0) {
+  states_.resize(width_ * dim_);
+  rewards_.resize(width_);
+  keys_.resize(width_ * dim_);
+}
+
+void GridSampler::draw(State from, std::size_t a, Rng& rng, GridDraw& out) {
+  out.keys.clear();
+  out.counts.clear();
+  out.overflow.clear();
+  if (counts_) {
+    draw_counts(from, a, rng, out);
+  } else {
+    draw_samples(from, a, rng, out);
+  }
+}
+
+void GridSampler::draw_samples(State from, std::size_t a, Rng& rng, GridDraw& out) {
+  model_.sample(from, a, width_, rng, states_, rewards_);
+  double reward = 0;
+  for (double r : rewards_) reward += r;
+  out.reward = reward / static_cast<double>(width_);
+  if (integer_grid_) {
+    // Integer states on the unit grid are their own keys: floor(x + 1/2) = x.
+    for (std::size_t i = 0; i < width_ * dim_; ++i) {
+      const double x = states_[i];
+      if (!(std::fabs(x) < 0x1.0p62)) snap_to_grid(State(&x, 1), 1.0, &keys_[i]);  // throws
+      keys_[i] = static_cast<std::int64_t>(x);
+    }
+  } else {
+    for (std::size_t i = 0; i < width_; ++i) {
+      snap_to_grid(State(states_.data() + i * dim_, dim_), eps_, keys_.data() + i * dim_);
+    }
+  }
+  // Distinct keys of this batch through a small direct-mapped cache keyed by a cheap
+  // fingerprint (a wrapping linear form of the coordinates), confirmed on the full key. Integer
+  // models have a handful of outcomes per batch, so almost every sample is a cache hit; a slot
+  // taken by another key makes the sample an overflow entry of its own, merged when linked.
+  ++batch_;
+  for (std::size_t i = 0; i < width_; ++i) {
+    const std::int64_t* key = keys_.data() + i * dim_;
+    std::uint64_t fp = 0;
+    for (std::size_t c = 0; c < dim_; ++c) {
+      fp = fp * 0x9e3779b97f4a7c15ULL + static_cast<std::uint64_t>(key[c]);
+    }
+    Slot& slot = cache_[fp & (kCacheSlots - 1)];
+    const bool taken = slot.batch == batch_;
+    if (taken && slot.fp == fp && keys_equal(key, out.keys.data() + slot.entry * dim_, dim_)) {
+      ++out.counts[slot.entry];
+      continue;
+    }
+    if (!taken) slot = {batch_, fp, out.size()};
+    out.keys.insert(out.keys.end(), key, key + dim_);
+    out.counts.push_back(1);
+    out.overflow.push_back(taken ? 1 : 0);
+  }
+}
+
+void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out) {
+  model_.transitions(from, a, transitions_);
+  const std::size_t n = transitions_.size();
+  cumulative_.resize(n);
+  double acc = 0;
+  for (std::size_t j = 0; j < n; ++j) cumulative_[j] = acc += transitions_.prob[j];
+  hits_.assign(n, 0);
+  // Inverse CDF; a uniform above the last running sum (rounding) goes to the last outcome with
+  // positive probability.
+  std::size_t last = n;
+  while (last > 0 && !(transitions_.prob[last - 1] > 0)) --last;
+  if (last == 0) {
+    throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
+  }
+  // The outcome of a uniform is the number of running sums at or below it (at most last - 1),
+  // counted without a branch: an unpredictable branch per sample cost more than the draw, and
+  // so did a Walker alias table (its two dependent loads), measured on two_queue.
+  const double* cum = cumulative_.data();
+  const std::size_t bounds = last - 1;
+  if (bounds <= 16) {
+    for (std::size_t i = 0; i < width_; ++i) {
+      const double u = rng.uniform();
+      std::size_t j = 0;
+      for (std::size_t k = 0; k < bounds; ++k) j += static_cast<std::size_t>(u >= cum[k]);
+      ++hits_[j];
+    }
+  } else {
+    for (std::size_t i = 0; i < width_; ++i) {
+      const double u = rng.uniform();
+      ++hits_[static_cast<std::size_t>(std::upper_bound(cum, cum + bounds, u) - cum)];
+    }
+  }
+  out.reward = transitions_.reward;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (!hits_[j]) continue;
+    out.keys.resize(out.keys.size() + dim_);
+    snap_to_grid(State(transitions_.states.data() + j * dim_, dim_), eps_,
+                 out.keys.data() + out.keys.size() - dim_);
+    out.counts.push_back(hits_[j]);
+    out.overflow.push_back(0);
+  }
+}
+
+}  // namespace stablerl::detail
