@@ -118,6 +118,8 @@ BENCHMARK(BM_GridOracle)
     ->Args({200, 40, 1})
     ->Unit(benchmark::kMillisecond);
 
+// Fourth argument: the root, 1 for (5, 3, 5, 3) (the `stablerl bench` point), 0 for the empty
+// network (the first measurement).
 void BM_GridOracleLuKumar(benchmark::State& state) {
   auto model = builtin_models().create("lu_kumar");
   GridOracleConfig cfg;
@@ -125,17 +127,23 @@ void BM_GridOracleLuKumar(benchmark::State& state) {
   cfg.depth = state.range(1);
   cfg.counts = state.range(2) != 0;
   GridOracle oracle(*model, cfg);
-  run_oracle(state, oracle, {5, 3, 5, 3});
+  run_oracle(state, oracle,
+             state.range(3) ? std::vector<double>{5, 3, 5, 3} : std::vector<double>{0, 0, 0, 0});
 }
 BENCHMARK(BM_GridOracleLuKumar)
-    ->Args({20, 10, 0})
-    ->Args({20, 10, 1})
-    ->Args({20, 20, 0})
-    ->Args({20, 20, 1})
+    ->Args({20, 10, 0, 1})
+    ->Args({20, 10, 1, 1})
+    ->Args({20, 20, 0, 1})
+    ->Args({20, 20, 1, 1})
+    ->Args({20, 10, 0, 0})
+    ->Args({20, 10, 1, 0})
+    ->Args({20, 20, 0, 0})
+    ->Args({20, 20, 1, 0})
     ->Unit(benchmark::kMillisecond);
 
 // The parallel grid oracle (outcome counts) at (C, H) in an arena of range(2) threads, on
-// two_queue from (5, 3) or (range(3) = 1) lu_kumar from (5, 3, 5, 3); wall time.
+// two_queue from (5, 3) (range(3) = 0) or lu_kumar from (5, 3, 5, 3) (1) or empty (2); wall
+// time.
 void BM_GridOracleParallel(benchmark::State& state) {
   const bool lu_kumar = state.range(3) != 0;
   auto model = builtin_models().create(lu_kumar ? "lu_kumar" : "two_queue");
@@ -146,8 +154,9 @@ void BM_GridOracleParallel(benchmark::State& state) {
   cfg.parallel = true;
   GridOracle oracle(*model, cfg);
   tbb::task_arena arena(static_cast<int>(state.range(2)));
-  const std::vector<double> root =
-      lu_kumar ? std::vector<double>{5, 3, 5, 3} : std::vector<double>{5, 3};
+  const std::vector<double> root = !lu_kumar             ? std::vector<double>{5, 3}
+                                   : state.range(3) == 1 ? std::vector<double>{5, 3, 5, 3}
+                                                         : std::vector<double>{0, 0, 0, 0};
   arena.execute([&] { run_oracle(state, oracle, root); });
 }
 BENCHMARK(BM_GridOracleParallel)
@@ -157,6 +166,8 @@ BENCHMARK(BM_GridOracleParallel)
     ->Args({200, 40, 2, 0})
     ->Args({20, 10, 1, 1})
     ->Args({20, 10, 2, 1})
+    ->Args({20, 20, 1, 2})
+    ->Args({20, 20, 2, 2})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 

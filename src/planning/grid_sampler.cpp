@@ -120,8 +120,17 @@ void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out
   for (std::size_t j = 0; j < n; ++j) {
     if (!hits_[j]) continue;
     out.keys.resize(out.keys.size() + dim_);
-    snap_to_grid(State(transitions_.states.data() + j * dim_, dim_), eps_,
-                 out.keys.data() + out.keys.size() - dim_);
+    std::int64_t* key = out.keys.data() + out.keys.size() - dim_;
+    const double* x = transitions_.states.data() + j * dim_;
+    if (integer_grid_) {
+      // Integer states on the unit grid are their own keys, as on the sample path.
+      for (std::size_t i = 0; i < dim_; ++i) {
+        if (!(std::fabs(x[i]) < 0x1.0p62)) snap_to_grid(State(x + i, 1), 1.0, key + i);  // throws
+        key[i] = static_cast<std::int64_t>(x[i]);
+      }
+    } else {
+      snap_to_grid(State(x, dim_), eps_, key);
+    }
     out.counts.push_back(hits_[j]);
     out.overflow.push_back(0);
   }

@@ -19,16 +19,17 @@ ParamDef parallel_param() {
   return ParamDef("parallel", ParamType::kBool)
       .def(false)
       .doc(
-          "both cores inside one decision: the root's subtrees run as parallel tasks on keyed "
-          "streams (the same result for any thread count)");
+          "both cores inside one decision: the vanilla oracle's root subtrees, the grid oracle's "
+          "draws per level, run as parallel tasks on keyed streams (the same result for any "
+          "thread count, another use of the stream than without)");
 }
 
 ParamDef counts_param() {
   return ParamDef("counts", ParamType::kBool)
       .def(false)
       .doc(
-          "draw each (grid state, action)'s C samples as outcome counts over the model's explicit "
-          "transitions (same distribution, fewer operations per sample)");
+          "grid oracle: draw each (grid state, action)'s C samples as outcome counts over the "
+          "model's explicit transitions (same distribution, fewer operations per sample)");
 }
 
 // The leaf and crn parameters every oracle takes, after its own.
