@@ -144,7 +144,7 @@ else()
 endif()
 stablerl_warnings(stablerl)
 target_link_libraries(stablerl PRIVATE stablerl_eval stablerl_bench_kernels CLI11::CLI11 fmt::fmt
-                      tomlplusplus::tomlplusplus)
+                      tomlplusplus::tomlplusplus TBB::tbb)
 # The README and every script call build/stablerl, whatever the generator's layout.
 set_target_properties(stablerl PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 

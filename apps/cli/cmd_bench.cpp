@@ -2,6 +2,7 @@
 // interleaved rounds, on the thread's CPU clock; --json writes every figure.
 
 #include <fmt/format.h>
+#include <tbb/info.h>
 
 #include <iostream>
 #include <sstream>
@@ -132,13 +133,23 @@ int execute(const BenchArgs& a) {
       {model.get(), root, {"grid", 50, 30, gamma, true}},
       {model.get(), root, {"grid", 200, 40, gamma, true}},
       {lu_kumar.get(), lk_root, {"grid", 20, 10, gamma, true}}};
-  for (const auto& [m, r, p] : points)
-    j["parallel"].push_back(bench::parallel_report(*m, r, p, plan));
-  text << "\nboth cores inside one decision (option parallel; wall clock, medians over rounds of "
-          "per-round ratios):\n"
-       << fmt::format("{:<10} {:<13} {:<8} {:>4} {:>3} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
-                      "model", "root", "oracle", "C", "H", "seq ms", "1thr ms", "2thr ms", "x seq",
-                      "x 1thr", "cpu x");
+  // Pinned to one core (taskset) a two-thread arena has nothing to run on: say so, time none.
+  const int cores = tbb::info::default_concurrency();
+  if (cores < 2) {
+    j["parallel_skipped"] = fmt::format("{} core available; the parallel table needs 2", cores);
+    text << "\nboth cores inside one decision: skipped, "
+         << j["parallel_skipped"].get<std::string>() << " (run without taskset)\n";
+  } else {
+    for (const auto& [m, r, p] : points) {
+      j["parallel"].push_back(bench::parallel_report(*m, r, p, plan));
+    }
+    text << "\nboth cores inside one decision (option parallel; wall clock, medians over rounds "
+            "of per-round ratios):\n";
+  }
+  if (cores >= 2)
+    text << fmt::format("{:<10} {:<13} {:<8} {:>4} {:>3} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
+                        "model", "root", "oracle", "C", "H", "seq ms", "1thr ms", "2thr ms",
+                        "x seq", "x 1thr", "cpu x");
   for (const auto& row : j["parallel"]) {
     text << fmt::format(
         "{:<10} {:<13} {:<8} {:>4} {:>3} {:>9.4g} {:>9.4g} {:>9.4g} {:>8.2f} {:>8.2f} {:>7.2f}\n",
