@@ -150,7 +150,7 @@ int execute(const BenchArgs& a) {
     text << fmt::format("{:<10} {:<13} {:<8} {:>4} {:>3} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
                         "model", "root", "oracle", "C", "H", "seq ms", "1thr ms", "2thr ms",
                         "x seq", "x 1thr", "cpu x");
-  for (const auto& row : j["parallel"]) {
+  for (const auto& row : cores >= 2 ? j["parallel"] : nlohmann::json::array()) {
     text << fmt::format(
         "{:<10} {:<13} {:<8} {:>4} {:>3} {:>9.4g} {:>9.4g} {:>9.4g} {:>8.2f} {:>8.2f} {:>7.2f}\n",
         row["model"].get<std::string>(), format_root(row["root"]),

@@ -7,6 +7,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <utility>
 
@@ -105,6 +106,7 @@ struct GridOracle::Worker {
   // Per node: a child of the level being expanded, found by this thread (each thread its own
   // array: shared flags made every store a cache-line transfer between the cores).
   std::vector<std::uint8_t> flags = {};
+  std::vector<std::uint32_t> flagged = {};  // the ids whose flag this thread set
 };
 
 GridOracle::~GridOracle() = default;
@@ -159,6 +161,7 @@ void GridOracle::reset_tables() {
 
 void GridOracle::prepare_dense(State root) {
   dense_ = false;
+  dense_bytes_ = 8 * static_cast<double>(cell_stamp_.size());  // held whether used or not
   if (!integer_grid_ || config_.reuse_across_steps || !step_bounds_) return;
   const StepBounds& b = *step_bounds_;
   const double h = static_cast<double>(depth_);
@@ -178,7 +181,7 @@ void GridOracle::prepare_dense(State root) {
     box_lo_[i] = static_cast<std::int64_t>(lo);
     box_hi_[i] = static_cast<std::int64_t>(hi);
   }
-  if (!(8 * cells <= memory_limit_ / 2)) return;  // leave the limit to the stored states
+  if (!(8 * cells <= memory_limit_ / 2)) return;  // leave most of the limit to the states
   std::size_t stride = 1;
   for (std::size_t i = dim_; i-- > 0;) {
     box_stride_[i] = stride;
@@ -193,11 +196,13 @@ void GridOracle::prepare_dense(State root) {
     cell_gen_ = 1;
   }
   dense_ = true;
+  dense_bytes_ = 8 * static_cast<double>(cell_stamp_.size());
 }
 
 std::uint32_t GridOracle::add_node(const std::int64_t* key) {
   const std::size_t id = stored_states();
-  if (id >= config_.max_nodes || static_cast<double>(id + 1) * bytes_per_state_ > memory_limit_) {
+  if (id >= config_.max_nodes ||
+      static_cast<double>(id + 1) * bytes_per_state_ + dense_bytes_ > memory_limit_) {
     throw Error("memory", format_bytes(memory_limit_),
                 fmt::format("room for more than {} stored grid states (~{} each) in one grid "
                             "oracle call; lower C or H, raise eps, drop reuse_across_steps, or "
@@ -326,6 +331,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   // children with ids are flagged for the next level here, the new ones below.
   const std::size_t base = edges_.size();
   edges_.resize(base + pairs * width_);
+  std::atomic<std::uint64_t> drawn{0};
   tbb::this_task_arena::isolate([&] {
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, nodes.size(), 16),
@@ -338,6 +344,10 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
             for (std::size_t a = 0; a < actions_; ++a) {
               const std::size_t slot = node * actions_ + a;
               if (!expanded_[slot]) {
+                // The budget per draw, as on the sequential path (a model breaking the cost
+                // bound stops within one draw of the limit, not one level).
+                check_samples(result_.samples + drawn.fetch_add(width_, std::memory_order_relaxed) +
+                              width_);
                 Rng stream(call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
                 w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
                 const std::size_t run = base + p++ * width_;
@@ -357,7 +367,11 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
               }
               if (!collect) continue;
               for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
-                if (edges_[e].child != kNoNode) w.flags[edges_[e].child] = 1;
+                const std::uint32_t child = edges_[e].child;
+                if (child != kNoNode && !w.flags[child]) {
+                  w.flags[child] = 1;
+                  w.flagged.push_back(child);
+                }
               }
             }
           }
@@ -366,6 +380,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   result_.samples += static_cast<std::uint64_t>(pairs) * width_;
   check_samples(result_.samples);
   misses_.clear();
+  next_ids_.clear();
   for (std::size_t i = 0; i < workers_.size(); ++i) {
     for (std::size_t m = 0; m < workers_[i]->miss_edges.size(); ++m) misses_.emplace_back(i, m);
   }
@@ -376,25 +391,21 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
     const Worker& w = *workers_[i];
     const std::uint32_t child = find_or_add(w.miss_keys.data() + m * dim_);
     edges_[w.miss_edges[m]].child = child;
-    if (collect) {
-      workers_[0]->flags.resize(stored_states(), 0);
-      workers_[0]->flags[child] = 1;
-    }
+    if (collect) next_ids_.push_back(child);
   }
   if (!collect) return;
-  // The next level: the nodes any thread flagged, in id order, the same list for any thread
-  // count.
+  // The next level: the ids any thread flagged and the new children, in id order, the same
+  // list for any thread count; the flags are cleared through the same lists.
+  for (auto& w : workers_) {
+    next_ids_.insert(next_ids_.end(), w->flagged.begin(), w->flagged.end());
+    for (std::uint32_t id : w->flagged) w->flags[id] = 0;
+    w->flagged.clear();
+  }
+  std::sort(next_ids_.begin(), next_ids_.end());
+  next_ids_.erase(std::unique(next_ids_.begin(), next_ids_.end()), next_ids_.end());
   std::vector<std::uint32_t>& next = levels_[h + 1];
-  for (std::size_t id = 0; id < stored_states(); ++id) {
-    bool flagged = false;
-    for (auto& w : workers_) {
-      if (id < w->flags.size() && w->flags[id]) {
-        flagged = true;
-        w->flags[id] = 0;
-      }
-    }
-    if (!flagged) continue;
-    next.push_back(static_cast<std::uint32_t>(id));
+  for (std::uint32_t id : next_ids_) {
+    next.push_back(id);
     if (seen_call_[id] != stamp_) {
       seen_call_[id] = stamp_;
       ++result_.distinct_states;
@@ -457,6 +468,24 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
     throw Error("state", std::to_string(s.size()) + " coordinates",
                 std::to_string(dim_) + " coordinates");
   }
+  try {
+    return estimate_tables(s, rng);
+  } catch (...) {
+    // A parallel level that threw has (x, a) pairs marked expanded whose new children were
+    // never linked, and flags set for a level never listed: start the next call from empty
+    // tables (the sequential path leaves none of that behind, but empty tables are right for
+    // it too).
+    reset_tables();
+    for (auto& w : workers_) {
+      for (std::uint32_t id : w->flagged) w->flags[id] = 0;
+      w->flagged.clear();
+    }
+    rng_ = nullptr;
+    throw;
+  }
+}
+
+const OracleEstimate& GridOracle::estimate_tables(State s, Rng& rng) {
   if (!config_.reuse_across_steps || stored_states() > config_.max_nodes / 2) reset_tables();
   prepare_dense(s);
   rng_ = &rng;

@@ -207,6 +207,10 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
     EXPECT_EQ(row["C"], points[i].second.first);
     expect_floors(row);
   }
+  if (j.contains("parallel_skipped")) {  // one core (taskset): the table is left out
+    EXPECT_FALSE(j.contains("parallel"));
+    return;
+  }
   ASSERT_EQ(j["parallel"].size(), 4u);
   EXPECT_EQ(j["parallel"][0]["oracle"], "vanilla");
   for (const auto& row : j["parallel"]) {

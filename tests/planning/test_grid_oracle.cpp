@@ -363,11 +363,17 @@ TEST(GridOracle, TheDenseIndexGivesTheHashIndexResultsBitForBit) {
         for (double& x : s) x += static_cast<double>(t % 3);
         Rng r1(3, 0, t, Task::kPlanning), r2 = r1, r3 = r1;
         const OracleEstimate a = dense.estimate(s, r1);
+        ASSERT_TRUE(dense.used_dense_index()) << name;
         const OracleEstimate& b = hash.estimate(s, r2);
+        ASSERT_FALSE(hash.used_dense_index()) << name;
         EXPECT_EQ(a.q, b.q) << name << " t=" << t;
         EXPECT_EQ(a.samples, b.samples);
         EXPECT_EQ(a.distinct_states, b.distinct_states);
-        EXPECT_EQ(partly.estimate(s, r3).q, b.q) << name << " t=" << t;
+        const OracleEstimate c = partly.estimate(s, r3);
+        ASSERT_TRUE(partly.used_dense_index()) << name;
+        EXPECT_EQ(c.q, b.q) << name << " t=" << t;
+        EXPECT_EQ(c.samples, b.samples);
+        EXPECT_EQ(c.distinct_states, b.distinct_states);
       }
     }
   }

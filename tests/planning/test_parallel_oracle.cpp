@@ -6,10 +6,12 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
+#include <cmath>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/leaf_value.hpp"
@@ -119,6 +121,56 @@ TEST(ParallelOracle, GridIsIdenticalForAnyThreadCount) {
     expect_same(one, estimates(b, 2, states), what);
     expect_same(one, estimates(c, 4, states), what + " (4 threads)");
   }
+}
+
+// One oracle across arenas of 1, then 4, then 2 threads (its per-thread scratch grows between
+// calls) gives each call what a fresh oracle gives.
+TEST(ParallelOracle, OneOracleAcrossArenasOfEverySize) {
+  auto m = builtin_models().create("lu_kumar");
+  const std::vector<std::vector<double>> states = {{2, 1, 3, 0}, {4, 4, 1, 2}};
+  GridOracleConfig g;
+  g.width = 6;
+  g.depth = 6;
+  g.counts = true;
+  g.parallel = true;
+  SparseSamplingConfig v{3, 4, 0.9, false};
+  v.parallel = true;
+  GridOracle grid(*m, g), grid_fresh(*m, g);
+  SparseSamplingOracle vanilla(*m, v), vanilla_fresh(*m, v);
+  const auto grid_ref = estimates(grid_fresh, 2, states);
+  const auto vanilla_ref = estimates(vanilla_fresh, 2, states);
+  for (int threads : {1, 4, 2}) {
+    expect_same(estimates(grid, threads, states), grid_ref, "grid " + std::to_string(threads));
+    expect_same(estimates(vanilla, threads, states), vanilla_ref,
+                "vanilla " + std::to_string(threads));
+  }
+}
+
+// A call that throws in the middle of a parallel level (here the memory guard, on a oracle
+// that keeps its tables between calls) leaves nothing behind: the next call equals a fresh
+// oracle's first.
+TEST(ParallelOracle, AGridCallThatThrowsLeavesNoHalfExpandedLevel) {
+  auto m = builtin_models().create("lu_kumar");
+  GridOracleConfig g;
+  g.width = 8;
+  g.depth = 8;
+  g.parallel = true;
+  g.reuse_across_steps = true;
+  GridOracle oracle(*m, g), fresh(*m, g);
+  const std::vector<double> s{3, 2, 3, 1};
+  oracle.set_memory_limit(2e6);
+  tbb::task_arena arena(2);
+  arena.execute([&] {
+    Rng rng(5);
+    EXPECT_THROW(oracle.estimate(s, rng), Error);
+    oracle.set_memory_limit(INFINITY);
+    Rng again(6), ref(6);
+    const OracleEstimate a = oracle.estimate(s, again);
+    const OracleEstimate& b = fresh.estimate(s, ref);
+    EXPECT_EQ(a.q, b.q);
+    EXPECT_EQ(a.samples, b.samples);
+    EXPECT_EQ(a.distinct_states, b.distinct_states);
+  });
 }
 
 }  // namespace

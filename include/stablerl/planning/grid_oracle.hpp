@@ -108,6 +108,8 @@ class GridOracle final : public Oracle {
   void set_memory_limit(double bytes) override { memory_limit_ = bytes; }
   /// The most cells of the dense index (8 bytes each) an oracle uses; larger boxes use the hash.
   static constexpr std::size_t kDenseCells = std::size_t{1} << 21;
+  /// Whether the last call looked node ids up in the dense index (for tests).
+  bool used_dense_index() const { return dense_; }
   /// Grid states stored right now (across calls when reuse_across_steps).
   std::size_t stored_states() const { return points_.size() / dim_; }
 
@@ -141,6 +143,7 @@ class GridOracle final : public Oracle {
   struct Index;  // the hash set from grid keys to node ids (abseil), kept out of this header
 
   void reset_tables();
+  const OracleEstimate& estimate_tables(State s, Rng& rng);  // estimate() less its cleanup
   // Sets up the dense index for this call's root (see dense_).
   void prepare_dense(State root);
   std::size_t hash_key(const std::int64_t* key) const;
@@ -189,6 +192,7 @@ class GridOracle final : public Oracle {
   std::vector<std::size_t> box_stride_;
   std::vector<std::uint32_t> cell_stamp_, cell_id_;
   std::uint32_t cell_gen_ = 0;
+  double dense_bytes_ = 0;  // the arrays' bytes, counted against the memory limit
 
   // Per call.
   std::uint64_t stamp_ = 0;
@@ -211,6 +215,7 @@ class GridOracle final : public Oracle {
   std::vector<std::unique_ptr<Worker>> workers_;
   std::vector<std::size_t> node_pairs_;
   std::vector<std::pair<std::size_t, std::size_t>> misses_;  // (edge, worker) in edge order
+  std::vector<std::uint32_t> next_ids_;                      // the next level, before sorting
 };
 
 }  // namespace stablerl
