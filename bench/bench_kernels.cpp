@@ -14,10 +14,18 @@
 
 namespace stablerl::bench {
 
-double thread_seconds() {
+namespace {
+
+double clock_seconds(clockid_t id) {
   timespec ts{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  clock_gettime(id, &ts);
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+}  // namespace
+
+double thread_seconds() {
+  return clock_seconds(CLOCK_THREAD_CPUTIME_ID);
 }
 
 std::int64_t peak_rss_kib() {
@@ -481,12 +489,6 @@ nlohmann::json vanilla_largest_within(const Model& model, State s, std::int64_t 
 
 namespace stablerl::bench {
 namespace {
-
-double clock_seconds(clockid_t id) {
-  timespec ts{};
-  clock_gettime(id, &ts);
-  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
 
 struct WallCpu {
   double wall = 0, cpu = 0;

@@ -144,23 +144,23 @@ int execute(const BenchArgs& a) {
       j["parallel"].push_back(bench::parallel_report(*m, r, p, plan));
     }
     text << "\nboth cores inside one decision (option parallel; wall clock, medians over rounds "
-            "of per-round ratios):\n";
-  }
-  if (cores >= 2)
-    text << fmt::format("{:<10} {:<13} {:<8} {:>4} {:>3} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
+            "of per-round ratios):\n"
+         << fmt::format("{:<10} {:<13} {:<8} {:>4} {:>3} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
                         "model", "root", "oracle", "C", "H", "seq ms", "1thr ms", "2thr ms",
                         "x seq", "x 1thr", "cpu x");
-  for (const auto& row : cores >= 2 ? j["parallel"] : nlohmann::json::array()) {
-    text << fmt::format(
-        "{:<10} {:<13} {:<8} {:>4} {:>3} {:>9.4g} {:>9.4g} {:>9.4g} {:>8.2f} {:>8.2f} {:>7.2f}\n",
-        row["model"].get<std::string>(), format_root(row["root"]),
-        row["oracle"].get<std::string>() + (row["counts"].get<bool>() ? "+cnt" : ""),
-        row["C"].get<int>(), row["H"].get<int>(), row["sequential_ms_median"].get<double>(),
-        row["parallel_1_thread_ms_median"].get<double>(),
-        row["parallel_2_threads_ms_median"].get<double>(),
-        row["speedup_over_sequential"]["median"].get<double>(),
-        row["scaling_1_to_2_threads"]["median"].get<double>(),
-        row["cpu_time_ratio_2_to_1_threads"]["median"].get<double>());
+    for (const auto& row : j["parallel"]) {
+      text << fmt::format(
+          "{:<10} {:<13} {:<8} {:>4} {:>3} {:>9.4g} {:>9.4g} {:>9.4g} {:>8.2f} {:>8.2f} "
+          "{:>7.2f}\n",
+          row["model"].get<std::string>(), format_root(row["root"]),
+          row["oracle"].get<std::string>() + (row["counts"].get<bool>() ? "+cnt" : ""),
+          row["C"].get<int>(), row["H"].get<int>(), row["sequential_ms_median"].get<double>(),
+          row["parallel_1_thread_ms_median"].get<double>(),
+          row["parallel_2_threads_ms_median"].get<double>(),
+          row["speedup_over_sequential"]["median"].get<double>(),
+          row["scaling_1_to_2_threads"]["median"].get<double>(),
+          row["cpu_time_ratio_2_to_1_threads"]["median"].get<double>());
+    }
   }
 
   j["vanilla_within_one_second"] = bench::vanilla_largest_within(*model, root, 50, gamma, 1.0);

@@ -286,51 +286,46 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
   out.reward = reward(s, a);
   const std::size_t servers = spec_.num_servers();
   out.lost.assign(k_, 0.0);
+  // No allocation once the buffers have grown: the grid oracle calls this once per (grid
+  // state, action) when it draws outcome counts.
+  thread_local Outcome o;
+  thread_local std::vector<double> x, lost;
+  x.resize(k_);
+  lost.resize(k_);
+  // One entry: the next state of outcome o, with probability p.
+  auto emit = [&](double p) {
+    std::fill(lost.begin(), lost.end(), 0.0);
+    apply(s, a, o, x.data(), lost.data());
+    for (std::size_t k = 0; k < k_; ++k) out.lost[k] += p * lost[k];
+    out.prob.push_back(p);
+    out.states.insert(out.states.end(), x.begin(), x.end());
+  };
   if (spec_.time == TimeModel::kUniformized) {
-    // No allocation once the caller's buffers have grown: the grid oracle calls this once per
-    // (grid state, action) when it draws outcome counts.
-    thread_local Outcome u;
-    u.target.resize(1);
-    double x[64], lost[64];
-    std::vector<double> x_heap, lost_heap;
-    double* xs = x;
-    double* ls = lost;
-    if (k_ > 64) {
-      x_heap.resize(k_);
-      lost_heap.resize(k_);
-      xs = x_heap.data();
-      ls = lost_heap.data();
-    }
+    o.target.resize(1);
     for (const UniformEvent& e : events_) {
       if (e.prob <= 0) continue;
-      u.event = e.event;
-      u.target[0] = e.target;
-      std::fill(ls, ls + k_, 0.0);
-      apply(s, a, u, xs, ls);
-      for (std::size_t k = 0; k < k_; ++k) out.lost[k] += e.prob * ls[k];
-      out.prob.push_back(e.prob);
-      out.states.insert(out.states.end(), xs, xs + k_);
+      o.event = e.event;
+      o.target[0] = e.target;
+      emit(e.prob);
     }
     return true;
   }
   // Slotted: every server's success and route, then every class's arrival, enumerated as an
   // odometer over per-digit options (server 1 the slowest digit), each entry's probability the
-  // running product in digit order. No allocation once the buffers have grown.
+  // running product in digit order.
   struct Option {
     double factor, route;  // probability factor, then the route's (or 1: none)
     bool has_route;
     char flag;  // success of the server, or the arrival
     int target;
   };
-  thread_local Outcome o;
   thread_local std::vector<Option> options;
   thread_local std::vector<std::size_t> first, count, pick;
-  thread_local std::vector<double> prefix, x, lost;
+  thread_local std::vector<double> prefix;
+  o.event = -1;
   o.success.assign(servers, 0);
   o.target.assign(std::max<std::size_t>(servers, 1), -1);
   o.arrival.assign(k_, 0);
-  x.resize(k_);
-  lost.resize(k_);
   options.clear();
   first.clear();
   count.clear();
@@ -378,14 +373,7 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
         o.arrival[static_cast<std::size_t>(op.target)] = op.flag;
       }
     }
-    const double p = prefix[digits];
-    if (p > 0) {
-      std::fill(lost.begin(), lost.end(), 0.0);
-      apply(s, a, o, x.data(), lost.data());
-      for (std::size_t k = 0; k < k_; ++k) out.lost[k] += p * lost[k];
-      out.prob.push_back(p);
-      out.states.insert(out.states.end(), x.begin(), x.end());
-    }
+    if (prefix[digits] > 0) emit(prefix[digits]);
     std::size_t d = digits;
     while (d > 0 && pick[d - 1] + 1 == count[d - 1]) pick[--d] = 0;
     if (d == 0) break;

@@ -245,14 +245,11 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
   out.reward = reward(s, a);
   const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
   const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
-  // A stack buffer: the grid oracle calls this once per (grid state, action) to draw counts.
-  double qb[64];
-  std::vector<double> q_heap;
-  double* q = qb;
-  if (k_ > 64) {
-    q_heap.resize(k_);
-    q = q_heap.data();
-  }
+  // No allocation once grown: the grid oracle calls this once per (grid state, action) to
+  // draw counts.
+  thread_local std::vector<double> q_buffer;
+  q_buffer.resize(k_);
+  double* q = q_buffer.data();
   out.lost.assign(k_, 0.0);
   for (int completes = 0; completes <= 1; ++completes) {
     const double p_service = completes ? p_.mu[a] : 1.0 - p_.mu[a];

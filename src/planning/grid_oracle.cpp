@@ -11,6 +11,7 @@
 #include <cmath>
 #include <utility>
 
+#include "arena_slot.hpp"
 #include "grid_sampler.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/memory.hpp"
@@ -18,15 +19,6 @@
 
 namespace stablerl {
 namespace {
-
-// A plain loop: std::equal on int64 ranges becomes a memcmp call, which dominated the profile
-// for the short keys (d = 2..4) this compares.
-inline bool keys_equal(const std::int64_t* a, const std::int64_t* b, std::size_t d) {
-  for (std::size_t i = 0; i < d; ++i) {
-    if (a[i] != b[i]) return false;
-  }
-  return true;
-}
 
 // Bytes one stored grid state costs at most: key and point (16 d), per action its edge range,
 // reward and flag (25) and up to C children of 8 bytes, visit stamps and values (40), the hash
@@ -88,7 +80,7 @@ struct GridOracle::Index {
     bool operator()(std::uint32_t a, std::uint32_t b) const { return a == b; }
     bool operator()(std::uint32_t a, KeyView b) const {
       const std::int64_t* ka = self->keys_.data() + static_cast<std::size_t>(a) * self->dim_;
-      return keys_equal(ka, b.key, self->dim_);
+      return detail::keys_equal(ka, b.key, self->dim_);
     }
     bool operator()(KeyView a, std::uint32_t b) const { return (*this)(b, a); }
   };
@@ -221,41 +213,31 @@ std::uint32_t GridOracle::add_node(const std::int64_t* key) {
   return static_cast<std::uint32_t>(id);
 }
 
-std::uint32_t GridOracle::find(const std::int64_t* key) const {
-  if (dense_) {
-    std::size_t cell = 0;
-    bool inside = true;
-    for (std::size_t i = 0; i < dim_; ++i) {
-      if (key[i] < box_lo_[i] || key[i] > box_hi_[i]) {
-        inside = false;
-        break;
-      }
-      cell += static_cast<std::size_t>(key[i] - box_lo_[i]) * box_stride_[i];
-    }
-    if (inside) return cell_stamp_[cell] == cell_gen_ ? cell_id_[cell] : kNoNode;
+std::size_t GridOracle::dense_cell(const std::int64_t* key) const {
+  if (!dense_) return kNoCell;
+  std::size_t cell = 0;
+  for (std::size_t i = 0; i < dim_; ++i) {
+    if (key[i] < box_lo_[i] || key[i] > box_hi_[i]) return kNoCell;
+    cell += static_cast<std::size_t>(key[i] - box_lo_[i]) * box_stride_[i];
   }
+  return cell;
+}
+
+std::uint32_t GridOracle::find(const std::int64_t* key) const {
+  const std::size_t cell = dense_cell(key);
+  if (cell != kNoCell) return cell_stamp_[cell] == cell_gen_ ? cell_id_[cell] : kNoNode;
   auto it = index_->set.find(KeyView{key});
   return it != index_->set.end() ? *it : kNoNode;
 }
 
 std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
-  if (dense_) {
-    std::size_t cell = 0;
-    bool inside = true;
-    for (std::size_t i = 0; i < dim_; ++i) {
-      if (key[i] < box_lo_[i] || key[i] > box_hi_[i]) {
-        inside = false;
-        break;
-      }
-      cell += static_cast<std::size_t>(key[i] - box_lo_[i]) * box_stride_[i];
-    }
-    if (inside) {
-      if (cell_stamp_[cell] == cell_gen_) return cell_id_[cell];
-      const std::uint32_t id = add_node(key);
-      cell_stamp_[cell] = cell_gen_;
-      cell_id_[cell] = id;
-      return id;
-    }
+  const std::size_t cell = dense_cell(key);
+  if (cell != kNoCell) {
+    if (cell_stamp_[cell] == cell_gen_) return cell_id_[cell];
+    const std::uint32_t id = add_node(key);
+    cell_stamp_[cell] = cell_gen_;
+    cell_id_[cell] = id;
+    return id;
   }
   auto it = index_->set.find(KeyView{key});
   if (it != index_->set.end()) return *it;
@@ -403,19 +385,11 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   }
   std::sort(next_ids_.begin(), next_ids_.end());
   next_ids_.erase(std::unique(next_ids_.begin(), next_ids_.end()), next_ids_.end());
-  std::vector<std::uint32_t>& next = levels_[h + 1];
-  for (std::uint32_t id : next_ids_) {
-    next.push_back(id);
-    if (seen_call_[id] != stamp_) {
-      seen_call_[id] = stamp_;
-      ++result_.distinct_states;
-    }
-  }
+  for (std::uint32_t id : next_ids_) visit(id, h + 1);
 }
 
 void GridOracle::ensure_workers() {
-  const auto slots = static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
-  while (workers_.size() < slots) {
+  while (workers_.size() < detail::arena_slots()) {
     workers_.push_back(std::make_unique<Worker>(
         Worker{detail::GridSampler(model_, width_, config_.eps, config_.counts),
                leaf_ ? leaf_->clone() : nullptr}));
@@ -423,8 +397,7 @@ void GridOracle::ensure_workers() {
 }
 
 GridOracle::Worker& GridOracle::worker() {
-  const int slot = tbb::this_task_arena::current_thread_index();
-  return *workers_[static_cast<std::size_t>(std::max(slot, 0)) % workers_.size()];
+  return *workers_[detail::arena_slot(workers_.size())];
 }
 
 void GridOracle::expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key) {

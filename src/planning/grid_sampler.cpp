@@ -7,19 +7,6 @@
 #include "stablerl/planning/grid_oracle.hpp"
 
 namespace stablerl::detail {
-namespace {
-
-// A plain loop: std::equal on int64 ranges becomes a memcmp call, which dominated the profile
-// for the short keys (d = 2..4) this compares.
-inline bool keys_equal(const std::int64_t* a, const std::int64_t* b, std::size_t d) {
-  for (std::size_t i = 0; i < d; ++i) {
-    if (a[i] != b[i]) return false;
-  }
-  return true;
-}
-
-}  // namespace
-
 GridSampler::GridSampler(const Model& model, std::size_t width, double eps, bool counts)
     : model_(model),
       dim_(model.dim()),

@@ -11,6 +11,15 @@
 
 namespace stablerl::detail {
 
+/// Whether two grid keys of d coordinates are equal. A plain loop: std::equal on int64 ranges
+/// becomes a memcmp call, which dominated the profile for the short keys (d = 2..4) compared.
+inline bool keys_equal(const std::int64_t* a, const std::int64_t* b, std::size_t d) {
+  for (std::size_t i = 0; i < d; ++i) {
+    if (a[i] != b[i]) return false;
+  }
+  return true;
+}
+
 /// What one (x, a) drew: entry e has the grid key keys[e d, (e + 1) d) and counts[e] of the C
 /// draws. On the sample path an entry whose key found its cache slot taken is a single draw
 /// marked overflow (its key may repeat another entry's); on the counts path entries may

@@ -5,8 +5,8 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
+#include "arena_slot.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/planning/planner_policy.hpp"
 
@@ -56,27 +56,26 @@ Decision RolloutPolicy::decide(State s, Rng& plan_rng, Rng& action_rng) {
   // Rollout (j, i) depends only on its stream, keyed by (key, i), so the rollouts run as
   // parallel tasks (both cores inside one decision) with the same result for any thread count;
   // each worker thread has its own copy of the base policy and buffers.
-  const std::size_t workers = static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
+  const std::size_t workers = detail::arena_slots();
   while (workers_.size() < workers) {
     workers_.push_back(std::make_unique<Worker>(
         Worker{RolloutLeaf(plan_model_, leaf_.base().clone(), config_.steps, 1, config_.gamma),
                std::vector<double>(model_.dim())}));
   }
   const std::size_t tasks = distinct_.size() * c;
-  tbb::parallel_for(
-      tbb::blocked_range<std::size_t>(0, tasks, 1),
-      [&](const tbb::blocked_range<std::size_t>& range) {
-        const int slot = tbb::this_task_arena::current_thread_index();
-        Worker& w = *workers_[static_cast<std::size_t>(std::max(slot, 0)) % workers_.size()];
-        for (std::size_t t = range.begin(); t < range.end(); ++t) {
-          const std::size_t j = t / c, i = t % c;
-          // Common random numbers: draw i of every action on the same stream.
-          Rng stream(key, config_.crn ? i + 1 : t + 1, 0, Task::kPlanning);
-          double reward = 0;
-          plan_model_.sample(s, distinct_[j], 1, stream, w.next, std::span<double>(&reward, 1));
-          values_[t] = reward + config_.gamma * w.leaf.value(w.next, stream);
-        }
-      });
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tasks, 1),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      Worker& w = *workers_[detail::arena_slot(workers_.size())];
+                      for (std::size_t t = range.begin(); t < range.end(); ++t) {
+                        const std::size_t j = t / c, i = t % c;
+                        // Common random numbers: draw i of every action on the same stream.
+                        Rng stream(key, config_.crn ? i + 1 : t + 1, 0, Task::kPlanning);
+                        double reward = 0;
+                        plan_model_.sample(s, distinct_[j], 1, stream, w.next,
+                                           std::span<double>(&reward, 1));
+                        values_[t] = reward + config_.gamma * w.leaf.value(w.next, stream);
+                      }
+                    });
   d.samples = static_cast<std::uint64_t>(distinct_.size() * c) *
               static_cast<std::uint64_t>(config_.steps + 1);
   auto mean = [&](std::size_t j) {

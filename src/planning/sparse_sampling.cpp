@@ -9,6 +9,7 @@
 #include <optional>
 #include <utility>
 
+#include "arena_slot.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/theory.hpp"
 
@@ -85,8 +86,7 @@ void SparseSamplingOracle::parallel_root(State s, Rng& rng) {
                   std::span<double>(root_rewards_).subspan(a * width_, width_));
     root.samples += width_;
   }
-  const std::size_t slots = static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
-  while (workers_.size() < slots) workers_.push_back(make_walker());
+  while (workers_.size() < detail::arena_slots()) workers_.push_back(make_walker());
   for (auto& w : workers_) w->samples = w->nodes = 0;
   const bool leaf_children = depth_ == 1;  // the root's children are leaves with V-hat
   // Task t = a C + i walks the subtree below child i of action a on the stream keyed by
@@ -94,24 +94,22 @@ void SparseSamplingOracle::parallel_root(State s, Rng& rng) {
   // uniforms, as in the sequential walk) and by (key, t) without. Isolated, so that a thread
   // waiting here runs only this call's tasks.
   tbb::this_task_arena::isolate([&] {
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, tasks, 1),
-        [&](const tbb::blocked_range<std::size_t>& range) {
-          const int slot = tbb::this_task_arena::current_thread_index();
-          Walker& w = *workers_[static_cast<std::size_t>(std::max(slot, 0)) % workers_.size()];
-          for (std::size_t t = range.begin(); t < range.end(); ++t) {
-            Rng stream(key, (crn ? t % width_ : t) + 1, 1, Task::kPlanning);
-            const State child(root_next_.data() + t * dim_, dim_);
-            if (leaf_children) {
-              child_values_[t] = w.leaf->value(child, stream);
-              w.samples += static_cast<std::uint64_t>(w.leaf->samples_per_value());
-            } else {
-              w.rng = &stream;
-              child_values_[t] = node_value(w, 1, child);
-              w.rng = nullptr;
-            }
-          }
-        });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, tasks, 1),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        Walker& w = *workers_[detail::arena_slot(workers_.size())];
+                        for (std::size_t t = range.begin(); t < range.end(); ++t) {
+                          Rng stream(key, (crn ? t % width_ : t) + 1, 1, Task::kPlanning);
+                          const State child(root_next_.data() + t * dim_, dim_);
+                          if (leaf_children) {
+                            child_values_[t] = w.leaf->value(child, stream);
+                            w.samples += static_cast<std::uint64_t>(w.leaf->samples_per_value());
+                          } else {
+                            w.rng = &stream;
+                            child_values_[t] = node_value(w, 1, child);
+                            w.rng = nullptr;
+                          }
+                        }
+                      });
   });
   for (const auto& w : workers_) {
     root.samples += w->samples;

@@ -150,7 +150,10 @@ class GridOracle final : public Oracle {
   std::uint32_t find_or_add(const std::int64_t* key);
   static constexpr std::uint32_t kNoNode = 0xffffffffu;
   std::uint32_t find(const std::int64_t* key) const;  // kNoNode when not stored; no writes
-  std::uint32_t add_node(const std::int64_t* key);    // appends a new node (the memory guard)
+  static constexpr std::size_t kNoCell = ~std::size_t{0};
+  // The key's cell of the dense index, kNoCell when it is off or the key lies outside its box.
+  std::size_t dense_cell(const std::int64_t* key) const;
+  std::uint32_t add_node(const std::int64_t* key);  // appends a new node (the memory guard)
   // Samples C next states of (from, a), snaps them and appends the distinct children with
   // their counts to edges_; returns the mean sampled reward.
   double sample_children(State from, std::size_t a, EdgeList& edges, Rng& rng);
@@ -210,8 +213,8 @@ class GridOracle final : public Oracle {
   double bytes_per_state_ = 0;
   double memory_limit_ = std::numeric_limits<double>::infinity();
 
-  // Parallel: per arena thread a sampler and a leaf; the (node, action) pairs of a level and
-  // the draws of one chunk of them.
+  // Parallel: per arena thread a sampler, a leaf and its part of a level (see Worker); each
+  // level node's first new (node, action) pair; the children not yet stored, in edge order.
   std::vector<std::unique_ptr<Worker>> workers_;
   std::vector<std::size_t> node_pairs_;
   std::vector<std::pair<std::size_t, std::size_t>> misses_;  // (edge, worker) in edge order
