@@ -26,5 +26,6 @@
 #include "stablerl/planning/policy.hpp"
 #include "stablerl/planning/policy_registry.hpp"
 #include "stablerl/planning/q_learning.hpp"
+#include "stablerl/planning/quadratic_policy.hpp"
 #include "stablerl/planning/value_iteration.hpp"
 #include "stablerl/planning/work_conserving.hpp"

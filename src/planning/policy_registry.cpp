@@ -367,6 +367,7 @@ void register_builtin_policies(PolicyRegistry& registry) {
   add_value_iteration(registry);
   detail::add_tabular_learners(registry);
   detail::add_rollout_policies(registry);
+  detail::add_quadratic_policies(registry);
 }
 
 PolicyRegistry& policy_registry() {

@@ -12,6 +12,8 @@ namespace stablerl::detail {
 void add_tabular_learners(PolicyRegistry& r);
 /// rollout and planner (the recommended configuration).
 void add_rollout_policies(PolicyRegistry& r);
+/// quadratic and policy-search.
+void add_quadratic_policies(PolicyRegistry& r);
 
 /// The planners' gamma_time and work_conserving parameters (their one definition).
 ParamDef gamma_time_param();

@@ -1,0 +1,111 @@
+#pragma once
+// Policies greedy with respect to a quadratic function of the state, and a search for the
+// quadratic that makes such a policy cheapest.
+//
+// A quadratic h(s) = sum_i a_i s_i + sum_{i <= j} B_ij s_i s_j names a policy: at s take the
+// action that minimises the expected h of the next state, sum_s' P(s' | s, a) h(s'), computed
+// exactly from Model::transitions. The family holds the classic rules of queueing networks as
+// points: h = sum_k q_k^2 / 2 is MaxWeight's (the drift of the quadratic Lyapunov function,
+// with the downstream queues entering as in back-pressure), h = sum_k c_k q_k^2 its cost-weighted
+// form, a linear h = sum_k w_k q_k with B = 0 the index rule argmax_k w_k mu_k (c-mu when
+// w = c), and a linear h with widely spread weights a static priority. Between them lie
+// switching curves, which is what optimal policies of small networks look like (the N-model's
+// server 2 helps class 1 only above a threshold).
+//
+// policy-search finds the coefficients by the cross-entropy method (Rubinstein and Kroese 2004;
+// Szita and Lorincz 2006 for policy search): each round draws a population of coefficient
+// vectors from a Gaussian, simulates each for T steps on one common stream (on a uniformized
+// network the event sequence is then the same for every candidate, so their average costs
+// differ only by what the policies did), and refits the Gaussian to the best fifth. It trains
+// before the run, like q-learning, and acts frozen; unlike a table it acts at every state.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "stablerl/planning/policy.hpp"
+#include "stablerl/planning/work_conserving.hpp"
+
+namespace stablerl {
+
+/// h(s) = linear . s + sum_{i <= j} quadratic[idx(i, j)] s_i s_j, the upper triangle of B
+/// row by row: (0,0), (0,1), ..., (0,d-1), (1,1), ..., (d-1,d-1).
+struct QuadraticValue {
+  std::vector<double> linear;
+  std::vector<double> quadratic;
+
+  /// d + d (d + 1) / 2: the number of coefficients of a quadratic on d coordinates.
+  static std::size_t num_coefficients(std::size_t d) { return d + d * (d + 1) / 2; }
+  std::size_t dim() const { return linear.size(); }
+  double operator()(State s) const;
+  /// linear followed by quadratic.
+  std::vector<double> coefficients() const;
+  /// The inverse of coefficients(); throws stablerl::Error unless the length is
+  /// num_coefficients(d).
+  static QuadraticValue from_coefficients(std::size_t d, const std::vector<double>& c);
+  /// sum_k w_k s_k^2: B diagonal, no linear part.
+  static QuadraticValue diagonal(const std::vector<double>& w);
+};
+
+/// Acts by argmin_a E[h(s') | s, a] over the model's explicit transitions (ties: the lowest
+/// action). `model` (and `view`, when given: the policy acts through it) must outlive it and
+/// must have transitions.
+class QuadraticPolicy final : public Policy {
+ public:
+  QuadraticPolicy(const Model& model, QuadraticValue h, std::string name, ParamMap params,
+                  std::shared_ptr<const WorkConservingModel> view = nullptr);
+  std::string name() const override { return name_; }
+  ParamMap params() const override { return params_; }
+  Decision decide(State s, Rng& plan_rng, Rng& action_rng) override;
+  std::unique_ptr<Policy> clone() const override;
+  /// The action at s (what decide returns), for callers without streams.
+  std::size_t act(State s);
+  const QuadraticValue& value() const { return h_; }
+
+ private:
+  const Model& model_;
+  std::shared_ptr<const WorkConservingModel> view_;
+  QuadraticValue h_;
+  std::string name_;
+  ParamMap params_;
+  Transitions scratch_;
+  std::vector<std::size_t> seen_;
+};
+
+/// How policy-search trains.
+struct PolicySearchConfig {
+  std::int64_t rounds = 8;
+  std::int64_t population = 20;
+  std::uint64_t train_steps = 200000;  ///< steps per candidate, after a warm-up of a tenth
+  std::uint64_t seed = 1;
+  /// The Gaussian's initial standard deviation, relative: spread x |start coefficient| for the
+  /// quadratic part, spread x (start's mean ||s||_1) x max |B_kk| for the linear part.
+  double spread = 0.3;
+};
+
+/// What policy-search found.
+struct PolicySearchResult {
+  QuadraticValue value;
+  double start_reward = 0;  ///< the start's average reward per step on the validation stream
+  double final_reward = 0;  ///< the result's, on the same stream
+  std::int64_t evaluations = 0;
+};
+
+/// Cross-entropy search over h from `start` on `model` (a view the policy then acts through);
+/// each candidate's average reward over config.train_steps (after a warm-up of a tenth) is its
+/// score, candidates whose ||s||_1 passes a divergence limit score -infinity. The result is
+/// whichever of the start, the last Gaussian's mean and the last round's best scores higher on
+/// a validation stream of 4 x train_steps, so it is never worse than the start there.
+/// Deterministic for any thread count; throws stablerl::Error naming the setting for a bad
+/// config.
+PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
+                                    const PolicySearchConfig& config);
+
+/// The average reward per step of the policy greedy in h on `model` from its initial state,
+/// steps after a warm-up of steps / 10, on the stream keyed by seed; -infinity once ||s||_1
+/// passes `limit`.
+double quadratic_average_reward(const Model& model, const QuadraticValue& h, std::uint64_t steps,
+                                std::uint64_t seed, double limit);
+
+}  // namespace stablerl

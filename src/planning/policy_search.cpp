@@ -1,0 +1,165 @@
+// The cross-entropy search of quadratic_policy.hpp.
+
+#include <fmt/format.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numbers>
+#include <numeric>
+
+#include "stablerl/core/error.hpp"
+#include "stablerl/planning/quadratic_policy.hpp"
+
+namespace stablerl {
+namespace {
+
+struct Score {
+  double reward = -INFINITY;
+  double mean_l1 = 0;  // time-average ||s||_1 over the scored steps
+};
+
+Score simulate(const Model& model, const QuadraticValue& h, std::uint64_t steps, Rng rng,
+               double limit) {
+  QuadraticPolicy policy(model, h, "quadratic", {});
+  const std::size_t d = model.dim();
+  std::vector<double> s = model.initial_state(), next(d);
+  double reward = 0;
+  const std::uint64_t warmup = steps / 10;
+  double sum = 0, l1 = 0;
+  for (std::uint64_t t = 0; t < warmup + steps; ++t) {
+    const std::size_t a = policy.act(s);
+    model.sample(s, a, 1, rng, next, std::span<double>(&reward, 1));
+    s.swap(next);
+    const double norm = l1_norm(s);
+    if (!(norm <= limit)) return {};
+    if (t >= warmup) {
+      sum += reward;
+      l1 += norm;
+    }
+  }
+  const double n = static_cast<double>(steps);
+  return {sum / n, l1 / n};
+}
+
+// Standard normal by Box-Muller from two uniforms of rng (1 - u keeps the log finite).
+double normal(Rng& rng) {
+  const double r = std::sqrt(-2.0 * std::log(1.0 - rng.uniform()));
+  return r * std::cos(2.0 * std::numbers::pi * rng.uniform());
+}
+
+// Streams: round r's candidates share Rng(seed, r + 1) (common random numbers); the
+// validation stream is Rng(seed, 0); candidate i of round r is drawn from Rng(seed, r + 1, i + 1).
+constexpr Task kSearch = Task::kTest;
+
+}  // namespace
+
+double quadratic_average_reward(const Model& model, const QuadraticValue& h, std::uint64_t steps,
+                                std::uint64_t seed, double limit) {
+  return simulate(model, h, steps, Rng(seed), limit).reward;
+}
+
+PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
+                                    const PolicySearchConfig& config) {
+  if (config.rounds < 1) {
+    throw Error("rounds", std::to_string(config.rounds), "at least 1");
+  }
+  if (config.population < 5) {
+    throw Error("population", std::to_string(config.population),
+                "at least 5 (the best fifth refits the Gaussian)");
+  }
+  if (config.train_steps < 10) {
+    throw Error("train_steps", std::to_string(config.train_steps), "at least 10");
+  }
+  if (!(config.spread > 0) || !std::isfinite(config.spread)) {
+    throw Error("spread", format_double(config.spread), "a finite number > 0");
+  }
+  const std::size_t d = model.dim();
+  const std::vector<double> start_c = start.coefficients();
+  if (start_c.size() != QuadraticValue::num_coefficients(d)) {
+    throw Error("start", std::to_string(start_c.size()) + " coefficients",
+                std::to_string(QuadraticValue::num_coefficients(d)));
+  }
+  const std::uint64_t validation_steps = 4 * config.train_steps;
+  PolicySearchResult result;
+  const Score base =
+      simulate(model, start, validation_steps, Rng(config.seed, 0, 0, kSearch), INFINITY);
+  result.start_reward = base.reward;
+  result.evaluations = 1;
+  // A candidate whose queues pass 20 times the start's mean level (and at least 1000 jobs) is
+  // not going to win; stopping it keeps an unstable candidate from costing a whole run.
+  const double limit = std::max(1000.0, 20.0 * base.mean_l1);
+
+  std::vector<double> mean = start_c, sd(start_c.size());
+  double diag = 0;
+  for (std::size_t i = 0, k = d; i < d; k += d - i, ++i) {
+    diag = std::max(diag, std::fabs(start_c[k]));
+  }
+  if (diag == 0) diag = 1;
+  for (std::size_t i = 0; i < d; ++i) {
+    sd[i] = config.spread * std::max(1.0, base.mean_l1) * diag;
+  }
+  for (std::size_t i = d; i < sd.size(); ++i) {
+    sd[i] = config.spread * std::max(std::fabs(start_c[i]), diag);
+  }
+
+  const auto pop = static_cast<std::size_t>(config.population);
+  const std::size_t elite = std::max<std::size_t>(2, pop / 5);
+  std::vector<std::vector<double>> members(pop, std::vector<double>(mean.size()));
+  std::vector<double> scores(pop);
+  std::vector<std::size_t> order(pop);
+  for (std::int64_t round = 0; round < config.rounds; ++round) {
+    const auto r = static_cast<std::uint64_t>(round) + 1;
+    for (std::size_t i = 0; i < pop; ++i) {
+      Rng draw(config.seed, r, i + 1, kSearch);
+      for (std::size_t k = 0; k < mean.size(); ++k) members[i][k] = mean[k] + sd[k] * normal(draw);
+    }
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pop, 1),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                          scores[i] =
+                              simulate(model, QuadraticValue::from_coefficients(d, members[i]),
+                                       config.train_steps, Rng(config.seed, r, 0, kSearch), limit)
+                                  .reward;
+                        }
+                      });
+    result.evaluations += config.population;
+    std::iota(order.begin(), order.end(), std::size_t{0});
+    // Stable, so equal scores keep the drawing order: the same result on any thread count.
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t a, std::size_t b) { return scores[a] > scores[b]; });
+    if (!std::isfinite(scores[order[elite - 1]])) continue;  // too few survivors to refit
+    for (std::size_t k = 0; k < mean.size(); ++k) {
+      double m = 0;
+      for (std::size_t e = 0; e < elite; ++e) m += members[order[e]][k];
+      m /= static_cast<double>(elite);
+      double v = 0;
+      for (std::size_t e = 0; e < elite; ++e) {
+        v += (members[order[e]][k] - m) * (members[order[e]][k] - m);
+      }
+      // Smoothing (0.7 new, 0.3 old) keeps one lucky round from collapsing the Gaussian.
+      mean[k] = 0.7 * m + 0.3 * mean[k];
+      sd[k] = 0.7 * std::sqrt(v / static_cast<double>(elite)) + 0.3 * sd[k];
+    }
+  }
+
+  result.value = start;
+  result.final_reward = base.reward;
+  const std::vector<double> best_member = members[order[0]];
+  const std::array<const std::vector<double>*, 2> finalists{&mean, &best_member};
+  for (const std::vector<double>* c : finalists) {
+    const QuadraticValue h = QuadraticValue::from_coefficients(d, *c);
+    const double v =
+        simulate(model, h, validation_steps, Rng(config.seed, 0, 0, kSearch), limit).reward;
+    ++result.evaluations;
+    if (v > result.final_reward) {
+      result.final_reward = v;
+      result.value = h;
+    }
+  }
+  return result;
+}
+
+}  // namespace stablerl

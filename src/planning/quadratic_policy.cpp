@@ -1,0 +1,112 @@
+#include "stablerl/planning/quadratic_policy.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "stablerl/core/error.hpp"
+
+namespace stablerl {
+
+double QuadraticValue::operator()(State s) const {
+  const std::size_t d = linear.size();
+  double v = 0;
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < d; ++i) {
+    v += linear[i] * s[i];
+    double row = 0;
+    for (std::size_t j = i; j < d; ++j) row += quadratic[k++] * s[j];
+    v += row * s[i];
+  }
+  return v;
+}
+
+std::vector<double> QuadraticValue::coefficients() const {
+  std::vector<double> c = linear;
+  c.insert(c.end(), quadratic.begin(), quadratic.end());
+  return c;
+}
+
+QuadraticValue QuadraticValue::from_coefficients(std::size_t d, const std::vector<double>& c) {
+  if (c.size() != num_coefficients(d)) {
+    throw Error("coefficients", std::to_string(c.size()) + " values",
+                fmt::format("{} for a {}-dimensional state: {} linear, then the {} of the upper "
+                            "triangle of B row by row",
+                            num_coefficients(d), d, d, d * (d + 1) / 2));
+  }
+  QuadraticValue h;
+  h.linear.assign(c.begin(), c.begin() + static_cast<std::ptrdiff_t>(d));
+  h.quadratic.assign(c.begin() + static_cast<std::ptrdiff_t>(d), c.end());
+  return h;
+}
+
+QuadraticValue QuadraticValue::diagonal(const std::vector<double>& w) {
+  const std::size_t d = w.size();
+  QuadraticValue h;
+  h.linear.assign(d, 0.0);
+  h.quadratic.assign(d * (d + 1) / 2, 0.0);
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < d; ++i) {
+    h.quadratic[k] = w[i];
+    k += d - i;
+  }
+  return h;
+}
+
+QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::string name,
+                                 ParamMap params, std::shared_ptr<const WorkConservingModel> view)
+    : model_(model),
+      view_(std::move(view)),
+      h_(std::move(h)),
+      name_(std::move(name)),
+      params_(std::move(params)) {
+  if (!model_.has_transitions()) {
+    throw Error("model", model_.name(),
+                "a model with explicit transitions (for the exact "
+                "expectation of h over the next state)");
+  }
+  if (h_.dim() != model_.dim() ||
+      h_.quadratic.size() != QuadraticValue::num_coefficients(h_.dim()) - h_.dim()) {
+    throw Error(
+        "coefficients", std::to_string(h_.coefficients().size()) + " values",
+        fmt::format("{} for {} (state dimension {})",
+                    QuadraticValue::num_coefficients(model_.dim()), model_.name(), model_.dim()));
+  }
+}
+
+std::size_t QuadraticPolicy::act(State s) {
+  const Model& m = view_ ? static_cast<const Model&>(*view_) : model_;
+  const std::size_t d = m.dim();
+  seen_.clear();
+  std::size_t best = 0;
+  double best_value = INFINITY;
+  for (std::size_t a = 0; a < m.num_actions(); ++a) {
+    // On the work-conserving view, actions carried out alike are one action: value it once.
+    const std::size_t carried = view_ ? view_->effective(s, a) : a;
+    if (std::find(seen_.begin(), seen_.end(), carried) != seen_.end()) continue;
+    seen_.push_back(carried);
+    m.transitions(s, a, scratch_);
+    double expected = 0;
+    for (std::size_t i = 0; i < scratch_.size(); ++i) {
+      expected += scratch_.prob[i] * h_(State(scratch_.states.data() + i * d, d));
+    }
+    if (expected < best_value) {
+      best_value = expected;
+      best = a;
+    }
+  }
+  return view_ ? view_->effective(s, best) : best;
+}
+
+Decision QuadraticPolicy::decide(State s, Rng&, Rng&) {
+  Decision d;
+  d.action = act(s);
+  return d;
+}
+
+std::unique_ptr<Policy> QuadraticPolicy::clone() const {
+  return std::make_unique<QuadraticPolicy>(model_, h_, name_, params_, view_);
+}
+
+}  // namespace stablerl

@@ -1,0 +1,185 @@
+// The quadratic policies: h's algebra, the rules they reduce to, work conservation, and the
+// cross-entropy search against the exact optimum of a truncated chain.
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include <cmath>
+
+#include "stablerl/core/error.hpp"
+#include "stablerl/models/queueing.hpp"
+#include "stablerl/models/registry.hpp"
+#include "stablerl/planning/policy_registry.hpp"
+#include "stablerl/planning/quadratic_policy.hpp"
+#include "stablerl/planning/value_iteration.hpp"
+#include "stablerl/planning/work_conserving.hpp"
+
+namespace stablerl {
+namespace {
+
+TEST(QuadraticValue, EvaluatesTheUpperTriangleRowByRow) {
+  // h = 1 x + 2 y + 3 z + 4 x^2 + 5 xy + 6 xz + 7 y^2 + 8 yz + 9 z^2
+  const QuadraticValue h = QuadraticValue::from_coefficients(3, {1, 2, 3, 4, 5, 6, 7, 8, 9});
+  const double x = 2, y = -1, z = 3;
+  const double s[] = {x, y, z};
+  EXPECT_DOUBLE_EQ(h(State(s, 3)), 1 * x + 2 * y + 3 * z + 4 * x * x + 5 * x * y + 6 * x * z +
+                                       7 * y * y + 8 * y * z + 9 * z * z);
+  EXPECT_EQ(h.coefficients(), (std::vector<double>{1, 2, 3, 4, 5, 6, 7, 8, 9}));
+  const QuadraticValue d = QuadraticValue::diagonal({2, 5});
+  EXPECT_EQ(d.coefficients(), (std::vector<double>{0, 0, 2, 0, 5}));
+  try {
+    (void)QuadraticValue::from_coefficients(3, {1, 2, 3});
+    FAIL() << "accepted 3 coefficients for a 3-dimensional state";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "coefficients");
+    EXPECT_NE(std::string(e.what()).find("9 for a 3-dimensional state"), std::string::npos)
+        << e.what();
+  }
+}
+
+// Two classes on one server, linear cost with c mu = (0.6, 1.5): the c-mu rule (class 2 first)
+// is optimal; the start sum_k c_k q_k^2 serves class 1 once c_1 mu_1 (2 q_1 - 1) passes
+// c_2 mu_2 (2 q_2 - 1), which costs more. Everything on the box {0..40}^2, where the average
+// cost of each policy is exact (relative value iteration).
+struct TwoClassCase {
+  std::unique_ptr<Model> model = builtin_models().create(
+      "two_queue",
+      {{"lambda", "0.3,0.2"}, {"mu", "0.6,0.5"}, {"cost", "1,3"}, {"reward", "linear"}});
+  std::unique_ptr<Model> box = truncate(*model, 40);
+  AverageConfig exact{40};
+  double cost_of(const QuadraticValue& h) const {
+    QuadraticPolicy p(*box, h, "quadratic", {});
+    return -evaluate_average(*box, exact, [&](State s) { return p.act(s); });
+  }
+};
+
+TEST(PolicySearch, ClosesMostOfTheGapToTheExactOptimum) {
+  TwoClassCase c;
+  const QuadraticValue start = QuadraticValue::diagonal({1, 3});
+  PolicySearchConfig config;
+  config.rounds = 6;
+  config.population = 20;
+  config.train_steps = 20000;
+  const PolicySearchResult r = search_quadratic(*c.box, start, config);
+  const double optimum = -solve_average(*c.box, c.exact).gain;
+  const double before = c.cost_of(start), after = c.cost_of(r.value);
+  // The case is not trivial: the start is 30% above the optimum here.
+  ASSERT_GT(before, optimum * 1.2) << before << " vs " << optimum;
+  // The search (on sampled runs, not on the exact costs) must close 95% of the gap; it finds
+  // the c-mu rule itself at this seed, so the exact cost equals the optimum.
+  EXPECT_LE(after, optimum + 0.05 * (before - optimum))
+      << "optimum " << optimum << ", start " << before << ", trained " << after;
+  // What the search reports of its own validation agrees: better than the start there.
+  EXPECT_GT(r.final_reward, r.start_reward);
+  EXPECT_EQ(r.evaluations, 1 + config.rounds * config.population + 2);
+}
+
+// With B = 0, h = w.q: serving class k lowers E[h(s')] by w_k mu_k where q_k > 0, so the policy
+// is the index rule argmax w_k mu_k over the nonempty classes: c-mu when w = c. Checked at every
+// state of a box against the cmu rule (distinct c_k mu_k, so no ties).
+TEST(QuadraticPolicy, ALinearHIsTheCMuRuleAtEveryState) {
+  const ParamMap params{{"lambda", "0.2,0.2,0.2"}, {"mu", "0.9,0.5,0.7"}, {"cost", "1,3,2"}};
+  auto m = builtin_models().create("single_server", params);
+  auto quadratic = policy_registry().create(*m, "quadratic(coefficients=1,3,2,0,0,0,0,0,0)");
+  auto cmu = policy_registry().create(*m, "cmu");
+  Rng rng(1);
+  std::size_t served = 0;
+  for (int a = 0; a <= 5; ++a)
+    for (int b = 0; b <= 5; ++b)
+      for (int c = 0; c <= 5; ++c) {
+        const double s[] = {double(a), double(b), double(c)};
+        const std::size_t mine = quadratic->decide(State(s, 3), rng, rng).action;
+        if (a + b + c == 0) continue;  // nothing to serve: any action is as good
+        EXPECT_EQ(mine, cmu->decide(State(s, 3), rng, rng).action) << a << "," << b << "," << c;
+        ++served;
+      }
+  EXPECT_EQ(served, 215u);
+}
+
+// Whatever h, on a network the policy acts through the work-conserving view: no server idles,
+// or serves an empty class, while a class it can serve holds jobs; checked at every state of a
+// box for coefficients of both signs (a negative linear part rewards idling without the view).
+TEST(QuadraticPolicy, NeverWastesAServerOnANetwork) {
+  for (const std::string name : {"n_model_harrison", "criss_cross_bh"}) {
+    auto m = builtin_models().create(name);
+    const QueueingModel& q = *m->queueing();
+    const std::size_t d = m->dim();
+    std::vector<double> c(QuadraticValue::num_coefficients(d));
+    for (std::size_t i = 0; i < c.size(); ++i) c[i] = i % 3 == 0 ? -5.0 : 0.5 * double(i);
+    std::string spec = "quadratic(coefficients=";
+    for (std::size_t i = 0; i < c.size(); ++i) spec += (i ? "," : "") + format_double(c[i]);
+    auto p = policy_registry().create(*m, spec + ")");
+    Rng rng(1);
+    std::vector<double> s(d, 0.0);
+    std::size_t checked = 0;
+    for (;;) {
+      const std::size_t a = p->decide(s, rng, rng).action;
+      EXPECT_EQ(wasted_servers(q, s, a), 0u) << name << " action " << m->action_name(a);
+      ++checked;
+      std::size_t k = 0;
+      while (k < d && s[k] == 4) s[k++] = 0;
+      if (k == d) break;
+      s[k] += 1;
+    }
+    EXPECT_EQ(checked, static_cast<std::size_t>(std::pow(5, d)));
+  }
+}
+
+// Candidates run as parallel tasks on streams keyed by (seed, round, candidate): the search
+// finds the same coefficients on 1 and on 2 threads, bit for bit.
+TEST(PolicySearch, IsTheSameOnAnyThreadCount) {
+  auto m = builtin_models().create("n_model_harrison");
+  WorkConservingModel view(*m);
+  PolicySearchConfig config;
+  config.rounds = 2;
+  config.population = 6;
+  config.train_steps = 3000;
+  PolicySearchResult r[2];
+  for (int t = 0; t < 2; ++t) {
+    tbb::task_arena arena(t + 1);
+    arena.execute([&] { r[t] = search_quadratic(view, QuadraticValue::diagonal({3, 1}), config); });
+  }
+  EXPECT_EQ(r[0].value.coefficients(), r[1].value.coefficients());
+  EXPECT_EQ(r[0].final_reward, r[1].final_reward);
+  EXPECT_EQ(r[0].start_reward, r[1].start_reward);
+  // Another seed is another search.
+  config.seed = 2;
+  EXPECT_NE(search_quadratic(view, QuadraticValue::diagonal({3, 1}), config).start_reward,
+            r[0].start_reward);
+}
+
+// Bad settings are refused naming the setting, before anything is simulated.
+TEST(PolicySearch, RefusesBadSettingsNamingThem) {
+  auto m = builtin_models().create("two_queue");
+  auto field_of = [&](const std::string& spec) {
+    try {
+      (void)policy_registry().create(*m, spec);
+    } catch (const Error& e) {
+      return e.field() + ": " + e.what();
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(field_of("quadratic(coefficients=1,2)").rfind("coefficients: ", 0), 0u)
+      << field_of("quadratic(coefficients=1,2)");
+  EXPECT_NE(field_of("quadratic(coefficients=1,2)").find("5 for two_queue"), std::string::npos);
+  EXPECT_EQ(field_of("policy-search(population=4)").find("accepted"), std::string::npos);
+  EXPECT_NE(field_of("policy-search(population=4)").find("population"), std::string::npos);
+  EXPECT_NE(field_of("policy-search(rounds=0)").find("rounds"), std::string::npos);
+  EXPECT_NE(field_of("policy-search(coefficients=1)").find("coefficients"), std::string::npos);
+  auto workload = builtin_models().create("workload");
+  try {
+    (void)policy_registry().create(*workload, "quadratic");
+    FAIL() << "a model without transitions was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("explicit transitions"), std::string::npos) << e.what();
+  }
+  PolicySearchConfig bad;
+  bad.train_steps = 5;
+  EXPECT_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad), Error);
+  bad = {};
+  bad.spread = 0;
+  EXPECT_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad), Error);
+}
+
+}  // namespace
+}  // namespace stablerl
