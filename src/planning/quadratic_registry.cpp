@@ -50,13 +50,15 @@ std::unique_ptr<Policy> make_quadratic(const Model& m, const Params& p, const Po
     }
     h = QuadraticValue::from_coefficients(m.dim(), c);
   }
+  auto view = work_conserving_view(m, p);
   ParamMap recorded = p.texts();
   recorded["coefficients"] = format_double_list(h.coefficients());
+  recorded["work_conserving"] = view ? "on" : "off";
   return std::make_unique<QuadraticPolicy>(m, std::move(h), "quadratic", std::move(recorded),
-                                           work_conserving_view(m, p));
+                                           std::move(view));
 }
 
-std::unique_ptr<Policy> make_search(const Model& m, const Params& p, const PolicyContext&) {
+std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, const Params& p) {
   PolicySearchConfig c;
   c.rounds = p.integer("rounds");
   c.population = p.integer("population");
@@ -78,12 +80,13 @@ std::unique_ptr<Policy> make_search(const Model& m, const Params& p, const Polic
   PolicySearchResult r = search_quadratic(train_on, start, c);
   ParamMap recorded = p.texts();
   recorded["coefficients"] = format_double_list(start.coefficients());
+  recorded["work_conserving"] = view ? "on" : "off";
   recorded["trained_coefficients"] = format_double_list(r.value.coefficients());
   recorded["train_start_reward"] = format_double(r.start_reward);
   recorded["train_final_reward"] = format_double(r.final_reward);
   recorded["train_evaluations"] = std::to_string(r.evaluations);
-  return std::make_unique<QuadraticPolicy>(m, std::move(r.value), "policy-search",
-                                           std::move(recorded), std::move(view));
+  return std::make_unique<QuadraticPolicy>(m, std::move(r.value), name, std::move(recorded),
+                                           std::move(view));
 }
 
 }  // namespace
@@ -98,36 +101,46 @@ void add_quadratic_policies(PolicyRegistry& r) {
          {},
          make_quadratic});
   const PolicySearchConfig d;
-  r.add({"policy-search",
-         "the quadratic policy whose coefficients a cross-entropy search finds by simulating "
-         "candidates on common streams before the run (never worse than its start on the "
-         "search's validation stream)",
-         ParamSchema{
-             coefficients_param("policy-search: the start of the search"), work_conserving_param(),
-             ParamDef("rounds", ParamType::kInt)
-                 .def(d.rounds)
-                 .range(1, 1000)
-                 .doc("policy-search: rounds of the cross-entropy method"),
-             ParamDef("population", ParamType::kInt)
-                 .def(d.population)
-                 .range(5, 10000)
-                 .doc("policy-search: candidates per round (the best fifth refits the Gaussian)"),
-             ParamDef("train_steps", ParamType::kUInt)
-                 .def(std::to_string(d.train_steps))
-                 .doc("policy-search: steps each candidate is simulated for (after a warm-up of "
-                      "a tenth); the validation runs 4 times as long"),
-             ParamDef("train_seed", ParamType::kUInt)
-                 .def(std::to_string(d.seed))
-                 .doc("policy-search: the streams of the search"),
-             ParamDef("spread", ParamType::kDouble)
-                 .def(d.spread)
-                 .open_range(0, 100)
-                 .doc("policy-search: the initial standard deviation of each coefficient, "
-                      "relative to the start's scale")},
-         "",
-         needs_transitions,
-         {},
-         make_search});
+  const ParamSchema search_params{
+      coefficients_param("policy-search: the start of the search"),
+      work_conserving_param(),
+      ParamDef("rounds", ParamType::kInt)
+          .def(d.rounds)
+          .range(1, 1000)
+          .doc("policy-search: rounds of the cross-entropy method"),
+      ParamDef("population", ParamType::kInt)
+          .def(d.population)
+          .range(5, 10000)
+          .doc("policy-search: candidates per round (the best fifth refits the Gaussian)"),
+      ParamDef("train_steps", ParamType::kUInt)
+          .def(std::to_string(d.train_steps))
+          .doc("policy-search: steps each candidate is simulated for (after a warm-up of a "
+               "tenth); the validation runs 4 times as long"),
+      ParamDef("train_seed", ParamType::kUInt)
+          .def(std::to_string(d.seed))
+          .doc("policy-search: the streams of the search"),
+      ParamDef("spread", ParamType::kDouble)
+          .def(d.spread)
+          .open_range(0, 100)
+          .doc("policy-search: the initial standard deviation of each coefficient, relative "
+               "to the start's scale")};
+  for (const std::string name : {"policy-search", "planner"}) {
+    r.add({name,
+           name == "planner"
+               ? "the recommended policy for queueing networks: policy-search with its defaults "
+                 "(a quadratic h trained before the run by the cross-entropy method, then "
+                 "greedy in it, work-conserving on networks); every parameter can be set"
+               : "the quadratic policy whose coefficients a cross-entropy search finds by "
+                 "simulating candidates on common streams before the run (never worse than its "
+                 "start on the search's validation stream)",
+           search_params,
+           "",
+           needs_transitions,
+           {},
+           [name](const Model& m, const Params& p, const PolicyContext&) {
+             return make_search(name, m, p);
+           }});
+  }
 }
 
 }  // namespace stablerl::detail

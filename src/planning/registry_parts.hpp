@@ -10,9 +10,9 @@ namespace stablerl::detail {
 
 /// q-learning and model-based-q.
 void add_tabular_learners(PolicyRegistry& r);
-/// rollout and planner (the recommended configuration).
+/// rollout.
 void add_rollout_policies(PolicyRegistry& r);
-/// quadratic and policy-search.
+/// quadratic, policy-search and planner (the recommended configuration: policy-search).
 void add_quadratic_policies(PolicyRegistry& r);
 
 /// The planners' gamma_time and work_conserving parameters (their one definition).

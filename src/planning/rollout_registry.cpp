@@ -121,13 +121,6 @@ void add_rollout_policies(PolicyRegistry& r) {
               "base policy (rollout_policy) for rollout_steps steps, common random numbers; the "
               "best action where it beats the base's by `margin` standard errors",
               8, 200);
-  // The one configuration recommended across networks (README, "planner"), measured on every
-  // benchmark network against the baselines, not tuned per network.
-  add_rollout(r, "planner",
-              "the recommended planner: rollout over maxweight, C = 4 rollouts of 100 steps per "
-              "action, gamma 0.99, common random numbers, margin 1, work-conserving on "
-              "networks; every parameter can still be set",
-              4, 100);
 }
 
 }  // namespace stablerl::detail

@@ -39,7 +39,7 @@ class RolloutPolicy final : public Policy {
  public:
   RolloutPolicy(const Model& model, std::unique_ptr<Policy> base, RolloutConfig config,
                 std::shared_ptr<const WorkConservingModel> view = nullptr);
-  /// rollout or planner (the registry's name for it).
+  /// rollout (the registry's name for it).
   std::string name() const override { return name_; }
   void set_name(std::string name) { name_ = std::move(name); }
   ParamMap params() const override;
