@@ -21,9 +21,9 @@ struct Score {
   double mean_l1 = 0;  // time-average ||s||_1 over the scored steps
 };
 
-Score simulate(const Model& model, const QuadraticValue& h, std::uint64_t steps, Rng rng,
-               double limit) {
-  QuadraticPolicy policy(model, h, "quadratic", {});
+Score simulate(const Model& model, const std::shared_ptr<const WorkConservingModel>& view,
+               const QuadraticValue& h, std::uint64_t steps, Rng rng, double limit) {
+  QuadraticPolicy policy(model, h, "quadratic", {}, view);
   const std::size_t d = model.dim();
   std::vector<double> s = model.initial_state(), next(d);
   double reward = 0;
@@ -57,12 +57,14 @@ constexpr Task kSearch = Task::kTest;
 }  // namespace
 
 double quadratic_average_reward(const Model& model, const QuadraticValue& h, std::uint64_t steps,
-                                std::uint64_t seed, double limit) {
-  return simulate(model, h, steps, Rng(seed), limit).reward;
+                                std::uint64_t seed, double limit,
+                                std::shared_ptr<const WorkConservingModel> view) {
+  return simulate(model, view, h, steps, Rng(seed), limit).reward;
 }
 
 PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
-                                    const PolicySearchConfig& config) {
+                                    const PolicySearchConfig& config,
+                                    std::shared_ptr<const WorkConservingModel> view) {
   if (config.rounds < 1) {
     throw Error("rounds", std::to_string(config.rounds), "at least 1");
   }
@@ -85,7 +87,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   const std::uint64_t validation_steps = 4 * config.train_steps;
   PolicySearchResult result;
   const Score base =
-      simulate(model, start, validation_steps, Rng(config.seed, 0, 0, kSearch), INFINITY);
+      simulate(model, view, start, validation_steps, Rng(config.seed, 0, 0, kSearch), INFINITY);
   result.start_reward = base.reward;
   result.evaluations = 1;
   // A candidate whose queues pass 20 times the start's mean level (and at least 1000 jobs) is
@@ -116,15 +118,15 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
       Rng draw(config.seed, r, i + 1, kSearch);
       for (std::size_t k = 0; k < mean.size(); ++k) members[i][k] = mean[k] + sd[k] * normal(draw);
     }
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pop, 1),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-                        for (std::size_t i = range.begin(); i != range.end(); ++i) {
-                          scores[i] =
-                              simulate(model, QuadraticValue::from_coefficients(d, members[i]),
-                                       config.train_steps, Rng(config.seed, r, 0, kSearch), limit)
-                                  .reward;
-                        }
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, pop, 1),
+        [&](const tbb::blocked_range<std::size_t>& range) {
+          for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            scores[i] = simulate(model, view, QuadraticValue::from_coefficients(d, members[i]),
+                                 config.train_steps, Rng(config.seed, r, 0, kSearch), limit)
+                            .reward;
+          }
+        });
     result.evaluations += config.population;
     std::iota(order.begin(), order.end(), std::size_t{0});
     // Stable, so equal scores keep the drawing order: the same result on any thread count.
@@ -152,7 +154,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   for (const std::vector<double>* c : finalists) {
     const QuadraticValue h = QuadraticValue::from_coefficients(d, *c);
     const double v =
-        simulate(model, h, validation_steps, Rng(config.seed, 0, 0, kSearch), limit).reward;
+        simulate(model, view, h, validation_steps, Rng(config.seed, 0, 0, kSearch), limit).reward;
     ++result.evaluations;
     if (v > result.final_reward) {
       result.final_reward = v;

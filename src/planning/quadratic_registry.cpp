@@ -76,8 +76,7 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
     start = QuadraticValue::from_coefficients(m.dim(), given);
   }
   auto view = work_conserving_view(m, p);
-  const Model& train_on = view ? static_cast<const Model&>(*view) : m;
-  PolicySearchResult r = search_quadratic(train_on, start, c);
+  PolicySearchResult r = search_quadratic(m, start, c, view);
   ParamMap recorded = p.texts();
   recorded["coefficients"] = format_double_list(start.coefficients());
   recorded["work_conserving"] = view ? "on" : "off";

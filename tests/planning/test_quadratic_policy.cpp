@@ -129,7 +129,7 @@ TEST(QuadraticPolicy, NeverWastesAServerOnANetwork) {
 // finds the same coefficients on 1 and on 2 threads, bit for bit.
 TEST(PolicySearch, IsTheSameOnAnyThreadCount) {
   auto m = builtin_models().create("n_model_harrison");
-  WorkConservingModel view(*m);
+  auto view = std::make_shared<const WorkConservingModel>(*m);
   PolicySearchConfig config;
   config.rounds = 2;
   config.population = 6;
@@ -137,14 +137,16 @@ TEST(PolicySearch, IsTheSameOnAnyThreadCount) {
   PolicySearchResult r[2];
   for (int t = 0; t < 2; ++t) {
     tbb::task_arena arena(t + 1);
-    arena.execute([&] { r[t] = search_quadratic(view, QuadraticValue::diagonal({3, 1}), config); });
+    arena.execute([&] {
+      r[t] = search_quadratic(*m, QuadraticValue::diagonal({3, 1}), config, view);
+    });
   }
   EXPECT_EQ(r[0].value.coefficients(), r[1].value.coefficients());
   EXPECT_EQ(r[0].final_reward, r[1].final_reward);
   EXPECT_EQ(r[0].start_reward, r[1].start_reward);
   // Another seed is another search.
   config.seed = 2;
-  EXPECT_NE(search_quadratic(view, QuadraticValue::diagonal({3, 1}), config).start_reward,
+  EXPECT_NE(search_quadratic(*m, QuadraticValue::diagonal({3, 1}), config, view).start_reward,
             r[0].start_reward);
 }
 

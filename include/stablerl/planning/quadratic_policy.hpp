@@ -92,7 +92,8 @@ struct PolicySearchResult {
   std::int64_t evaluations = 0;
 };
 
-/// Cross-entropy search over h from `start` on `model` (a view the policy then acts through);
+/// Cross-entropy search over h from `start` on `model`, acting through `view` where given (as
+/// the trained policy will);
 /// each candidate's average reward over config.train_steps (after a warm-up of a tenth) is its
 /// score, candidates whose ||s||_1 passes a divergence limit score -infinity. The result is
 /// whichever of the start, the last Gaussian's mean and the last round's best scores higher on
@@ -100,12 +101,14 @@ struct PolicySearchResult {
 /// Deterministic for any thread count; throws stablerl::Error naming the setting for a bad
 /// config.
 PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
-                                    const PolicySearchConfig& config);
+                                    const PolicySearchConfig& config,
+                                    std::shared_ptr<const WorkConservingModel> view = nullptr);
 
 /// The average reward per step of the policy greedy in h on `model` from its initial state,
 /// steps after a warm-up of steps / 10, on the stream keyed by seed; -infinity once ||s||_1
-/// passes `limit`.
+/// passes `limit`; acting through `view` where given.
 double quadratic_average_reward(const Model& model, const QuadraticValue& h, std::uint64_t steps,
-                                std::uint64_t seed, double limit);
+                                std::uint64_t seed, double limit,
+                                std::shared_ptr<const WorkConservingModel> view = nullptr);
 
 }  // namespace stablerl
