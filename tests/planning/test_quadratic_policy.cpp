@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/eval/simulate.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
@@ -181,6 +182,56 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   bad = {};
   bad.spread = 0;
   EXPECT_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad), Error);
+}
+
+// End to end on Harrison's N-model, where the optimum is known (45.85 by relative value
+// iteration): the trained policy against its own start (sum_k c_k q_k^2, about 4% above the
+// optimum), MaxWeight and the optimal policy of the truncated chain, simulated on the same
+// environment streams (on a uniformized network the same events) and compared by the paired
+// per-replication differences with t intervals (16 replications, 15 degrees of freedom).
+// Different policies still queue differently on the same events, so with 4 replications a
+// paired interval is about 3% of the cost wide here:
+// the test asks that the trained policy beat its start and MaxWeight by more than their
+// intervals, and that the optimum's lead over it be below 2% with 95% confidence (measured:
+// 0.05 +- 0.46 at an optimum of 47.0 on these streams; a one-round search of 5 candidates
+// gives 0.68 +- 0.49 and fails).
+TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNModel) {
+  auto m = builtin_models().create("n_model_harrison");
+  auto trained = policy_registry().create(*m, "planner");
+  auto start = policy_registry().create(*m, "quadratic");
+  auto optimal = policy_registry().create(*m, "value-iteration(average=true,cap=100)");
+  auto maxweight = policy_registry().create(*m, "maxweight");
+  SimulationConfig c;
+  c.steps = 1000000;
+  c.warmup = 100000;
+  c.reps = 16;
+  c.every = 0;
+  c.record_norms = false;
+  auto costs = [&](const Policy& p) {
+    std::vector<double> out;
+    for (const ReplicationResult& r : simulate(*m, p, c).reps) out.push_back(-r.mean_reward);
+    return out;
+  };
+  const std::vector<double> mine = costs(*trained), first = costs(*start), best = costs(*optimal),
+                            mw = costs(*maxweight);
+  // Mean of a - b and the half-width of its 95% t interval.
+  auto paired = [](const std::vector<double>& a, const std::vector<double>& b) {
+    double mean = 0, var = 0;
+    for (std::size_t i = 0; i < a.size(); ++i) mean += (a[i] - b[i]) / double(a.size());
+    for (std::size_t i = 0; i < a.size(); ++i) var += std::pow(a[i] - b[i] - mean, 2);
+    const double se = std::sqrt(var / double(a.size() - 1) / double(a.size()));
+    return std::pair{mean, 2.131 * se};  // t_{0.975, 15}
+  };
+  double optimum = 0;
+  for (double v : best) optimum += v / double(best.size());
+  const auto [over_start, over_start_ci] = paired(first, mine);
+  EXPECT_GT(over_start - over_start_ci, 0)
+      << "start - trained = " << over_start << " +- " << over_start_ci;
+  const auto [over_mw, over_mw_ci] = paired(mw, mine);
+  EXPECT_GT(over_mw - over_mw_ci, 0) << "maxweight - trained = " << over_mw << " +- " << over_mw_ci;
+  const auto [gap, gap_ci] = paired(mine, best);
+  EXPECT_LE(gap + gap_ci, 0.02 * optimum)
+      << "trained - optimal = " << gap << " +- " << gap_ci << " at optimum " << optimum;
 }
 
 }  // namespace
