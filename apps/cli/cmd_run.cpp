@@ -77,7 +77,9 @@ int execute(const RunArgs& a, const std::string& command) {
   const FieldNamer namer = [](std::string_view name) { return flag_name(name); };
   apply_run_params(spec, run_params, namer);
 
-  // Everything is checked (cost guard included) before any time is spent.
+  // Everything is checked (cost guard and --out included) before any time is spent: building
+  // the policy can itself take time (policy-search trains).
+  if (!a.out.empty()) check_run_folder(a.out, "--out");
   RunResult result = prepare_run(spec, namer);
   std::optional<FolderLock> lock;
   if (!a.out.empty()) {

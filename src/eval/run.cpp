@@ -1,6 +1,8 @@
 #include "stablerl/eval/run.hpp"
 
 #include <fmt/format.h>
+#include <tbb/info.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -212,8 +214,15 @@ RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer) {
   Parts parts = resolve_parts(spec, namer);
   RunResult r;
   r.spec = spec;
-  r.policy = renaming(parts.policy.entry->params, namer,
-                      [&] { return parts.policy.build(*parts.model, parts.context); });
+  // Built inside an arena of the run's threads: a policy that trains before the run
+  // (policy-search) uses as many cores as the run will.
+  const int threads =
+      spec.simulation.threads > 0 ? spec.simulation.threads : tbb::info::default_concurrency();
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    r.policy = renaming(parts.policy.entry->params, namer,
+                        [&] { return parts.policy.build(*parts.model, parts.context); });
+  });
   r.theory = theory_figures(*parts.model, *r.policy, parts.policy, spec.delta);
   r.theory.memory_bytes = parts.memory_bytes;
   r.theory.memory_limit = parts.memory_limit;

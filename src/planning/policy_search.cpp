@@ -59,6 +59,8 @@ constexpr Task kSearch = Task::kTest;
 double quadratic_average_reward(const Model& model, const QuadraticValue& h, std::uint64_t steps,
                                 std::uint64_t seed, double limit,
                                 std::shared_ptr<const WorkConservingModel> view) {
+  if (steps < 1) throw Error("steps", "0", "at least 1");
+  if (std::isnan(limit)) throw Error("limit", "nan", "a number (infinity: no limit)");
   return simulate(model, view, h, steps, Rng(seed), limit).reward;
 }
 
@@ -92,12 +94,17 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   result.evaluations = 1;
   // A candidate whose queues pass 20 times the start's mean level (and at least 1000 jobs) is
   // not going to win; stopping it keeps an unstable candidate from costing a whole run.
-  const double limit = std::max(1000.0, 20.0 * base.mean_l1);
+  const double limit =
+      std::max({1000.0, 20.0 * base.mean_l1, 2.0 * l1_norm(model.initial_state())});
 
   std::vector<double> mean = start_c, sd(start_c.size());
   double diag = 0;
   for (std::size_t i = 0, k = d; i < d; k += d - i, ++i) {
     diag = std::max(diag, std::fabs(start_c[k]));
+  }
+  if (diag == 0) {  // a linear start: its scale per job of the mean level
+    for (std::size_t i = 0; i < d; ++i) diag = std::max(diag, std::fabs(start_c[i]));
+    diag /= std::max(1.0, base.mean_l1);
   }
   if (diag == 0) diag = 1;
   for (std::size_t i = 0; i < d; ++i) {
@@ -133,6 +140,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
     std::stable_sort(order.begin(), order.end(),
                      [&](std::size_t a, std::size_t b) { return scores[a] > scores[b]; });
     if (!std::isfinite(scores[order[elite - 1]])) continue;  // too few survivors to refit
+    ++result.refits;
     for (std::size_t k = 0; k < mean.size(); ++k) {
       double m = 0;
       for (std::size_t e = 0; e < elite; ++e) m += members[order[e]][k];

@@ -66,6 +66,9 @@ QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::stri
                 "a model with explicit transitions (for the exact "
                 "expectation of h over the next state)");
   }
+  if (view_ && (view_->dim() != model_.dim() || view_->num_actions() != model_.num_actions())) {
+    throw Error("view", view_->name(), "a work-conserving view of " + model_.name());
+  }
   if (h_.dim() != model_.dim() ||
       h_.quadratic.size() != QuadraticValue::num_coefficients(h_.dim()) - h_.dim()) {
     throw Error(
@@ -86,7 +89,9 @@ std::size_t QuadraticPolicy::act(State s) {
     const std::size_t carried = view_ ? view_->effective(s, a) : a;
     if (std::find(seen_.begin(), seen_.end(), carried) != seen_.end()) continue;
     seen_.push_back(carried);
-    m.transitions(s, a, scratch_);
+    if (!m.transitions(s, a, scratch_)) {
+      throw Error("model", m.name(), "explicit transitions at every state the policy visits");
+    }
     double expected = 0;
     for (std::size_t i = 0; i < scratch_.size(); ++i) {
       expected += scratch_.prob[i] * h_(State(scratch_.states.data() + i * d, d));

@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "registry_parts.hpp"
@@ -37,19 +38,83 @@ ParamDef coefficients_param(const std::string& what) {
            "by row, h(s) = a.s + sum_{i <= j} B_ij s_i s_j (default: sum_k c_k s_k^2)");
 }
 
-std::unique_ptr<Policy> make_quadratic(const Model& m, const Params& p, const PolicyContext&) {
-  QuadraticValue h = cost_quadratic(m);
-  if (p.has("coefficients")) {
-    const std::vector<double>& c = p.list("coefficients");
-    if (c.size() != QuadraticValue::num_coefficients(m.dim())) {
-      throw Error("coefficients", std::to_string(c.size()) + " values",
-                  fmt::format("{} for {} (state dimension {}): {} linear, then {} of B's "
-                              "upper triangle",
-                              QuadraticValue::num_coefficients(m.dim()), m.name(), m.dim(), m.dim(),
-                              m.dim() * (m.dim() + 1) / 2));
-    }
-    h = QuadraticValue::from_coefficients(m.dim(), c);
+// The h the spec gives (coefficients) or the default, checked against the model: the right
+// count, and not all zero (no action would be preferred) nor so large that h overflows.
+QuadraticValue given_or_default(const Model& m, const Params& p) {
+  if (!p.has("coefficients")) return cost_quadratic(m);
+  const std::vector<double>& c = p.list("coefficients");
+  if (c.size() != QuadraticValue::num_coefficients(m.dim())) {
+    throw Error("coefficients", p.texts().at("coefficients"),
+                fmt::format("{} values for {} (state dimension {}): {} linear, then the {} of "
+                            "B's upper triangle row by row; {} given",
+                            QuadraticValue::num_coefficients(m.dim()), m.name(), m.dim(), m.dim(),
+                            m.dim() * (m.dim() + 1) / 2, c.size()));
   }
+  double largest = 0;
+  for (double v : c) largest = std::max(largest, std::fabs(v));
+  // Up to 1e150: h stays finite for queues up to 1e75, and only ratios matter to the policy.
+  if (!(largest > 0) || largest > 1e150) {
+    throw Error("coefficients", p.texts().at("coefficients"),
+                "coefficients of magnitude at most 1e150, not all zero (only their ratios "
+                "matter: scale them down)");
+  }
+  return QuadraticValue::from_coefficients(m.dim(), c);
+}
+
+// Outcomes one decision evaluates: the explicit transitions of every action at the state with
+// one job in each coordinate (as many as anywhere, on the built-in models).
+double outcomes_per_decision(const Model& m) {
+  std::vector<double> s(m.dim(), 1.0);
+  if (!m.valid_state(s)) s = m.initial_state();
+  Transitions t;
+  double n = 0;
+  for (std::size_t a = 0; a < m.num_actions(); ++a) {
+    if (m.transitions(s, a, t)) n += static_cast<double>(t.size());
+  }
+  return std::max(1.0, n);
+}
+
+// The search's simulated steps (every candidate, then three validation runs of 4 x T, each
+// with its warm-up of a tenth), times the outcomes per step.
+double search_work(const Model& m, const Params& p) {
+  const double steps = static_cast<double>(p.count("train_steps")) * 1.1;
+  const double runs =
+      static_cast<double>(p.integer("rounds")) * static_cast<double>(p.integer("population")) +
+      3 * 4;
+  return runs * steps * outcomes_per_decision(m);
+}
+
+// Above this the search would run for hours (about 1e9 outcomes per second on this machine's
+// two cores); refused before it starts.
+constexpr double kSearchWorkLimit = 1e11;
+
+// Checked when the spec is resolved (validate_run, sweeps, experiments), before anything runs:
+// the coefficients, one decision against the run's budget and the search against its limit.
+double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, bool search) {
+  (void)given_or_default(m, p);
+  const double per_decision = outcomes_per_decision(m);
+  if (per_decision > c.budget) {
+    throw Error("budget", format_double(c.budget),
+                fmt::format("at least the {} outcomes of the explicit transitions that one "
+                            "decision of a quadratic policy evaluates on {}",
+                            format_double(per_decision), m.name()));
+  }
+  if (search) {
+    const double work = search_work(m, p);
+    if (work > kSearchWorkLimit) {
+      throw Error("train_steps", p.texts().at("train_steps"),
+                  fmt::format("a search of at most {} outcome evaluations: rounds x population "
+                              "+ 12 validation runs, x 1.1 x train_steps, x {} outcomes per "
+                              "decision on {} is {:.3g}",
+                              format_double(kSearchWorkLimit), format_double(per_decision),
+                              m.name(), work));
+    }
+  }
+  return 0;  // no generative-model samples: the expectation is exact
+}
+
+std::unique_ptr<Policy> make_quadratic(const Model& m, const Params& p, const PolicyContext&) {
+  QuadraticValue h = given_or_default(m, p);
   auto view = work_conserving_view(m, p);
   ParamMap recorded = p.texts();
   recorded["coefficients"] = format_double_list(h.coefficients());
@@ -65,16 +130,7 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   c.train_steps = p.count("train_steps");
   c.seed = p.count("train_seed");
   c.spread = p.real("spread");
-  QuadraticValue start = cost_quadratic(m);
-  if (p.has("coefficients")) {
-    const std::vector<double>& given = p.list("coefficients");
-    if (given.size() != QuadraticValue::num_coefficients(m.dim())) {
-      throw Error("coefficients", std::to_string(given.size()) + " values",
-                  fmt::format("{} for {} (state dimension {})",
-                              QuadraticValue::num_coefficients(m.dim()), m.name(), m.dim()));
-    }
-    start = QuadraticValue::from_coefficients(m.dim(), given);
-  }
+  const QuadraticValue start = given_or_default(m, p);
   auto view = work_conserving_view(m, p);
   PolicySearchResult r = search_quadratic(m, start, c, view);
   ParamMap recorded = p.texts();
@@ -84,6 +140,7 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   recorded["train_start_reward"] = format_double(r.start_reward);
   recorded["train_final_reward"] = format_double(r.final_reward);
   recorded["train_evaluations"] = std::to_string(r.evaluations);
+  recorded["train_refits"] = std::to_string(r.refits);
   return std::make_unique<QuadraticPolicy>(m, std::move(r.value), name, std::move(recorded),
                                            std::move(view));
 }
@@ -94,10 +151,11 @@ void add_quadratic_policies(PolicyRegistry& r) {
   r.add({"quadratic",
          "greedy in a quadratic h of the state: argmin_a E[h(s') | s, a] over the exact "
          "transitions (h = sum q_k^2 / 2 is MaxWeight's drift, a linear h an index rule)",
-         ParamSchema{coefficients_param("quadratic"), work_conserving_param()},
-         "",
+         ParamSchema{coefficients_param("quadratic"), work_conserving_param()}, "",
          needs_transitions,
-         {},
+         [](const Model& m, const Params& p, const PolicyContext& c) {
+           return check_quadratic(m, p, c, false);
+         },
          make_quadratic});
   const PolicySearchConfig d;
   const ParamSchema search_params{
@@ -113,6 +171,7 @@ void add_quadratic_policies(PolicyRegistry& r) {
           .doc("policy-search: candidates per round (the best fifth refits the Gaussian)"),
       ParamDef("train_steps", ParamType::kUInt)
           .def(std::to_string(d.train_steps))
+          .range(10, 1e10)
           .doc("policy-search: steps each candidate is simulated for (after a warm-up of a "
                "tenth); the validation runs 4 times as long"),
       ParamDef("train_seed", ParamType::kUInt)
@@ -132,10 +191,10 @@ void add_quadratic_policies(PolicyRegistry& r) {
                : "the quadratic policy whose coefficients a cross-entropy search finds by "
                  "simulating candidates on common streams before the run (never worse than its "
                  "start on the search's validation stream)",
-           search_params,
-           "",
-           needs_transitions,
-           {},
+           search_params, "", needs_transitions,
+           [](const Model& m, const Params& p, const PolicyContext& c) {
+             return check_quadratic(m, p, c, true);
+           },
            [name](const Model& m, const Params& p, const PolicyContext&) {
              return make_search(name, m, p);
            }});

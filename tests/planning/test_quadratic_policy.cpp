@@ -164,7 +164,7 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   };
   EXPECT_EQ(field_of("quadratic(coefficients=1,2)").rfind("coefficients: ", 0), 0u)
       << field_of("quadratic(coefficients=1,2)");
-  EXPECT_NE(field_of("quadratic(coefficients=1,2)").find("5 for two_queue"), std::string::npos);
+  EXPECT_NE(field_of("quadratic(coefficients=1,2)").find("5 values for two_queue"), std::string::npos);
   EXPECT_EQ(field_of("policy-search(population=4)").find("accepted"), std::string::npos);
   EXPECT_NE(field_of("policy-search(population=4)").find("population"), std::string::npos);
   EXPECT_NE(field_of("policy-search(rounds=0)").find("rounds"), std::string::npos);
@@ -175,6 +175,39 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
     FAIL() << "a model without transitions was accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("explicit transitions"), std::string::npos) << e.what();
+  }
+  // The same refusals when a spec is only resolved (validate_run, sweeps, experiments check
+  // every run this way before the first starts), and the guards on size.
+  auto resolve_field = [&](const Model& model, const std::string& spec) {
+    try {
+      (void)policy_registry().resolve(model, parse_component_spec(spec, "policy"));
+    } catch (const Error& e) {
+      return e.field();
+    }
+    return std::string("accepted");
+  };
+  EXPECT_EQ(resolve_field(*m, "quadratic(coefficients=1,2)"), "coefficients");
+  EXPECT_EQ(resolve_field(*m, "policy-search(coefficients=1,2,3)"), "coefficients");
+  EXPECT_EQ(resolve_field(*m, "planner(train_steps=5)"), "train_steps");
+  EXPECT_EQ(resolve_field(*m, "quadratic(coefficients=0,0,0,0,0)"), "coefficients");
+  EXPECT_EQ(resolve_field(*m, "quadratic(coefficients=0,0,1e200,0,1)"), "coefficients");
+  EXPECT_EQ(resolve_field(*m, "quadratic(coefficients=0,0,1e150,0,1)"), "accepted");
+  EXPECT_EQ(resolve_field(*m, "planner(train_steps=10000000000,rounds=1000)"), "train_steps");
+  // 16 queues: 2^17 arrival and service outcomes per action, 16 actions per decision.
+  std::string lambda, mu;
+  for (int k = 0; k < 16; ++k) {
+    lambda += std::string(k ? "," : "") + "0.01";
+    mu += std::string(k ? "," : "") + "0.9";
+  }
+  auto wide = builtin_models().create("single_server", {{"lambda", lambda}, {"mu", mu}});
+  EXPECT_EQ(resolve_field(*wide, "planner"), "train_steps");
+  PolicyContext tight;
+  tight.budget = 1000;
+  try {
+    (void)policy_registry().resolve(*wide, parse_component_spec("quadratic", "policy"), {}, tight);
+    FAIL() << "one decision of 2 million outcomes passed a budget of 1000";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "budget") << e.what();
   }
   PolicySearchConfig bad;
   bad.train_steps = 5;
@@ -196,6 +229,10 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
 // 0.05 +- 0.46 at an optimum of 47.0 on these streams; a one-round search of 5 candidates
 // gives 0.68 +- 0.49 and fails).
 TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNModel) {
+#if defined(__SANITIZE_ADDRESS__)
+  // 7 minutes under AddressSanitizer; the fast tests above run the same code paths there.
+  GTEST_SKIP() << "a statistical test of results, run in the release build";
+#endif
   auto m = builtin_models().create("n_model_harrison");
   auto trained = policy_registry().create(*m, "planner");
   auto start = policy_registry().create(*m, "quadratic");

@@ -79,8 +79,9 @@ struct PolicySearchConfig {
   std::int64_t population = 20;
   std::uint64_t train_steps = 200000;  ///< steps per candidate, after a warm-up of a tenth
   std::uint64_t seed = 1;
-  /// The Gaussian's initial standard deviation, relative: spread x |start coefficient| for the
-  /// quadratic part, spread x (start's mean ||s||_1) x max |B_kk| for the linear part.
+  /// The Gaussian's initial standard deviation, relative to the start's scale S = max_k |B_kk|
+  /// (for a linear start, max_k |a_k| / max(1, m), m the start's mean ||s||_1): spread x
+  /// max(|coefficient|, S) for the quadratic part, spread x max(1, m) x S for the linear part.
   double spread = 0.3;
 };
 
@@ -90,12 +91,16 @@ struct PolicySearchResult {
   double start_reward = 0;  ///< the start's average reward per step on the validation stream
   double final_reward = 0;  ///< the result's, on the same stream
   std::int64_t evaluations = 0;
+  /// Rounds whose best fifth all finished (below the divergence limit) and refitted the
+  /// Gaussian; 0 means the search never moved from its start.
+  std::int64_t refits = 0;
 };
 
 /// Cross-entropy search over h from `start` on `model`, acting through `view` where given (as
 /// the trained policy will);
 /// each candidate's average reward over config.train_steps (after a warm-up of a tenth) is its
-/// score, candidates whose ||s||_1 passes a divergence limit score -infinity. The result is
+/// score, candidates whose ||s||_1 passes a divergence limit (20 x the start's mean level, at
+/// least 1000 and twice the initial state's) score -infinity. The result is
 /// whichever of the start, the last Gaussian's mean and the last round's best scores higher on
 /// a validation stream of 4 x train_steps, so it is never worse than the start there.
 /// Deterministic for any thread count; throws stablerl::Error naming the setting for a bad
