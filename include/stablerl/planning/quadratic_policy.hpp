@@ -5,9 +5,10 @@
 // A quadratic h(s) = sum_i a_i s_i + sum_{i <= j} B_ij s_i s_j names a policy: at s take the
 // action that minimises the expected h of the next state, sum_s' P(s' | s, a) h(s'), computed
 // exactly from Model::transitions. The family holds the classic rules of queueing networks as
-// points: h = sum_k q_k^2 / 2 is MaxWeight's (the drift of the quadratic Lyapunov function,
-// with the downstream queues entering as in back-pressure), h = sum_k c_k q_k^2 its cost-weighted
-// form, a linear h = sum_k w_k q_k with B = 0 the index rule argmax_k w_k mu_k (c-mu when
+// points or close to them: h = sum_k q_k^2 / 2 is to first order MaxWeight's (the drift of the
+// quadratic Lyapunov function, with the downstream queues entering as in back-pressure; the
+// exact expectation adds second-order terms), h = sum_k c_k q_k^2 its cost-weighted form, a
+// linear h = sum_k w_k q_k with B = 0 exactly the index rule argmax_k w_k mu_k (c-mu when
 // w = c), and a linear h with widely spread weights a static priority. Between them lie
 // switching curves, which is what optimal policies of small networks look like (the N-model's
 // server 2 helps class 1 only above a threshold).
