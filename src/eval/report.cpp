@@ -234,6 +234,14 @@ std::string human_summary(const RunResult& run) {
   std::string s;
   s += fmt::format("model    {} ({} actions)\n", run.model->name(), run.model->num_actions());
   s += fmt::format("policy   {}\n", run.policy->name());
+  // A policy trained before the run (policy-search) says what its search found.
+  const ParamMap pp = run.policy->params();
+  if (pp.count("train_final_reward") && pp.count("train_start_reward")) {
+    s += fmt::format(
+        "trained  validation reward per step {} at the start -> {} ({} runs simulated)\n",
+        pp.at("train_start_reward"), pp.at("train_final_reward"),
+        pp.count("train_evaluations") ? pp.at("train_evaluations") : "?");
+  }
   s += fmt::format("run      {} steps x {} replications, seed {}{}\n", cfg.steps, cfg.reps,
                    cfg.seed, run.simulation.interrupted ? "  [INTERRUPTED: partial results]" : "");
   s += fmt::format("||q||_1  time-average {:.4g} +- {:.2g} (se), final {:.4g}, max {:.4g}\n",
@@ -242,7 +250,8 @@ std::string human_summary(const RunResult& run) {
     s +=
         fmt::format("         P(||q||_1 > {:g}) = {:.4g}\n", cfg.levels[i], agg.frac_above[i].mean);
   }
-  s += fmt::format("reward   mean per step {:.5g}\n", agg.mean_reward.mean);
+  s += fmt::format("reward   mean per step {:.5g} +- {:.2g} (se)\n", agg.mean_reward.mean,
+                   agg.mean_reward.se);
   s += fmt::format("cost     {:.4g} samples per decision, {:.4g} decisions/s ({:.3g} s wall)\n",
                    agg.samples_per_decision, agg.decisions_per_second, run.simulation.wall_seconds);
   if (agg.states_per_decision > 0) {

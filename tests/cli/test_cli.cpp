@@ -7,6 +7,7 @@
 
 #include <csignal>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
@@ -20,6 +21,38 @@
 namespace {
 
 using namespace stablerl::testing;
+
+// A policy trained before the run says what its search found, and its trained coefficients,
+// given back to `quadratic`, run the same policy: the same trajectory and averages.
+TEST(Cli, PlannerReportsItsSearchAndItsCoefficientsReproduceIt) {
+  auto dir = fresh_dir("stablerl_cli_planner");
+  const std::string common =
+      "run --model n_model_harrison --reward linear --steps 300 --reps 2 --every 1 --out ";
+  Outcome o = run(common + (dir / "a").string() +
+                  " --policy planner(rounds=2,population=5,train_steps=2000)");
+  ASSERT_EQ(o.status, 0) << o.output;
+  EXPECT_NE(o.output.find("trained  validation reward per step"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("reward   mean per step"), std::string::npos);
+  EXPECT_NE(o.output.find("(se)\ncost"), std::string::npos) << o.output;
+  std::ifstream in(dir / "a" / "summary.json");
+  const nlohmann::json a = nlohmann::json::parse(in);
+  const std::string trained = a["policy"]["params"]["trained_coefficients"].get<std::string>();
+  EXPECT_EQ(std::count(trained.begin(), trained.end(), ','), 4) << trained;
+  EXPECT_EQ(a["policy"]["params"]["train_evaluations"], "13");  // start, 2 x 5, 2 finalists
+  Outcome q =
+      run(common + (dir / "b").string() + " --policy quadratic(coefficients=" + trained + ")");
+  ASSERT_EQ(q.status, 0) << q.output;
+  std::ifstream in_b(dir / "b" / "summary.json");
+  const nlohmann::json b = nlohmann::json::parse(in_b);
+  EXPECT_EQ(a["results"]["mean_reward"], b["results"]["mean_reward"]);
+  EXPECT_EQ(a["results"]["time_avg_l1"], b["results"]["time_avg_l1"]);
+  auto read = [](const std::filesystem::path& f) {
+    std::ifstream s(f);
+    return std::string(std::istreambuf_iterator<char>(s), {});
+  };
+  EXPECT_EQ(read(dir / "a" / "trajectory.csv"), read(dir / "b" / "trajectory.csv"));
+  std::filesystem::remove_all(dir);
+}
 
 TEST(Cli, RunWritesSummaryAndTrajectory) {
   auto dir = fresh_dir("stablerl_cli_run");
