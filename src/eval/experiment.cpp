@@ -184,6 +184,7 @@ std::string run_experiment(const Experiment& ex, const RunControl& control,
     if (outcome.state == CellState::kFailed) {
       throw Error(fmt::format("run '{}' failed: {}", r.name, outcome.error));
     }
+    if (!outcome.result) break;  // stopped before it ran (while its policy trained)
     const RunResult& result = *outcome.result;
     if (hooks.after) hooks.after(r, result);
     const Aggregate& a = result.aggregate;

@@ -210,8 +210,9 @@ RunEstimate estimate_run(const RunSpec& spec, const FieldNamer& namer) {
   return e;
 }
 
-RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer) {
+RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer, const std::atomic<bool>* stop) {
   Parts parts = resolve_parts(spec, namer);
+  parts.context.stop = stop;
   RunResult r;
   r.spec = spec;
   // Built inside an arena of the run's threads: a policy that trains before the run
@@ -237,7 +238,7 @@ void simulate_run(RunResult& r, const RunControl& control) {
 }
 
 RunResult run(const RunSpec& spec, const RunControl& control, const FieldNamer& namer) {
-  RunResult r = prepare_run(spec, namer);
+  RunResult r = prepare_run(spec, namer, control.stop);
   simulate_run(r, control);
   return r;
 }

@@ -15,6 +15,7 @@
 #include "settings.hpp"
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/interrupted.hpp"
 #include "stablerl/core/rng.hpp"
 #include "stablerl/core/version.hpp"
 #include "stablerl/eval/experiment.hpp"
@@ -298,7 +299,15 @@ CellOutcome run_into_folder(const RunSpec& spec, const fs::path& dir,
                             bool plot, const RunControl& control) {
   CellOutcome out;
   const auto start = std::chrono::steady_clock::now();
-  auto result = std::make_shared<RunResult>(prepare_run(spec));  // bad input throws here
+  std::shared_ptr<RunResult> result;
+  try {
+    result = std::make_shared<RunResult>(prepare_run(spec, {}, control.stop));  // bad input throws
+  } catch (const Interrupted&) {
+    // Stopped while the policy trained (policy-search): nothing ran, nothing is written, and
+    // the cell runs again next time.
+    out.state = CellState::kInterrupted;
+    return out;
+  }
   try {
     simulate_run(*result, control);
   } catch (const Error& e) {

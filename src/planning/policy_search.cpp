@@ -11,6 +11,7 @@
 #include <numeric>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/interrupted.hpp"
 #include "stablerl/planning/quadratic_policy.hpp"
 
 namespace stablerl {
@@ -22,7 +23,8 @@ struct Score {
 };
 
 Score simulate(const Model& model, const std::shared_ptr<const WorkConservingModel>& view,
-               const QuadraticValue& h, std::uint64_t steps, Rng rng, double limit) {
+               const QuadraticValue& h, std::uint64_t steps, Rng rng, double limit,
+               const std::atomic<bool>* stop = nullptr) {
   QuadraticPolicy policy(model, h, "quadratic", {}, view);
   const std::size_t d = model.dim();
   std::vector<double> s = model.initial_state(), next(d);
@@ -30,6 +32,7 @@ Score simulate(const Model& model, const std::shared_ptr<const WorkConservingMod
   const std::uint64_t warmup = steps / 10;
   double sum = 0, l1 = 0;
   for (std::uint64_t t = 0; t < warmup + steps; ++t) {
+    if ((t & 1023) == 0 && stop && stop->load(std::memory_order_relaxed)) throw Interrupted{};
     const std::size_t a = policy.act(s);
     model.sample(s, a, 1, rng, next, std::span<double>(&reward, 1));
     s.swap(next);
@@ -88,8 +91,8 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   }
   const std::uint64_t validation_steps = 4 * config.train_steps;
   PolicySearchResult result;
-  const Score base =
-      simulate(model, view, start, validation_steps, Rng(config.seed, 0, 0, kSearch), INFINITY);
+  const Score base = simulate(model, view, start, validation_steps, Rng(config.seed, 0, 0, kSearch),
+                              INFINITY, config.stop);
   result.start_reward = base.reward;
   result.evaluations = 1;
   // A candidate whose queues pass 20 times the start's mean level (and at least 1000 jobs) is
@@ -125,15 +128,16 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
       Rng draw(config.seed, r, i + 1, kSearch);
       for (std::size_t k = 0; k < mean.size(); ++k) members[i][k] = mean[k] + sd[k] * normal(draw);
     }
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, pop, 1),
-        [&](const tbb::blocked_range<std::size_t>& range) {
-          for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            scores[i] = simulate(model, view, QuadraticValue::from_coefficients(d, members[i]),
-                                 config.train_steps, Rng(config.seed, r, 0, kSearch), limit)
-                            .reward;
-          }
-        });
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pop, 1),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                          scores[i] = simulate(model, view,
+                                               QuadraticValue::from_coefficients(d, members[i]),
+                                               config.train_steps, Rng(config.seed, r, 0, kSearch),
+                                               limit, config.stop)
+                                          .reward;
+                        }
+                      });
     result.evaluations += config.population;
     std::iota(order.begin(), order.end(), std::size_t{0});
     // Stable, so equal scores keep the drawing order: the same result on any thread count.
@@ -161,8 +165,9 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   const std::array<const std::vector<double>*, 2> finalists{&mean, &best_member};
   for (const std::vector<double>* c : finalists) {
     const QuadraticValue h = QuadraticValue::from_coefficients(d, *c);
-    const double v =
-        simulate(model, view, h, validation_steps, Rng(config.seed, 0, 0, kSearch), limit).reward;
+    const double v = simulate(model, view, h, validation_steps, Rng(config.seed, 0, 0, kSearch),
+                              limit, config.stop)
+                         .reward;
     ++result.evaluations;
     if (v > result.final_reward) {
       result.final_reward = v;

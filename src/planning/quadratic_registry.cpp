@@ -123,13 +123,15 @@ std::unique_ptr<Policy> make_quadratic(const Model& m, const Params& p, const Po
                                            std::move(view));
 }
 
-std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, const Params& p) {
+std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, const Params& p,
+                                    const PolicyContext& context) {
   PolicySearchConfig c;
   c.rounds = p.integer("rounds");
   c.population = p.integer("population");
   c.train_steps = p.count("train_steps");
   c.seed = p.count("train_seed");
   c.spread = p.real("spread");
+  c.stop = context.stop;
   const QuadraticValue start = given_or_default(m, p);
   auto view = work_conserving_view(m, p);
   PolicySearchResult r = search_quadratic(m, start, c, view);
@@ -195,8 +197,8 @@ void add_quadratic_policies(PolicyRegistry& r) {
            [](const Model& m, const Params& p, const PolicyContext& c) {
              return check_quadratic(m, p, c, true);
            },
-           [name](const Model& m, const Params& p, const PolicyContext&) {
-             return make_search(name, m, p);
+           [name](const Model& m, const Params& p, const PolicyContext& c) {
+             return make_search(name, m, p, c);
            }});
   }
 }

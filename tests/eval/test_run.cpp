@@ -3,6 +3,7 @@
 // are written as one unit.
 
 #include <gtest/gtest.h>
+#include <atomic>
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -213,6 +214,26 @@ TEST(RunFolder, NeverReplacesAFolderThatHoldsSomethingElse) {
   EXPECT_EQ(slurp(dir / "thesis.tex"), "precious");
   EXPECT_THROW(check_run_folder(dir / "thesis.tex", "--out"), Error);  // a file
   fs::remove_all(dir);
+}
+
+// A stop while a run's policy trains (policy-search) ends the experiment there: that run's
+// folder is not written, the summary is, and nothing crashes on the run that never ran.
+TEST(Experiment, AStopWhileAPolicyTrainsWritesNothingForThatRun) {
+  const fs::path dir = fs::temp_directory_path() / "stablerl_experiment_train_stop";
+  fs::remove_all(dir);
+  const fs::path file = fs::temp_directory_path() / "stablerl_experiment_train_stop.toml";
+  std::ofstream(file) << "out = \"" << dir.string()
+                      << "\"\n[defaults]\nsteps = 100\n"
+                         "[[run]]\nname = \"trained\"\nmodel = \"n_model_harrison\"\n"
+                         "policy = \"planner\"\n";
+  const Experiment ex = load_experiment(file);
+  std::atomic<bool> stop{true};
+  const std::string md = run_experiment(ex, {&stop, nullptr});
+  EXPECT_FALSE(fs::exists(dir / "trained"));
+  EXPECT_TRUE(fs::exists(dir / "summary.md"));
+  EXPECT_EQ(md.find("| trained |"), std::string::npos) << md;
+  fs::remove_all(dir);
+  fs::remove(file);
 }
 
 TEST(Experiment, EveryRunIsValidatedBeforeTheFirstStarts) {

@@ -4,9 +4,11 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
+#include <atomic>
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/interrupted.hpp"
 #include "stablerl/eval/simulate.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
@@ -151,6 +153,25 @@ TEST(PolicySearch, IsTheSameOnAnyThreadCount) {
             r[0].start_reward);
 }
 
+// A stop request (SIGINT in a sweep or experiment) ends the search with Interrupted, through the
+// library call and through the registry's PolicyContext.
+TEST(PolicySearch, StopsWhenAskedTo) {
+  auto m = builtin_models().create("n_model_harrison");
+  std::atomic<bool> stop{true};
+  PolicySearchConfig config;
+  config.rounds = 1;
+  config.population = 5;
+  config.train_steps = 100000;
+  config.stop = &stop;
+  EXPECT_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({3, 1}), config), Interrupted);
+  PolicyContext context;
+  context.stop = &stop;
+  EXPECT_THROW((void)policy_registry().create(*m, "planner", {}, context), Interrupted);
+  stop = false;
+  config.train_steps = 100;
+  EXPECT_NO_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({3, 1}), config));
+}
+
 // Bad settings are refused naming the setting, before anything is simulated.
 TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   auto m = builtin_models().create("two_queue");
@@ -164,7 +185,8 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   };
   EXPECT_EQ(field_of("quadratic(coefficients=1,2)").rfind("coefficients: ", 0), 0u)
       << field_of("quadratic(coefficients=1,2)");
-  EXPECT_NE(field_of("quadratic(coefficients=1,2)").find("5 values for two_queue"), std::string::npos);
+  EXPECT_NE(field_of("quadratic(coefficients=1,2)").find("5 values for two_queue"),
+            std::string::npos);
   EXPECT_EQ(field_of("policy-search(population=4)").find("accepted"), std::string::npos);
   EXPECT_NE(field_of("policy-search(population=4)").find("population"), std::string::npos);
   EXPECT_NE(field_of("policy-search(rounds=0)").find("rounds"), std::string::npos);

@@ -93,7 +93,10 @@ struct RunControl {
 /// Validates the spec, builds the model, resolves the policy and applies the cost guard
 /// (before anything large is allocated), then builds the policy; simulates nothing. Throws
 /// stablerl::Error naming the field (by namer) for any bad input.
-RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer = {});
+/// `stop`, when given, is lent to the policy (PolicyContext::stop): one that trains before the
+/// run throws stablerl::Interrupted once it is set.
+RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer = {},
+                      const std::atomic<bool>* stop = nullptr);
 /// The checks of prepare_run without building the policy (value iteration, say, would solve
 /// its box): what an experiment runs on every spec before the first run starts.
 void validate_run(const RunSpec& spec, const FieldNamer& namer = {});

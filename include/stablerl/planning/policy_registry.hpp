@@ -8,6 +8,7 @@
 // "sparse-sampling(C=8,H=6,tau=0.05)". Adding a policy is one Policy subclass and one
 // registry.add({...}) call.
 
+#include <atomic>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -29,6 +30,9 @@ struct PolicyContext {
   /// Bytes one policy instance may hold; planners whose tables grow during a decision stop it
   /// with an Error naming memory beyond this.
   double memory = std::numeric_limits<double>::infinity();
+  /// The run's stop flag (SIGINT in sweeps and experiments): policies that train before the
+  /// run (policy-search) poll it and throw stablerl::Interrupted once it is set.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 /// What a policy will hold: `shared` once (a value-iteration table its clones share) and

@@ -20,6 +20,7 @@
 // differ only by what the policies did), and refits the Gaussian to the best fifth. It trains
 // before the run, like q-learning, and acts frozen; unlike a table it acts at every state.
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -84,6 +85,9 @@ struct PolicySearchConfig {
   /// (for a linear start, max_k |a_k| / max(1, m), m the start's mean ||s||_1): spread x
   /// max(|coefficient|, S) for the quadratic part, spread x max(1, m) x S for the linear part.
   double spread = 0.3;
+  /// Polled every 1024 steps of every simulation: once set, the search throws
+  /// stablerl::Interrupted.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 /// What policy-search found.
