@@ -59,14 +59,6 @@ constexpr Task kSearch = Task::kTest;
 
 }  // namespace
 
-double quadratic_average_reward(const Model& model, const QuadraticValue& h, std::uint64_t steps,
-                                std::uint64_t seed, double limit,
-                                std::shared_ptr<const WorkConservingModel> view) {
-  if (steps < 1) throw Error("steps", "0", "at least 1");
-  if (std::isnan(limit)) throw Error("limit", "nan", "a number (infinity: no limit)");
-  return simulate(model, view, h, steps, Rng(seed), limit).reward;
-}
-
 PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
                                     const PolicySearchConfig& config,
                                     std::shared_ptr<const WorkConservingModel> view) {

@@ -75,13 +75,13 @@ double outcomes_per_decision(const Model& m) {
 }
 
 // The search's simulated steps (every candidate, then three validation runs of 4 x T, each
-// with its warm-up of a tenth), times the outcomes per step.
-double search_work(const Model& m, const Params& p) {
+// with its warm-up of a tenth), times the outcomes each step evaluates.
+double search_work(const Params& p, double outcomes_per_step) {
   const double steps = static_cast<double>(p.count("train_steps")) * 1.1;
   const double runs =
       static_cast<double>(p.integer("rounds")) * static_cast<double>(p.integer("population")) +
       3 * 4;
-  return runs * steps * outcomes_per_decision(m);
+  return runs * steps * outcomes_per_step;
 }
 
 // Above this the search would run for hours (about 1e9 outcomes per second on this machine's
@@ -100,7 +100,7 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
                             format_double(per_decision), m.name()));
   }
   if (search) {
-    const double work = search_work(m, p);
+    const double work = search_work(p, per_decision);
     if (work > kSearchWorkLimit) {
       throw Error("train_steps", p.texts().at("train_steps"),
                   fmt::format("a search of at most {} outcome evaluations: rounds x population "
@@ -152,7 +152,8 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
 void add_quadratic_policies(PolicyRegistry& r) {
   r.add({"quadratic",
          "greedy in a quadratic h of the state: argmin_a E[h(s') | s, a] over the exact "
-         "transitions (h = sum q_k^2 / 2 is MaxWeight's drift, a linear h an index rule)",
+         "transitions (h = sum q_k^2 / 2 is MaxWeight's drift to first order, a linear h an index "
+         "rule)",
          ParamSchema{coefficients_param("quadratic"), work_conserving_param()}, "",
          needs_transitions,
          [](const Model& m, const Params& p, const PolicyContext& c) {

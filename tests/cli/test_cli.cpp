@@ -29,7 +29,7 @@ TEST(Cli, PlannerReportsItsSearchAndItsCoefficientsReproduceIt) {
   const std::string common =
       "run --model n_model_harrison --reward linear --steps 300 --reps 2 --every 1 --out ";
   Outcome o = run(common + (dir / "a").string() +
-                  " --policy planner(rounds=2,population=5,train_steps=2000)");
+                  " --policy planner(rounds=3,population=6,train_steps=5000)");
   ASSERT_EQ(o.status, 0) << o.output;
   EXPECT_NE(o.output.find("trained  validation reward per step"), std::string::npos) << o.output;
   EXPECT_NE(o.output.find("reward   mean per step"), std::string::npos);
@@ -38,7 +38,9 @@ TEST(Cli, PlannerReportsItsSearchAndItsCoefficientsReproduceIt) {
   const nlohmann::json a = nlohmann::json::parse(in);
   const std::string trained = a["policy"]["params"]["trained_coefficients"].get<std::string>();
   EXPECT_EQ(std::count(trained.begin(), trained.end(), ','), 4) << trained;
-  EXPECT_EQ(a["policy"]["params"]["train_evaluations"], "13");  // start, 2 x 5, 2 finalists
+  EXPECT_EQ(a["policy"]["params"]["train_evaluations"], "21");  // start, 3 x 6, 2 finalists
+  // This search moves off its start, so the rerun below tells the trained h from the start.
+  EXPECT_NE(trained, a["policy"]["params"]["coefficients"].get<std::string>());
   Outcome q =
       run(common + (dir / "b").string() + " --policy quadratic(coefficients=" + trained + ")");
   ASSERT_EQ(q.status, 0) << q.output;

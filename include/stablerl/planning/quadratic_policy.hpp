@@ -114,11 +114,4 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
                                     const PolicySearchConfig& config,
                                     std::shared_ptr<const WorkConservingModel> view = nullptr);
 
-/// The average reward per step of the policy greedy in h on `model` from its initial state,
-/// steps after a warm-up of steps / 10, on the stream keyed by seed; -infinity once ||s||_1
-/// passes `limit`; acting through `view` where given.
-double quadratic_average_reward(const Model& model, const QuadraticValue& h, std::uint64_t steps,
-                                std::uint64_t seed, double limit,
-                                std::shared_ptr<const WorkConservingModel> view = nullptr);
-
 }  // namespace stablerl
