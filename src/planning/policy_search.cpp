@@ -53,6 +53,24 @@ double normal(Rng& rng) {
   return r * std::cos(2.0 * std::numbers::pi * rng.uniform());
 }
 
+// The lower Cholesky factor of the n x n symmetric positive semi-definite a (row major); a
+// pivot that rounding leaves at or below zero gets a zero column, so a degenerate direction
+// is simply not explored.
+void cholesky(const std::vector<double>& a, std::size_t n, std::vector<double>& l) {
+  std::fill(l.begin(), l.end(), 0.0);
+  for (std::size_t k = 0; k < n; ++k) {
+    for (std::size_t j = 0; j <= k; ++j) {
+      double x = a[k * n + j];
+      for (std::size_t i = 0; i < j; ++i) x -= l[k * n + i] * l[j * n + i];
+      if (j == k) {
+        l[k * n + k] = x > 0 ? std::sqrt(x) : 0.0;
+      } else {
+        l[k * n + j] = l[j * n + j] > 0 ? x / l[j * n + j] : 0.0;
+      }
+    }
+  }
+}
+
 // Streams: round r's candidates share Rng(seed, r + 1) (common random numbers); the
 // validation stream is Rng(seed, 0); candidate i of round r is drawn from Rng(seed, r + 1, i + 1).
 constexpr Task kSearch = Task::kTest;
@@ -111,14 +129,26 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
 
   const auto pop = static_cast<std::size_t>(config.population);
   const std::size_t elite = std::max<std::size_t>(2, pop / 5);
-  std::vector<std::vector<double>> members(pop, std::vector<double>(mean.size()));
-  std::vector<double> scores(pop);
+  const std::size_t n = mean.size();
+  // The Gaussian's covariance, full: the good policies of a network lie along ridges (one
+  // server's switching curve is a linear combination of several coefficients), which a
+  // diagonal Gaussian can only cross, never follow.
+  std::vector<double> cov(n * n, 0.0), chol(n * n);
+  for (std::size_t k = 0; k < n; ++k) cov[k * n + k] = sd[k] * sd[k];
+  std::vector<std::vector<double>> members(pop, std::vector<double>(n));
+  std::vector<double> scores(pop), z(n);
   std::vector<std::size_t> order(pop);
   for (std::int64_t round = 0; round < config.rounds; ++round) {
     const auto r = static_cast<std::uint64_t>(round) + 1;
+    cholesky(cov, n, chol);
     for (std::size_t i = 0; i < pop; ++i) {
       Rng draw(config.seed, r, i + 1, kSearch);
-      for (std::size_t k = 0; k < mean.size(); ++k) members[i][k] = mean[k] + sd[k] * normal(draw);
+      for (double& x : z) x = normal(draw);
+      for (std::size_t k = 0; k < n; ++k) {
+        double x = mean[k];
+        for (std::size_t j = 0; j <= k; ++j) x += chol[k * n + j] * z[j];
+        members[i][k] = x;
+      }
     }
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pop, 1),
                       [&](const tbb::blocked_range<std::size_t>& range) {
@@ -137,18 +167,25 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
                      [&](std::size_t a, std::size_t b) { return scores[a] > scores[b]; });
     if (!std::isfinite(scores[order[elite - 1]])) continue;  // too few survivors to refit
     ++result.refits;
-    for (std::size_t k = 0; k < mean.size(); ++k) {
-      double m = 0;
-      for (std::size_t e = 0; e < elite; ++e) m += members[order[e]][k];
-      m /= static_cast<double>(elite);
-      double v = 0;
-      for (std::size_t e = 0; e < elite; ++e) {
-        v += (members[order[e]][k] - m) * (members[order[e]][k] - m);
-      }
-      // Smoothing (0.7 new, 0.3 old) keeps one lucky round from collapsing the Gaussian.
-      mean[k] = 0.7 * m + 0.3 * mean[k];
-      sd[k] = 0.7 * std::sqrt(v / static_cast<double>(elite)) + 0.3 * sd[k];
+    // The elite's spread is measured from the old mean (CMA-ES's rank-mu update), so a step
+    // along a ridge keeps its variance in that direction instead of collapsing onto the elite.
+    std::vector<double> m(n, 0.0);
+    for (std::size_t e = 0; e < elite; ++e) {
+      for (std::size_t k = 0; k < n; ++k) m[k] += members[order[e]][k];
     }
+    for (double& x : m) x /= static_cast<double>(elite);
+    for (std::size_t k = 0; k < n; ++k) {
+      for (std::size_t j = 0; j <= k; ++j) {
+        double c = 0;
+        for (std::size_t e = 0; e < elite; ++e) {
+          c += (members[order[e]][k] - mean[k]) * (members[order[e]][j] - mean[j]);
+        }
+        // Smoothing (0.7 new, 0.3 old) keeps one lucky round from collapsing the Gaussian.
+        cov[k * n + j] = cov[j * n + k] =
+            0.7 * c / static_cast<double>(elite) + 0.3 * cov[k * n + j];
+      }
+    }
+    for (std::size_t k = 0; k < n; ++k) mean[k] = 0.7 * m[k] + 0.3 * mean[k];
   }
 
   result.value = start;

@@ -6,6 +6,8 @@
 
 #include <atomic>
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/interrupted.hpp"
@@ -250,15 +252,16 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
 // intervals, and that the optimum's lead over it be below 2% with 95% confidence (measured:
 // 0.05 +- 0.46 at an optimum of 47.0 on these streams; a one-round search of 5 candidates
 // gives 0.68 +- 0.49 and fails).
-TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNModel) {
-#if defined(__SANITIZE_ADDRESS__)
-  // 7 minutes under AddressSanitizer; the fast tests above run the same code paths there.
-  GTEST_SKIP() << "a statistical test of results, run in the release build";
-#endif
-  auto m = builtin_models().create("n_model_harrison");
+// The default planner against the exact optimum of the truncated chain (its policy simulated
+// on the same streams) and against MaxWeight and the search's start, 16 x 1,000,000 events:
+// it beats both, and its excess over the optimum is at most `within` (relative) with 95%
+// confidence, each comparison a paired t interval over the replications.
+void expect_near_the_optimum(const std::string& model, const std::string& optimum_spec,
+                             double within) {
+  auto m = builtin_models().create(model);
   auto trained = policy_registry().create(*m, "planner");
   auto start = policy_registry().create(*m, "quadratic");
-  auto optimal = policy_registry().create(*m, "value-iteration(average=true,cap=100)");
+  auto optimal = policy_registry().create(*m, optimum_spec);
   auto maxweight = policy_registry().create(*m, "maxweight");
   SimulationConfig c;
   c.steps = 1000000;
@@ -285,12 +288,39 @@ TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNMo
   for (double v : best) optimum += v / double(best.size());
   const auto [over_start, over_start_ci] = paired(first, mine);
   EXPECT_GT(over_start - over_start_ci, 0)
-      << "start - trained = " << over_start << " +- " << over_start_ci;
+      << model << ": start - trained = " << over_start << " +- " << over_start_ci;
   const auto [over_mw, over_mw_ci] = paired(mw, mine);
-  EXPECT_GT(over_mw - over_mw_ci, 0) << "maxweight - trained = " << over_mw << " +- " << over_mw_ci;
+  EXPECT_GT(over_mw - over_mw_ci, 0)
+      << model << ": maxweight - trained = " << over_mw << " +- " << over_mw_ci;
   const auto [gap, gap_ci] = paired(mine, best);
-  EXPECT_LE(gap + gap_ci, 0.02 * optimum)
-      << "trained - optimal = " << gap << " +- " << gap_ci << " at optimum " << optimum;
+  std::printf(
+      "%s: optimum %.4g; trained - optimal %.3g +- %.3g; start - trained %.3g +- %.3g; "
+      "maxweight - trained %.3g +- %.3g\n",
+      model.c_str(), optimum, gap, gap_ci, over_start, over_start_ci, over_mw, over_mw_ci);
+  EXPECT_LE(gap + gap_ci, within * optimum)
+      << model << ": trained - optimal = " << gap << " +- " << gap_ci << " at optimum " << optimum;
+}
+
+// 7 minutes under AddressSanitizer; the fast tests above run the same code paths there.
+#if defined(__SANITIZE_ADDRESS__)
+#define SKIP_UNDER_ASAN() GTEST_SKIP() << "a statistical test of results, run in the release build"
+#else
+#define SKIP_UNDER_ASAN() (void)0
+#endif
+
+TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNModel) {
+  SKIP_UNDER_ASAN();
+  expect_near_the_optimum("n_model_harrison", "value-iteration(average=true,cap=100)", 0.02);
+}
+
+// Criss-cross in balanced heavy traffic: the optimum feeds station 2 only while its queue is
+// below a threshold that grows slowly with q_1, a curve that needs several coefficients of B to
+// move together. Within 1%, issue 9's bound for the criss-cross regimes: the trained policy is
+// at -0.002 +- 0.097 of the optimum's 15.14; the same search with a diagonal Gaussian at 0.128
+// +- 0.074 fails it (and the previous defaults, 8 rounds of 20, stopped 5% above).
+TEST(PolicySearchSlow, FindsTheSwitchingCurveOfTheHeavyCrissCross) {
+  SKIP_UNDER_ASAN();
+  expect_near_the_optimum("criss_cross_bh", "value-iteration(average=true,cap=60)", 0.01);
 }
 
 }  // namespace

@@ -17,7 +17,13 @@
 // Szita and Lorincz 2006 for policy search): each round draws a population of coefficient
 // vectors from a Gaussian, simulates each for T steps on one common stream (on a uniformized
 // network the event sequence is then the same for every candidate, so their average costs
-// differ only by what the policies did), and refits the Gaussian to the best fifth. It trains
+// differ only by what the policies did), and refits the Gaussian to the best fifth. The
+// Gaussian's covariance is full and refitted from the old mean, as CMA-ES's rank-mu update
+// (Hansen 2016): a server's switching curve is one linear combination of several coefficients,
+// so the good policies lie along ridges that a diagonal Gaussian crosses but cannot follow (on
+// criss_cross_bh, paired with the optimum's policy over 16 runs, the diagonal search ends
+// 0.13 +- 0.07 jobs above the optimum's 15.14 and the full one at -0.002 +- 0.097).
+// It trains
 // before the run, like q-learning, and acts frozen; unlike a table it acts at every state.
 
 #include <atomic>
@@ -77,9 +83,9 @@ class QuadraticPolicy final : public Policy {
 
 /// How policy-search trains.
 struct PolicySearchConfig {
-  std::int64_t rounds = 8;
-  std::int64_t population = 20;
-  std::uint64_t train_steps = 200000;  ///< steps per candidate, after a warm-up of a tenth
+  std::int64_t rounds = 12;
+  std::int64_t population = 50;
+  std::uint64_t train_steps = 100000;  ///< steps per candidate, after a warm-up of a tenth
   std::uint64_t seed = 1;
   /// The Gaussian's initial standard deviation, relative to the start's scale S = max_k |B_kk|
   /// (for a linear start, max_k |a_k| / max(1, m), m the start's mean ||s||_1): spread x
