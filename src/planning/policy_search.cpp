@@ -153,6 +153,13 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pop, 1),
                       [&](const tbb::blocked_range<std::size_t>& range) {
                         for (std::size_t i = range.begin(); i != range.end(); ++i) {
+                          // A Gaussian grown past the double range would act on NaN
+                          // comparisons: such a candidate loses instead.
+                          if (!std::all_of(members[i].begin(), members[i].end(),
+                                           [](double x) { return std::isfinite(x); })) {
+                            scores[i] = -INFINITY;
+                            continue;
+                          }
                           scores[i] = simulate(model, view,
                                                QuadraticValue::from_coefficients(d, members[i]),
                                                config.train_steps, Rng(config.seed, r, 0, kSearch),

@@ -174,6 +174,22 @@ TEST(PolicySearch, StopsWhenAskedTo) {
   EXPECT_NO_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({3, 1}), config));
 }
 
+// A start near the top of the double range (search_quadratic takes it; the registry refuses
+// coefficients above 1e150) draws candidates whose coefficients overflow: they lose, the
+// Gaussian is never refitted on them, and the start comes back.
+TEST(PolicySearch, ACandidateBeyondTheDoubleRangeLoses) {
+  auto m = builtin_models().create("n_model_harrison");
+  PolicySearchConfig config;
+  config.rounds = 2;
+  config.population = 5;
+  config.train_steps = 100;
+  config.spread = 1e10;
+  const QuadraticValue start = QuadraticValue::diagonal({1e300, 1e300});
+  const PolicySearchResult r = search_quadratic(*m, start, config);
+  EXPECT_EQ(r.refits, 0);
+  EXPECT_EQ(r.value.coefficients(), start.coefficients());
+}
+
 // Bad settings are refused naming the setting, before anything is simulated.
 TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   auto m = builtin_models().create("two_queue");
