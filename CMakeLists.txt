@@ -74,7 +74,7 @@ endfunction()
 configure_file(cmake/version.cpp.in ${PROJECT_BINARY_DIR}/generated/version.cpp @ONLY)
 stablerl_library(stablerl_core core
   src/core/error.cpp src/core/params.cpp src/core/param_spec.cpp src/core/rng.cpp
-  src/core/model.cpp src/core/theory.cpp src/core/atomic_file.cpp src/core/memory.cpp
+  src/core/model.cpp src/core/theory.cpp src/core/atomic_file.cpp src/core/memory.cpp src/core/cholesky.cpp
   ${PROJECT_BINARY_DIR}/generated/version.cpp)
 target_include_directories(stablerl_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

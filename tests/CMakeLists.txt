@@ -3,7 +3,7 @@ include(GoogleTest)
 
 add_executable(stablerl_tests
   core/test_params.cpp core/test_param_spec.cpp core/test_rng.cpp core/test_theory.cpp
-  core/test_atomic_file.cpp
+  core/test_atomic_file.cpp core/test_cholesky.cpp
   models/test_single_server.cpp models/test_model_consistency.cpp models/test_network.cpp
   models/test_workload.cpp
   planning/test_boltzmann.cpp planning/test_sparse_sampling.cpp planning/test_oracle_vs_vi.cpp

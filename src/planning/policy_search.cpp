@@ -10,6 +10,7 @@
 #include <numbers>
 #include <numeric>
 
+#include "stablerl/core/cholesky.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/interrupted.hpp"
 #include "stablerl/planning/quadratic_policy.hpp"
@@ -51,24 +52,6 @@ Score simulate(const Model& model, const std::shared_ptr<const WorkConservingMod
 double normal(Rng& rng) {
   const double r = std::sqrt(-2.0 * std::log(1.0 - rng.uniform()));
   return r * std::cos(2.0 * std::numbers::pi * rng.uniform());
-}
-
-// The lower Cholesky factor of the n x n symmetric positive semi-definite a (row major); a
-// pivot that rounding leaves at or below zero gets a zero column, so a degenerate direction
-// is simply not explored.
-void cholesky(const std::vector<double>& a, std::size_t n, std::vector<double>& l) {
-  std::fill(l.begin(), l.end(), 0.0);
-  for (std::size_t k = 0; k < n; ++k) {
-    for (std::size_t j = 0; j <= k; ++j) {
-      double x = a[k * n + j];
-      for (std::size_t i = 0; i < j; ++i) x -= l[k * n + i] * l[j * n + i];
-      if (j == k) {
-        l[k * n + k] = x > 0 ? std::sqrt(x) : 0.0;
-      } else {
-        l[k * n + j] = l[j * n + j] > 0 ? x / l[j * n + j] : 0.0;
-      }
-    }
-  }
 }
 
 // Streams: round r's candidates share Rng(seed, r + 1) (common random numbers); the
@@ -140,7 +123,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   std::vector<std::size_t> order(pop);
   for (std::int64_t round = 0; round < config.rounds; ++round) {
     const auto r = static_cast<std::uint64_t>(round) + 1;
-    cholesky(cov, n, chol);
+    cholesky_lower(cov, n, chol);
     for (std::size_t i = 0; i < pop; ++i) {
       Rng draw(config.seed, r, i + 1, kSearch);
       for (double& x : z) x = normal(draw);
@@ -200,6 +183,8 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   const std::vector<double> best_member = members[order[0]];
   const std::array<const std::vector<double>*, 2> finalists{&mean, &best_member};
   for (const std::vector<double>* c : finalists) {
+    // A last round with no survivors leaves its best as drawn, possibly past the double range.
+    if (!std::all_of(c->begin(), c->end(), [](double x) { return std::isfinite(x); })) continue;
     const QuadraticValue h = QuadraticValue::from_coefficients(d, *c);
     const double v = simulate(model, view, h, validation_steps, Rng(config.seed, 0, 0, kSearch),
                               limit, config.stop)

@@ -149,6 +149,7 @@ TEST(PolicySearch, IsTheSameOnAnyThreadCount) {
   EXPECT_EQ(r[0].value.coefficients(), r[1].value.coefficients());
   EXPECT_EQ(r[0].final_reward, r[1].final_reward);
   EXPECT_EQ(r[0].start_reward, r[1].start_reward);
+  EXPECT_GT(r[0].refits, 0) << "the covariance path was not exercised";
   // Another seed is another search.
   config.seed = 2;
   EXPECT_NE(search_quadratic(*m, QuadraticValue::diagonal({3, 1}), config, view).start_reward,
@@ -175,9 +176,9 @@ TEST(PolicySearch, StopsWhenAskedTo) {
 }
 
 // A start near the top of the double range (search_quadratic takes it; the registry refuses
-// coefficients above 1e150) draws candidates whose coefficients overflow: they lose, the
-// Gaussian is never refitted on them, and the start comes back.
-TEST(PolicySearch, ACandidateBeyondTheDoubleRangeLoses) {
+// coefficients above 1e150) with a wide spread has a variance past the double range: no
+// direction is explored, no candidate acts on infinite coefficients, and the start comes back.
+TEST(PolicySearch, AGaussianBeyondTheDoubleRangeKeepsItsStart) {
   auto m = builtin_models().create("n_model_harrison");
   PolicySearchConfig config;
   config.rounds = 2;
@@ -186,8 +187,10 @@ TEST(PolicySearch, ACandidateBeyondTheDoubleRangeLoses) {
   config.spread = 1e10;
   const QuadraticValue start = QuadraticValue::diagonal({1e300, 1e300});
   const PolicySearchResult r = search_quadratic(*m, start, config);
-  EXPECT_EQ(r.refits, 0);
   EXPECT_EQ(r.value.coefficients(), start.coefficients());
+  EXPECT_EQ(r.final_reward, r.start_reward);
+  // The start, 2 x 5 candidates (each the start) and both finalists.
+  EXPECT_EQ(r.evaluations, 13);
 }
 
 // Bad settings are refused naming the setting, before anything is simulated.
@@ -257,17 +260,6 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   EXPECT_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad), Error);
 }
 
-// End to end on Harrison's N-model, where the optimum is known (45.85 by relative value
-// iteration): the trained policy against its own start (sum_k c_k q_k^2, about 4% above the
-// optimum), MaxWeight and the optimal policy of the truncated chain, simulated on the same
-// environment streams (on a uniformized network the same events) and compared by the paired
-// per-replication differences with t intervals (16 replications, 15 degrees of freedom).
-// Different policies still queue differently on the same events, so with 4 replications a
-// paired interval is about 3% of the cost wide here:
-// the test asks that the trained policy beat its start and MaxWeight by more than their
-// intervals, and that the optimum's lead over it be below 2% with 95% confidence (measured:
-// 0.05 +- 0.46 at an optimum of 47.0 on these streams; a one-round search of 5 candidates
-// gives 0.68 +- 0.49 and fails).
 // The default planner against the exact optimum of the truncated chain (its policy simulated
 // on the same streams) and against MaxWeight and the search's start, 16 x 1,000,000 events:
 // it beats both, and its excess over the optimum is at most `within` (relative) with 95%
@@ -324,6 +316,12 @@ void expect_near_the_optimum(const std::string& model, const std::string& optimu
 #define SKIP_UNDER_ASAN() (void)0
 #endif
 
+// End to end on Harrison's N-model, where the optimum is known (45.85 by relative value
+// iteration): the trained policy against its own start (sum_k c_k q_k^2, about 4% above the
+// optimum), MaxWeight and the optimal policy of the truncated chain. Different policies still
+// queue differently on the same events, so with 4 replications a paired interval is about 3%
+// of the cost wide here; with 16 the test asks that the optimum's lead be below 2% (issue 9's
+// bound) with 95% confidence (measured: -0.30 +- 0.41 at an optimum of 47.0 on these streams).
 TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNModel) {
   SKIP_UNDER_ASAN();
   expect_near_the_optimum("n_model_harrison", "value-iteration(average=true,cap=100)", 0.02);
