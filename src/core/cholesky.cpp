@@ -1,6 +1,5 @@
 #include "stablerl/core/cholesky.hpp"
 
-#include <algorithm>
 #include <cmath>
 #include <limits>
 

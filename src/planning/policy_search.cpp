@@ -54,6 +54,10 @@ double normal(Rng& rng) {
   return r * std::cos(2.0 * std::numbers::pi * rng.uniform());
 }
 
+bool all_finite(const std::vector<double>& c) {
+  return std::all_of(c.begin(), c.end(), [](double x) { return std::isfinite(x); });
+}
+
 // Streams: round r's candidates share Rng(seed, r + 1) (common random numbers); the
 // validation stream is Rng(seed, 0); candidate i of round r is drawn from Rng(seed, r + 1, i + 1).
 constexpr Task kSearch = Task::kTest;
@@ -138,8 +142,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
                         for (std::size_t i = range.begin(); i != range.end(); ++i) {
                           // A Gaussian grown past the double range would act on NaN
                           // comparisons: such a candidate loses instead.
-                          if (!std::all_of(members[i].begin(), members[i].end(),
-                                           [](double x) { return std::isfinite(x); })) {
+                          if (!all_finite(members[i])) {
                             scores[i] = -INFINITY;
                             continue;
                           }
@@ -184,7 +187,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   const std::array<const std::vector<double>*, 2> finalists{&mean, &best_member};
   for (const std::vector<double>* c : finalists) {
     // A last round with no survivors leaves its best as drawn, possibly past the double range.
-    if (!std::all_of(c->begin(), c->end(), [](double x) { return std::isfinite(x); })) continue;
+    if (!all_finite(*c)) continue;
     const QuadraticValue h = QuadraticValue::from_coefficients(d, *c);
     const double v = simulate(model, view, h, validation_steps, Rng(config.seed, 0, 0, kSearch),
                               limit, config.stop)

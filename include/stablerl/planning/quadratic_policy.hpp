@@ -22,8 +22,7 @@
 // (Hansen 2016): a server's switching curve is one linear combination of several coefficients,
 // so the good policies lie along ridges that a diagonal Gaussian crosses but cannot follow (on
 // criss_cross_bh, paired with the optimum's policy over 16 runs, the diagonal search ends
-// 0.13 +- 0.07 jobs above the optimum's 15.14 and the full one at -0.002 +- 0.097).
-// It trains
+// 0.13 +- 0.07 jobs above the optimum's 15.14 and the full one at -0.002 +- 0.097). It trains
 // before the run, like q-learning, and acts frozen; unlike a table it acts at every state.
 
 #include <atomic>
