@@ -18,6 +18,7 @@
 #include "stablerl/planning/quadratic_policy.hpp"
 #include "stablerl/planning/value_iteration.hpp"
 #include "stablerl/planning/work_conserving.hpp"
+#include "stats.hpp"
 
 namespace stablerl {
 namespace {
@@ -290,7 +291,7 @@ void expect_near_the_optimum(const std::string& model, const std::string& optimu
     for (std::size_t i = 0; i < a.size(); ++i) mean += (a[i] - b[i]) / double(a.size());
     for (std::size_t i = 0; i < a.size(); ++i) var += std::pow(a[i] - b[i] - mean, 2);
     const double se = std::sqrt(var / double(a.size() - 1) / double(a.size()));
-    return std::pair{mean, 2.131 * se};  // t_{0.975, 15}
+    return std::pair{mean, testing::t_multiplier(a.size(), 1, 0.05) * se};
   };
   double optimum = 0;
   for (double v : best) optimum += v / double(best.size());
