@@ -216,16 +216,21 @@ TEST(RunFolder, NeverReplacesAFolderThatHoldsSomethingElse) {
   fs::remove_all(dir);
 }
 
+// Writes an experiment file whose out is dir, then body (its [defaults] and [[run]] tables).
+void write_experiment(const fs::path& file, const fs::path& dir, const std::string& body) {
+  std::ofstream(file) << "out = \"" << dir.string() << "\"\n" << body;
+}
+
 // A stop while a run's policy trains (policy-search) ends the experiment there: that run's
 // folder is not written, the summary is, and nothing crashes on the run that never ran.
 TEST(Experiment, AStopWhileAPolicyTrainsWritesNothingForThatRun) {
   const fs::path dir = fs::temp_directory_path() / "stablerl_experiment_train_stop";
   fs::remove_all(dir);
   const fs::path file = fs::temp_directory_path() / "stablerl_experiment_train_stop.toml";
-  std::ofstream(file) << "out = \"" << dir.string()
-                      << "\"\n[defaults]\nsteps = 100\n"
-                         "[[run]]\nname = \"trained\"\nmodel = \"n_model_harrison\"\n"
-                         "policy = \"planner\"\n";
+  write_experiment(file, dir,
+                   "[defaults]\nsteps = 100\n"
+                   "[[run]]\nname = \"trained\"\nmodel = \"n_model_harrison\"\n"
+                   "policy = \"planner\"\n");
   const Experiment ex = load_experiment(file);
   std::atomic<bool> stop{true};
   const std::string md = run_experiment(ex, {&stop, nullptr});
@@ -240,10 +245,10 @@ TEST(Experiment, EveryRunIsValidatedBeforeTheFirstStarts) {
   const fs::path dir = fs::temp_directory_path() / "stablerl_experiment_validate";
   fs::remove_all(dir);
   const fs::path file = fs::temp_directory_path() / "stablerl_experiment_validate.toml";
-  std::ofstream(file) << "out = \"" << dir.string()
-                      << "\"\n[defaults]\nsteps = 100\nC = 2\n"
-                         "[[run]]\nname = \"a\"\npolicy = \"cmu\"\n"
-                         "[[run]]\nname = \"b\"\npolicy = \"sparse-sampling\"\ngamma = nan\n";
+  write_experiment(file, dir,
+                   "[defaults]\nsteps = 100\nC = 2\n"
+                   "[[run]]\nname = \"a\"\npolicy = \"cmu\"\n"
+                   "[[run]]\nname = \"b\"\npolicy = \"sparse-sampling\"\ngamma = nan\n");
   try {
     load_experiment(file);
     FAIL();
@@ -252,10 +257,10 @@ TEST(Experiment, EveryRunIsValidatedBeforeTheFirstStarts) {
   }
   EXPECT_FALSE(fs::exists(dir / "a"));
   // The [defaults] key C applies to the planner only; cmu does not take it.
-  std::ofstream(file) << "out = \"" << dir.string()
-                      << "\"\n[defaults]\nsteps = 100\nC = 2\n"
-                         "[[run]]\nname = \"a\"\npolicy = \"cmu\"\n"
-                         "[[run]]\nname = \"b\"\npolicy = \"sparse-sampling\"\nH = 2\n";
+  write_experiment(file, dir,
+                   "[defaults]\nsteps = 100\nC = 2\n"
+                   "[[run]]\nname = \"a\"\npolicy = \"cmu\"\n"
+                   "[[run]]\nname = \"b\"\npolicy = \"sparse-sampling\"\nH = 2\n");
   const Experiment ex = load_experiment(file);
   ASSERT_EQ(ex.runs.size(), 2u);
   EXPECT_TRUE(ex.runs[0].spec.policy_params.empty());
