@@ -287,6 +287,62 @@ double GridOracle::link(const detail::GridDraw& d, EdgeList& edges) {
   return d.reward;
 }
 
+void GridOracle::expand_level(std::size_t h, bool collect) {
+  const std::uint64_t here = stamp_ * (depth_ + 1) + h;
+  fresh_.clear();
+  for (std::size_t i = 0; i < levels_[h].size(); ++i) {
+    const std::uint32_t node = levels_[h][i];
+    const std::uint64_t key = config_.crn ? rng_->next_u64() : 0;
+    for (std::size_t a = 0; a < actions_; ++a) {
+      expand(node, a, key);
+      if (!collect) continue;
+      const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
+      for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
+        const std::uint32_t child = edges_[e].child;
+        if (seen_level_[child] == here + 1) continue;
+        if (seen_level_[child] != here) fresh_.push_back(child);  // not on level h
+        visit(child, h + 1);
+      }
+    }
+  }
+  // Common random numbers draw one key per state of each level, expanded or not, so those
+  // calls keep the full walk (the keys would otherwise fall to other states).
+  if (!collect || config_.crn) return;
+  for (std::uint32_t node : levels_[h]) {
+    if (seen_level_[node] != here + 1) return;
+  }
+  nested_from_ = h + 1;
+}
+
+void GridOracle::expand_level_nested(std::size_t h, bool collect) {
+  // A state is on the current level once its last visit is at nested_from_ or later.
+  const std::uint64_t chain = stamp_ * (depth_ + 1) + nested_from_;
+  const std::uint64_t next = stamp_ * (depth_ + 1) + h + 1;
+  next_fresh_.clear();
+  for (std::uint32_t node : fresh_) {
+    for (std::size_t a = 0; a < actions_; ++a) {
+      expand(node, a, 0);
+      if (!collect) continue;
+      const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
+      for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
+        const std::uint32_t child = edges_[e].child;
+        if (seen_level_[child] >= chain) continue;
+        seen_level_[child] = next;
+        next_fresh_.push_back(child);
+        if (seen_call_[child] != stamp_) {
+          seen_call_[child] = stamp_;
+          ++result_.distinct_states;
+        }
+      }
+    }
+  }
+  if (!collect) return;
+  std::vector<std::uint32_t>& level = levels_[h + 1];
+  level.assign(levels_[h].begin(), levels_[h].end());
+  level.insert(level.end(), next_fresh_.begin(), next_fresh_.end());
+  fresh_.swap(next_fresh_);
+}
+
 void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect) {
   const std::vector<std::uint32_t>& nodes = levels_[h];
   // The (x, a) pairs to draw, numbered in level order; node i's first is node_pairs_[i].
@@ -466,6 +522,7 @@ const OracleEstimate& GridOracle::estimate_tables(State s, Rng& rng) {
   result_.samples = 0;
   result_.distinct_states = 0;
   for (auto& level : levels_) level.clear();
+  nested_from_ = 0;
 
   // Level 0: the unsnapped root; its samples are its own.
   const bool root_is_last = depth_ == 1;
@@ -499,19 +556,10 @@ const OracleEstimate& GridOracle::estimate_tables(State s, Rng& rng) {
     if (last && skip_leaves_) break;
     if (parallel) {
       expand_level_parallel(h, call_key, !last || leaf_);
-      continue;
-    }
-    for (std::size_t i = 0; i < levels_[h].size(); ++i) {
-      const std::uint32_t node = levels_[h][i];
-      const std::uint64_t key = config_.crn ? rng_->next_u64() : 0;
-      for (std::size_t a = 0; a < actions_; ++a) {
-        expand(node, a, key);
-        if (last && !leaf_) continue;
-        const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
-        for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
-          visit(edges_[e].child, h + 1);
-        }
-      }
+    } else if (nested_from_ != 0) {
+      expand_level_nested(h, !last || leaf_);
+    } else {
+      expand_level(h, !last || leaf_);
     }
   }
 

@@ -1,5 +1,7 @@
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <functional>
 #include <set>
@@ -17,10 +19,12 @@
 namespace stablerl {
 namespace {
 
-// A scripted model: from s under action a the i-th of C samples is s + step[a][i], whatever the
-// random stream, so that the oracle's values can be written down by hand.
+// A scripted model: from s under action a the i-th of C samples is s + step[a][i % 2], whatever
+// the random stream, so that the oracle's values can be written down by hand.
 class Scripted final : public Model {
  public:
+  using Steps = std::array<std::array<double, 2>, 2>;
+  explicit Scripted(Steps step = {{{0.0, 1.0}, {-1.0, 1.0}}}) : step_(step) {}
   std::string name() const override { return "scripted"; }
   ParamMap params() const override { return {}; }
   std::size_t dim() const override { return 1; }
@@ -29,9 +33,8 @@ class Scripted final : public Model {
   RewardBounds reward_bounds() const override { return {0, 2}; }
   void sample(State s, std::size_t a, std::size_t n, Rng&, std::span<double> next,
               std::span<double> rewards) const override {
-    static const double step[2][2] = {{0.0, 1.0}, {-1.0, 1.0}};
     for (std::size_t i = 0; i < n; ++i) {
-      next[i] = s[0] + step[a][i % 2];
+      next[i] = s[0] + step_[a][i % 2];
       rewards[i] = reward(s, a);
     }
     ++calls;
@@ -40,7 +43,11 @@ class Scripted final : public Model {
   double reward(State s, std::size_t a) const override {
     return 1.0 / (1.0 + s[0] * s[0]) + 0.1 * a;
   }
+  const Steps& steps() const { return step_; }
   mutable int calls = 0;
+
+ private:
+  Steps step_;
 };
 
 TEST(GridOracle, HandBuiltExampleFollowsTheBackupEquation) {
@@ -76,6 +83,65 @@ TEST(GridOracle, HandBuiltExampleFollowsTheBackupEquation) {
   EXPECT_EQ(est.distinct_states, 7u);  // {-1, ..., 5}
   EXPECT_EQ(est.samples, 4u + 5u * 4u);
   EXPECT_EQ(m.calls, 2 + 5 * 2);
+}
+
+// Levels nest (each within the next) from level 2 with a step of 0, from level 3 with steps
+// {-1, 1, 2}, and never with steps of odd parity or with a drift: the oracle walks only the new
+// states' children once the levels nest, and the levels, distinct states, samples and values
+// must still be those of the backup equation, which the test computes by brute force.
+TEST(GridOracle, LevelsFollowTheBackupWhetherOrNotTheyNest) {
+  const std::vector<Scripted::Steps> tables = {{{{0.0, 1.0}, {-1.0, 1.0}}},
+                                               {{{1.0, -1.0}, {2.0, 2.0}}},
+                                               {{{-1.0, 1.0}, {1.0, -1.0}}},
+                                               {{{2.0, 2.0}, {-1.0, -1.0}}}};
+  const double g = 0.8, root = 1.5;
+  const int depth = 7;
+  auto snap = [](double x) { return std::floor(x + 0.5); };
+  for (const Scripted::Steps& step : tables) {
+    for (bool draw_leaves : {false, true}) {
+      Scripted m(step);
+      GridOracle oracle(m, {2, depth, g, 1.0, draw_leaves, false});
+      Rng rng(1);
+      const OracleEstimate& est = oracle.estimate(std::vector<double>{root}, rng);
+      std::vector<std::set<double>> level(depth);
+      for (const auto& row : step) {
+        for (double d : row) level[1].insert(snap(root + d));
+      }
+      for (int h = 1; h + 1 < depth; ++h) {
+        for (double x : level[h]) {
+          for (const auto& row : step) {
+            for (double d : row) level[h + 1].insert(x + d);
+          }
+        }
+      }
+      std::set<double> all, expanded;
+      std::vector<std::uint64_t> sizes{1};
+      for (int h = 1; h < depth; ++h) {
+        sizes.push_back(level[h].size());
+        all.insert(level[h].begin(), level[h].end());
+        if (h + 1 < depth || draw_leaves) expanded.insert(level[h].begin(), level[h].end());
+      }
+      const std::string what = fmt::format("steps {},{} {},{} draw_leaves {}", step[0][0],
+                                           step[0][1], step[1][0], step[1][1], draw_leaves);
+      EXPECT_EQ(est.nodes_per_level, sizes) << what;
+      EXPECT_EQ(est.distinct_states, all.size()) << what;
+      EXPECT_EQ(est.samples, 4u * (1 + expanded.size())) << what;
+      std::function<double(double, int)> V = [&](double x, int h) -> double {
+        double best = -1e9;
+        for (std::size_t a = 0; a < 2; ++a) {
+          double q = m.reward(std::vector<double>{x}, a);
+          if (h + 1 < depth) q += g * 0.5 * (V(x + step[a][0], h + 1) + V(x + step[a][1], h + 1));
+          best = std::max(best, q);
+        }
+        return best;
+      };
+      for (std::size_t a = 0; a < 2; ++a) {
+        const double q = m.reward(std::vector<double>{root}, a) +
+                         g * 0.5 * (V(snap(root + step[a][0]), 1) + V(snap(root + step[a][1]), 1));
+        EXPECT_NEAR(est.q[a], q, 1e-14) << what << " action " << a;
+      }
+    }
+  }
 }
 
 TEST(GridOracle, SnappingTiesNegativeCoordinatesAndDimensions) {

@@ -160,6 +160,14 @@ class GridOracle final : public Oracle {
   // Appends a draw's distinct children to edges (node ids by find_or_add, in the draw's order)
   // and counts its samples; returns its mean reward.
   double link(const detail::GridDraw& d, EdgeList& edges);
+  // Expands every (node, a) of level h not expanded yet and, with `collect`, lists level h + 1
+  // by walking the children of all of level h; then tests whether level h lies in level h + 1.
+  void expand_level(std::size_t h, bool collect);
+  // The same once the levels are nested (level h - 1 within level h, so every level within the
+  // next): only the states new to level h have unexpanded pairs, and only their children can be
+  // new to level h + 1, so the walk covers them alone. The states are expanded, and get their
+  // ids, in the order the full walk gives.
+  void expand_level_nested(std::size_t h, bool collect);
   // Parallel: expands every (node, a) of level h not expanded yet and, with `collect`, lists
   // level h + 1.
   void expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect);
@@ -202,6 +210,10 @@ class GridOracle final : public Oracle {
   std::vector<std::uint64_t> seen_level_;  // stamp_ * (H + 1) + level of the last visit
   std::vector<std::uint64_t> seen_call_;   // stamp_ of the last call that reached the node
   std::vector<std::vector<std::uint32_t>> levels_;
+  // Sequential, without common random numbers: the level from which every level lies within the
+  // next (0: not found yet this call); the states new to the current level, in level order.
+  std::size_t nested_from_ = 0;
+  std::vector<std::uint32_t> fresh_, next_fresh_;
   std::vector<EdgeList> root_edges_;
   std::vector<double> root_reward_;
   std::vector<double> v_next_, v_cur_;
