@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/params.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 
 namespace stablerl::detail {
@@ -17,6 +18,9 @@ GridSampler::GridSampler(const Model& model, std::size_t width, double eps, bool
   states_.resize(width_ * dim_);
   rewards_.resize(width_);
   keys_.resize(width_ * dim_);
+  if (counts_ && width_ <= MultinomialCounts::kMaxDraws) {
+    multinomial_.emplace(static_cast<std::uint32_t>(width_));
+  }
 }
 
 void GridSampler::draw(State from, std::size_t a, Rng& rng, GridDraw& out) {
@@ -74,34 +78,26 @@ void GridSampler::draw_samples(State from, std::size_t a, Rng& rng, GridDraw& ou
 void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out) {
   model_.transitions(from, a, transitions_);
   const std::size_t n = transitions_.size();
-  cumulative_.resize(n);
-  double acc = 0;
-  for (std::size_t j = 0; j < n; ++j) cumulative_[j] = acc += transitions_.prob[j];
   hits_.assign(n, 0);
-  // Inverse CDF; a uniform above the last running sum (rounding) goes to the last outcome with
-  // positive probability.
-  std::size_t last = n;
-  while (last > 0 && !(transitions_.prob[last - 1] > 0)) --last;
-  if (last == 0) {
+  last_ = n;
+  while (last_ > 0 && !(transitions_.prob[last_ - 1] > 0)) --last_;
+  if (last_ == 0) {
     throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
   }
-  // The outcome of a uniform is the number of running sums at or below it (at most last - 1),
-  // counted without a branch: an unpredictable branch per sample cost more than the draw, and
-  // so did a Walker alias table (its two dependent loads), measured on two_queue.
-  const double* cum = cumulative_.data();
-  const std::size_t bounds = last - 1;
-  if (bounds <= 16) {
-    for (std::size_t i = 0; i < width_; ++i) {
-      const double u = rng.uniform();
-      std::size_t j = 0;
-      for (std::size_t k = 0; k < bounds; ++k) j += static_cast<std::size_t>(u >= cum[k]);
-      ++hits_[j];
+  std::size_t positive = 0;
+  for (std::size_t j = 0; j < n; ++j) {
+    const double p = transitions_.prob[j];
+    if (!(std::isfinite(p) && p >= 0)) {
+      throw Error("transitions", model_.name() + " probability " + format_double(p),
+                  "finite probabilities >= 0");
     }
+    positive += p > 0 ? 1 : 0;
+  }
+  if (multinomial_ && multinomial_->worthwhile(positive)) {
+    // One uniform per outcome (a chain of tabulated binomials) instead of one per sample.
+    multinomial_->draw(transitions_.prob, rng, hits_.data());
   } else {
-    for (std::size_t i = 0; i < width_; ++i) {
-      const double u = rng.uniform();
-      ++hits_[static_cast<std::size_t>(std::upper_bound(cum, cum + bounds, u) - cum)];
-    }
+    draw_each(rng);
   }
   out.reward = transitions_.reward;
   for (std::size_t j = 0; j < n; ++j) {
@@ -120,6 +116,32 @@ void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out
     }
     out.counts.push_back(hits_[j]);
     out.overflow.push_back(0);
+  }
+}
+
+void GridSampler::draw_each(Rng& rng) {
+  // Inverse CDF; a uniform above the last running sum (rounding) goes to the last outcome with
+  // positive probability.
+  cumulative_.resize(transitions_.size());
+  double acc = 0;
+  for (std::size_t j = 0; j < cumulative_.size(); ++j) cumulative_[j] = acc += transitions_.prob[j];
+  // The outcome of a uniform is the number of running sums at or below it (at most last - 1),
+  // counted without a branch: an unpredictable branch per sample cost more than the draw, and
+  // so did a Walker alias table (its two dependent loads), measured on two_queue.
+  const double* cum = cumulative_.data();
+  const std::size_t bounds = last_ - 1;
+  if (bounds <= 16) {
+    for (std::size_t i = 0; i < width_; ++i) {
+      const double u = rng.uniform();
+      std::size_t j = 0;
+      for (std::size_t k = 0; k < bounds; ++k) j += static_cast<std::size_t>(u >= cum[k]);
+      ++hits_[j];
+    }
+  } else {
+    for (std::size_t i = 0; i < width_; ++i) {
+      const double u = rng.uniform();
+      ++hits_[static_cast<std::size_t>(std::upper_bound(cum, cum + bounds, u) - cum)];
+    }
   }
 }
 

@@ -477,49 +477,57 @@ TEST(GridOracle, OutcomeCountsAndTheParallelOracleAgreeWithModelSamplesInDistrib
   const std::vector<Variant> variants = {
       {"counts", true, false}, {"parallel", false, true}, {"parallel counts", true, true}};
   const std::size_t seeds = 120;
+  // C = 4 draws the counts one uniform per sample on these networks, C = 16 mostly through the
+  // chain of binomials (MultinomialCounts).
+  const std::vector<std::int64_t> widths = {4, 16};
   std::size_t cells = 0;
   for (const auto& c : cases) cells += builtin_models().create(c.first)->num_actions() + 1;
-  const double t = stablerl::testing::t_multiplier(seeds, cells * variants.size());
+  const double t = stablerl::testing::t_multiplier(seeds, cells * variants.size() * widths.size());
   for (const auto& [name, root] : cases) {
-    auto m = builtin_models().create(name);
-    GridOracleConfig cfg;
-    cfg.width = 4;
-    cfg.depth = 4;
-    GridOracle sampled(*m, cfg);
-    const std::size_t actions = m->num_actions();
-    // Per variant (0: the sequential samples) the Q estimates per action and the distinct
-    // states, over seeds.
-    std::vector<std::vector<std::vector<double>>> q(variants.size() + 1,
-                                                    std::vector<std::vector<double>>(actions));
-    std::vector<std::vector<double>> distinct(variants.size() + 1);
-    auto collect = [&](GridOracle& oracle, std::size_t v) {
-      for (std::size_t seed = 0; seed < seeds; ++seed) {
-        Rng rng(seed, v, 0, Task::kPlanning);
-        const OracleEstimate& e = oracle.estimate(root, rng);
-        for (std::size_t i = 0; i < actions; ++i) q[v][i].push_back(e.q[i]);
-        distinct[v].push_back(static_cast<double>(e.distinct_states));
+    for (const std::int64_t width : widths) {
+      auto m = builtin_models().create(name);
+      GridOracleConfig cfg;
+      cfg.width = width;
+      cfg.depth = 4;
+      GridOracle sampled(*m, cfg);
+      const std::size_t actions = m->num_actions();
+      // Per variant (0: the sequential samples) the Q estimates per action and the distinct
+      // states, over seeds.
+      std::vector<std::vector<std::vector<double>>> q(variants.size() + 1,
+                                                      std::vector<std::vector<double>>(actions));
+      std::vector<std::vector<double>> distinct(variants.size() + 1);
+      auto collect = [&](GridOracle& oracle, std::size_t v) {
+        for (std::size_t seed = 0; seed < seeds; ++seed) {
+          Rng rng(seed, v, 0, Task::kPlanning);
+          const OracleEstimate& e = oracle.estimate(root, rng);
+          for (std::size_t i = 0; i < actions; ++i) q[v][i].push_back(e.q[i]);
+          distinct[v].push_back(static_cast<double>(e.distinct_states));
+        }
+      };
+      collect(sampled, 0);
+      for (std::size_t v = 0; v < variants.size(); ++v) {
+        GridOracleConfig vc = cfg;
+        vc.counts = variants[v].counts;
+        vc.parallel = variants[v].parallel;
+        GridOracle oracle(*m, vc);
+        collect(oracle, v + 1);
       }
-    };
-    collect(sampled, 0);
-    for (std::size_t v = 0; v < variants.size(); ++v) {
-      GridOracleConfig vc = cfg;
-      vc.counts = variants[v].counts;
-      vc.parallel = variants[v].parallel;
-      GridOracle oracle(*m, vc);
-      collect(oracle, v + 1);
-    }
-    auto expect_same = [&](const std::vector<double>& x, const std::vector<double>& y,
-                           const std::string& what) {
-      const MeanVar mx = mean_var(x), my = mean_var(y);
-      const double se = std::sqrt((mx.var + my.var) / static_cast<double>(seeds));
-      EXPECT_LE(std::fabs(mx.mean - my.mean), t * se + 1e-12)
-          << name << " " << what << ": samples " << mx.mean << ", variant " << my.mean;
-    };
-    for (std::size_t v = 0; v < variants.size(); ++v) {
-      for (std::size_t i = 0; i < actions; ++i) {
-        expect_same(q[0][i], q[v + 1][i], std::string(variants[v].name) + " " + m->action_name(i));
+      auto expect_same = [&](const std::vector<double>& x, const std::vector<double>& y,
+                             const std::string& what) {
+        const MeanVar mx = mean_var(x), my = mean_var(y);
+        const double se = std::sqrt((mx.var + my.var) / static_cast<double>(seeds));
+        EXPECT_LE(std::fabs(mx.mean - my.mean), t * se + 1e-12)
+            << name << " C = " << width << " " << what << ": samples " << mx.mean << ", variant "
+            << my.mean;
+      };
+      for (std::size_t v = 0; v < variants.size(); ++v) {
+        for (std::size_t i = 0; i < actions; ++i) {
+          expect_same(q[0][i], q[v + 1][i],
+                      std::string(variants[v].name) + " " + m->action_name(i));
+        }
+        expect_same(distinct[0], distinct[v + 1],
+                    std::string(variants[v].name) + " distinct states");
       }
-      expect_same(distinct[0], distinct[v + 1], std::string(variants[v].name) + " distinct states");
     }
   }
 }

@@ -1,0 +1,132 @@
+#include "multinomial.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "stablerl/core/error.hpp"
+
+namespace stablerl::detail {
+namespace {
+
+// Bounds on what the tables hold; before a draw that could pass either the cache starts over
+// (the counts keep their distribution, only tables are rebuilt). 2^20 entries are 24 MiB, and
+// one draw adds at most (n + 1)^2 / 2 of them (worthwhile: outcomes <= (n + 1) / 2).
+constexpr std::size_t kMaxEntries = std::size_t{1} << 20;
+constexpr std::size_t kMaxChains = 1024;
+static_assert((MultinomialCounts::kMaxDraws + 1.0) * (MultinomialCounts::kMaxDraws + 1.0) / 2 <
+              kMaxEntries);
+
+}  // namespace
+
+MultinomialCounts::MultinomialCounts(std::uint32_t n) : n_(n) {
+  if (n < 1 || n > kMaxDraws) {
+    throw Error("draws", std::to_string(n), "an integer in [1, " + std::to_string(kMaxDraws) + "]");
+  }
+}
+
+MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob) {
+  auto same = [&](const Chain& c) {
+    return c.prob.size() == prob.size() && std::equal(prob.begin(), prob.end(), c.prob.begin());
+  };
+  if (last_ < chains_.size() && same(chains_[last_])) return chains_[last_];
+  for (std::size_t i = 0; i < chains_.size(); ++i) {
+    if (same(chains_[i])) {
+      last_ = i;
+      return chains_[i];
+    }
+  }
+  if (chains_.size() >= kMaxChains) reset();
+  Chain c;
+  c.prob.assign(prob.begin(), prob.end());
+  // Link j splits the draws left between outcome j and those after it; the tail sums run from
+  // the end so that the last link with mass gets q = 1 exactly.
+  const std::size_t k = prob.size();
+  c.q.assign(k, 0.0);
+  double tail = 0;
+  for (std::size_t j = k; j-- > 0;) {
+    tail += prob[j];
+    c.q[j] = prob[j] > 0 ? std::min(1.0, prob[j] / tail) : 0.0;
+    c.links += c.q[j] > 0 && c.q[j] < 1 ? 1 : 0;
+  }
+  c.table.assign(k * (static_cast<std::size_t>(n_) + 1), kUnbuilt);
+  chains_.push_back(std::move(c));
+  last_ = chains_.size() - 1;
+  return chains_.back();
+}
+
+std::uint32_t MultinomialCounts::build(double q, std::uint32_t m) {
+  const auto offset = static_cast<std::uint32_t>(cdf_.size());
+  const auto guide_offset = static_cast<std::uint32_t>(guide_.size());
+  const std::uint32_t buckets = kBuckets * (m + 1);
+  cdf_.resize(cdf_.size() + m + 1);
+  guide_.resize(guide_.size() + buckets);
+  double* cdf = cdf_.data() + offset;
+  if (q >= 1.0) {
+    std::fill(cdf, cdf + m, 0.0);
+  } else {
+    // The pmf in log space (no underflow of (1 - q)^m for large m), normalised by its sum.
+    const double lq = std::log(q), lp = std::log1p(-q), lm = std::lgamma(m + 1.0);
+    double total = 0;
+    for (std::uint32_t i = 0; i <= m; ++i) {
+      const double x = static_cast<double>(i);
+      cdf[i] = std::exp(lm - std::lgamma(x + 1) - std::lgamma(m - x + 1) + x * lq + (m - x) * lp);
+      total += cdf[i];
+    }
+    double acc = 0;
+    for (std::uint32_t i = 0; i <= m; ++i) cdf[i] = acc += cdf[i] / total;
+  }
+  cdf[m] = 2.0;  // above every uniform: the search stops at m
+  std::uint32_t* guide = guide_.data() + guide_offset;
+  std::uint32_t at = 0;
+  for (std::uint32_t i = 0; i < buckets; ++i) {
+    const double level = static_cast<double>(i) / buckets;
+    while (cdf[at] <= level) ++at;
+    guide[i] = at;
+  }
+  tables_.push_back({offset, guide_offset});
+  return static_cast<std::uint32_t>(tables_.size() - 1);
+}
+
+void MultinomialCounts::reset() {
+  chains_.clear();
+  tables_.clear();
+  cdf_.clear();
+  guide_.clear();
+  last_ = 0;
+}
+
+void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits) {
+  Chain* chosen = &chain(prob);
+  if (cdf_.size() + chosen->links * (static_cast<std::size_t>(n_) + 1) > kMaxEntries ||
+      tables_.size() + chosen->links >= kUnbuilt) {
+    reset();
+    chosen = &chain(prob);
+  }
+  Chain& c = *chosen;
+  const std::size_t k = prob.size();
+  const std::size_t stride = static_cast<std::size_t>(n_) + 1;
+  std::uint32_t m = n_;
+  for (std::size_t j = 0; j < k; ++j) {
+    const double q = c.q[j];
+    if (m == 0 || q == 0.0) {
+      hits[j] = 0;
+      continue;
+    }
+    if (q >= 1.0) {  // the last outcome with mass takes the rest
+      hits[j] = m;
+      m = 0;
+      continue;
+    }
+    std::uint32_t& t = c.table[j * stride + m];
+    if (t == kUnbuilt) t = build(q, m);
+    const double u = rng.uniform();
+    const Table tab = tables_[t];
+    const double* cdf = cdf_.data() + tab.cdf;
+    std::uint32_t x = guide_[tab.guide + static_cast<std::uint32_t>(u * (kBuckets * (m + 1.0)))];
+    while (cdf[x] <= u) ++x;
+    hits[j] = x;
+    m -= x;
+  }
+}
+
+}  // namespace stablerl::detail
