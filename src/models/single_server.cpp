@@ -63,6 +63,24 @@ SingleServer::SingleServer(SingleServerParams p, std::string registry_name)
     mu_bits_.push_back(bernoulli_threshold(p_.mu[k]));
   }
   ranges["buffer"].check(p_.buffer);
+  if (has_transitions()) {
+    // Per action: no completion, then a completion, each with every arrival pattern, the
+    // outcomes of positive probability in that order.
+    outcomes_.resize(k_);
+    for (std::size_t a = 0; a < k_; ++a) {
+      for (int completes = 0; completes <= 1; ++completes) {
+        const double p_service = completes ? p_.mu[a] : 1.0 - p_.mu[a];
+        if (p_service == 0.0) continue;
+        for (std::uint64_t mask = 0; mask < (std::uint64_t{1} << k_); ++mask) {
+          double prob = p_service;
+          for (std::size_t k = 0; k < k_; ++k) {
+            prob *= (mask >> k) & 1 ? p_.lambda[k] : 1.0 - p_.lambda[k];
+          }
+          if (prob != 0.0) outcomes_[a].push_back({prob, mask, completes == 1});
+        }
+      }
+    }
+  }
   if (!p_.init.empty()) {
     if (p_.init.size() != k_) {
       throw Error("init", format_double_list(p_.init), fmt::format("{} queue lengths", k_));
@@ -241,39 +259,31 @@ void SingleServer::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::
 
 bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
   if (!has_transitions()) return false;
-  out.clear();
   out.reward = reward(s, a);
   const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
   const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
-  // No allocation once grown: the grid oracle calls this once per (grid state, action) to
-  // draw counts.
-  thread_local std::vector<double> q_buffer;
-  q_buffer.resize(k_);
-  double* q = q_buffer.data();
+  // The outcomes' probabilities do not depend on the state: they are tabulated per action, and
+  // the next states written in place (the grid oracle calls this once per (grid state, action)
+  // to draw counts, so no allocation once grown and no copy per outcome).
+  const std::vector<SlotOutcome>& outcomes = outcomes_[a];
+  out.prob.resize(outcomes.size());
+  out.states.resize(outcomes.size() * k_);
   out.lost.assign(k_, 0.0);
-  for (int completes = 0; completes <= 1; ++completes) {
-    const double p_service = completes ? p_.mu[a] : 1.0 - p_.mu[a];
-    if (p_service == 0.0) continue;
-    for (std::uint64_t mask = 0; mask < (std::uint64_t{1} << k_); ++mask) {
-      double prob = p_service;
-      for (std::size_t k = 0; k < k_; ++k) {
-        prob *= (mask >> k) & 1 ? p_.lambda[k] : 1.0 - p_.lambda[k];
+  double* q = out.states.data();
+  for (std::size_t o = 0; o < outcomes.size(); ++o, q += k_) {
+    const SlotOutcome& e = outcomes[o];
+    std::copy(s.begin(), s.end(), q);
+    if (service_first && e.completes && q[a] > 0) q[a] -= 1;
+    for (std::size_t k = 0; k < k_; ++k) {
+      if (!((e.arrivals >> k) & 1)) continue;
+      if (q[k] < cap) {
+        q[k] += 1;
+      } else {
+        out.lost[k] += e.prob;
       }
-      if (prob == 0.0) continue;
-      std::copy(s.begin(), s.end(), q);
-      if (service_first && completes && q[a] > 0) q[a] -= 1;
-      for (std::size_t k = 0; k < k_; ++k) {
-        if (!((mask >> k) & 1)) continue;
-        if (q[k] < cap) {
-          q[k] += 1;
-        } else {
-          out.lost[k] += prob;
-        }
-      }
-      if (!service_first && completes && q[a] > 0) q[a] -= 1;
-      out.prob.push_back(prob);
-      out.states.insert(out.states.end(), q, q + k_);
     }
+    if (!service_first && e.completes && q[a] > 0) q[a] -= 1;
+    out.prob[o] = e.prob;
   }
   return true;
 }

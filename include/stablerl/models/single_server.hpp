@@ -97,6 +97,14 @@ class SingleServer final : public Model, public QueueingModel {
   std::size_t k_;
   std::vector<double> cost_;
   std::vector<std::uint64_t> lambda_bits_, mu_bits_;  // bernoulli_threshold of each rate
+  // One slot's outcomes under each action (with explicit transitions): their probability, the
+  // queues with an arrival (bit k) and whether the served queue completes a job.
+  struct SlotOutcome {
+    double prob;
+    std::uint64_t arrivals;
+    bool completes;
+  };
+  std::vector<std::vector<SlotOutcome>> outcomes_;
 };
 
 }  // namespace stablerl
