@@ -46,8 +46,15 @@ MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob)
   for (std::size_t j = k; j-- > 0;) {
     tail += prob[j];
     c.q[j] = prob[j] > 0 ? std::min(1.0, prob[j] / tail) : 0.0;
-    c.links += c.q[j] > 0 && c.q[j] < 1 ? 1 : 0;
   }
+  // The links with a binomial to draw, up to the first outcome that takes all that is left
+  // (q = 1: the last with mass, or one whose successors' mass is below its rounding).
+  c.rest = 0;
+  while (c.rest < k && c.q[c.rest] < 1.0) {
+    if (c.q[c.rest] > 0) c.link.push_back(c.rest);
+    ++c.rest;
+  }
+  if (c.rest == k) throw Error("probabilities", "no positive mass", "a positive sum");
   c.table.assign(k * (static_cast<std::size_t>(n_) + 1), kUnbuilt);
   chains_.push_back(std::move(c));
   last_ = chains_.size() - 1;
@@ -97,29 +104,25 @@ void MultinomialCounts::reset() {
 
 void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits) {
   Chain* chosen = &chain(prob);
-  if (cdf_.size() + chosen->links * (static_cast<std::size_t>(n_) + 1) > kMaxEntries ||
-      tables_.size() + chosen->links >= kUnbuilt) {
+  if (cdf_.size() + chosen->link.size() * (static_cast<std::size_t>(n_) + 1) > kMaxEntries ||
+      tables_.size() + chosen->link.size() >= kUnbuilt) {
     reset();
     chosen = &chain(prob);
   }
   Chain& c = *chosen;
-  const std::size_t k = prob.size();
+  // The links' uniforms first: they do not depend on the counts, so the generator runs ahead
+  // of the chain of table lookups (each link's table depends on the draws left).
+  const std::size_t links = c.link.size();
+  uniforms_.resize(links);
+  for (std::size_t i = 0; i < links; ++i) uniforms_[i] = rng.uniform();
+  std::fill(hits, hits + prob.size(), 0u);
   const std::size_t stride = static_cast<std::size_t>(n_) + 1;
   std::uint32_t m = n_;
-  for (std::size_t j = 0; j < k; ++j) {
-    const double q = c.q[j];
-    if (m == 0 || q == 0.0) {
-      hits[j] = 0;
-      continue;
-    }
-    if (q >= 1.0) {  // the last outcome with mass takes the rest
-      hits[j] = m;
-      m = 0;
-      continue;
-    }
+  for (std::size_t i = 0; i < links && m > 0; ++i) {
+    const std::size_t j = c.link[i];
     std::uint32_t& t = c.table[j * stride + m];
-    if (t == kUnbuilt) t = build(q, m);
-    const double u = rng.uniform();
+    if (t == kUnbuilt) t = build(c.q[j], m);
+    const double u = uniforms_[i];
     const Table tab = tables_[t];
     const double* cdf = cdf_.data() + tab.cdf;
     std::uint32_t x = guide_[tab.guide + static_cast<std::uint32_t>(u * (kBuckets * (m + 1.0)))];
@@ -127,6 +130,7 @@ void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32
     hits[j] = x;
     m -= x;
   }
+  hits[c.rest] += m;  // the last outcome with mass takes the rest
 }
 
 }  // namespace stablerl::detail

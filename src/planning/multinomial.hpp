@@ -37,7 +37,8 @@ class MultinomialCounts {
   struct Chain {
     std::vector<double> prob, q;
     std::vector<std::uint32_t> table;  // link * (n + 1) + m
-    std::size_t links = 0;             // links with q in (0, 1), the ones with tables
+    std::vector<std::size_t> link;     // the outcomes with q in (0, 1) before rest, in order
+    std::size_t rest = 0;              // the outcome with q = 1, which takes what is left
   };
   void reset();
   Chain& chain(std::span<const double> prob);
@@ -55,7 +56,7 @@ class MultinomialCounts {
     std::uint32_t cdf, guide;  // offsets into the pools
   };
   std::vector<Table> tables_;  // Chain::table holds indices into it
-  std::vector<double> cdf_;
+  std::vector<double> cdf_, uniforms_;
   std::vector<std::uint32_t> guide_;
 };
 
