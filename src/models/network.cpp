@@ -12,13 +12,6 @@ namespace stablerl {
 // What one slot's randomness decided: per server whether its service completes and where the
 // job goes (-1 exit), per class whether an external job arrives; for uniformized time, the
 // event index instead.
-struct Network::Outcome {
-  std::vector<char> success;
-  std::vector<int> target;
-  std::vector<char> arrival;
-  int event = -1;
-};
-
 Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_params,
                  std::int64_t buffer)
     : spec_(std::move(spec)),
@@ -121,6 +114,8 @@ Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_
       if (rest > 1e-15) events_.push_back({rate / b * rest, static_cast<int>(e), -1});
     }
     events_.push_back({1.0 - used, -1, -1});
+  } else {
+    tabulate_slot_outcomes();
   }
   for (double x : initial_state()) {
     if (cap_ > 0 && x > static_cast<double>(cap_)) {
@@ -281,38 +276,12 @@ void Network::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<
   }
 }
 
-bool Network::transitions(State s, std::size_t a, Transitions& out) const {
-  out.clear();
-  out.reward = reward(s, a);
+template <class F>
+void Network::for_each_slot_outcome(std::size_t a, Outcome& o, F&& emit) const {
+  // Every server's success and route, then every class's arrival, enumerated as an odometer
+  // over per-digit options (server 1 the slowest digit), each entry's probability the running
+  // product in digit order.
   const std::size_t servers = spec_.num_servers();
-  out.lost.assign(k_, 0.0);
-  // No allocation once the buffers have grown: the grid oracle calls this once per (grid
-  // state, action) when it draws outcome counts.
-  thread_local Outcome o;
-  thread_local std::vector<double> x, lost;
-  x.resize(k_);
-  lost.resize(k_);
-  // One entry: the next state of outcome o, with probability p.
-  auto emit = [&](double p) {
-    std::fill(lost.begin(), lost.end(), 0.0);
-    apply(s, a, o, x.data(), lost.data());
-    for (std::size_t k = 0; k < k_; ++k) out.lost[k] += p * lost[k];
-    out.prob.push_back(p);
-    out.states.insert(out.states.end(), x.begin(), x.end());
-  };
-  if (spec_.time == TimeModel::kUniformized) {
-    o.target.resize(1);
-    for (const UniformEvent& e : events_) {
-      if (e.prob <= 0) continue;
-      o.event = e.event;
-      o.target[0] = e.target;
-      emit(e.prob);
-    }
-    return true;
-  }
-  // Slotted: every server's success and route, then every class's arrival, enumerated as an
-  // odometer over per-digit options (server 1 the slowest digit), each entry's probability the
-  // running product in digit order.
   struct Option {
     double factor, route;  // probability factor, then the route's (or 1: none)
     bool has_route;
@@ -373,13 +342,91 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
         o.arrival[static_cast<std::size_t>(op.target)] = op.flag;
       }
     }
-    if (prefix[digits] > 0) emit(prefix[digits]);
+    if (prefix[digits] > 0 && !emit(prefix[digits])) return;
     std::size_t d = digits;
     while (d > 0 && pick[d - 1] + 1 == count[d - 1]) pick[--d] = 0;
     if (d == 0) break;
     ++pick[d - 1];
     from = d - 1;
   }
+}
+
+void Network::tabulate_slot_outcomes() {
+  // At most this many outcomes over all actions are kept (about 100 bytes each); a larger
+  // network enumerates them per call instead.
+  constexpr std::size_t kMaxTabulated = std::size_t{1} << 15;
+  Outcome o;
+  slot_begin_.assign(1, 0);
+  for (std::size_t a = 0; a < actions_; ++a) {
+    bool fits = true;
+    for_each_slot_outcome(a, o, [&](double p) {
+      if (slot_prob_.size() >= kMaxTabulated) return fits = false;
+      slot_prob_.push_back(p);
+      slot_outcomes_.push_back(o);
+      return true;
+    });
+    if (!fits) {
+      slot_begin_.clear();
+      slot_prob_.clear();
+      slot_outcomes_.clear();
+      return;
+    }
+    slot_begin_.push_back(slot_prob_.size());
+  }
+}
+
+bool Network::transitions(State s, std::size_t a, Transitions& out) const {
+  out.reward = reward(s, a);
+  out.lost.assign(k_, 0.0);
+  // No allocation once the buffers have grown and the next states written in place: the grid
+  // oracle calls this once per (grid state, action) when it draws outcome counts. Without a
+  // buffer no job is lost, so the per-outcome losses are not collected.
+  thread_local std::vector<double> lost;
+  lost.resize(k_);
+  double* const lost_or_null = cap_ > 0 ? lost.data() : nullptr;
+  auto next_state = [&](std::size_t i) {
+    if (out.states.size() < (i + 1) * k_) out.states.resize((i + 1) * k_);
+    return out.states.data() + i * k_;
+  };
+  // One entry i: the next state of outcome o, with probability p.
+  auto emit = [&](std::size_t i, const Outcome& o, double p) {
+    if (lost_or_null) std::fill(lost.begin(), lost.end(), 0.0);
+    apply(s, a, o, next_state(i), lost_or_null);
+    if (lost_or_null) {
+      for (std::size_t k = 0; k < k_; ++k) out.lost[k] += p * lost[k];
+    }
+  };
+  if (spec_.time == TimeModel::kUniformized) {
+    thread_local Outcome o;
+    o.target.resize(1);
+    out.prob.clear();
+    for (const UniformEvent& e : events_) {
+      if (e.prob <= 0) continue;
+      o.event = e.event;
+      o.target[0] = e.target;
+      emit(out.prob.size(), o, e.prob);
+      out.prob.push_back(e.prob);
+    }
+    out.states.resize(out.prob.size() * k_);
+    return true;
+  }
+  if (!slot_begin_.empty()) {
+    // The outcomes and their probabilities do not depend on the state: tabulated per action.
+    const std::size_t b = slot_begin_[a], n = slot_begin_[a + 1] - b;
+    out.prob.assign(slot_prob_.begin() + static_cast<std::ptrdiff_t>(b),
+                    slot_prob_.begin() + static_cast<std::ptrdiff_t>(b + n));
+    out.states.resize(n * k_);
+    for (std::size_t i = 0; i < n; ++i) emit(i, slot_outcomes_[b + i], out.prob[i]);
+    return true;
+  }
+  thread_local Outcome o;
+  out.prob.clear();
+  for_each_slot_outcome(a, o, [&](double p) {
+    emit(out.prob.size(), o, p);
+    out.prob.push_back(p);
+    return true;
+  });
+  out.states.resize(out.prob.size() * k_);
   return true;
 }
 

@@ -55,13 +55,13 @@ MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob)
     ++c.rest;
   }
   if (c.rest == k) throw Error("probabilities", "no positive mass", "a positive sum");
-  c.table.assign(k * (static_cast<std::size_t>(n_) + 1), kUnbuilt);
+  c.table.assign(k * (static_cast<std::size_t>(n_) + 1), Table{});
   chains_.push_back(std::move(c));
   last_ = chains_.size() - 1;
   return chains_.back();
 }
 
-std::uint32_t MultinomialCounts::build(double q, std::uint32_t m) {
+MultinomialCounts::Table MultinomialCounts::build(double q, std::uint32_t m) {
   const auto offset = static_cast<std::uint32_t>(cdf_.size());
   const auto guide_offset = static_cast<std::uint32_t>(guide_.size());
   const std::uint32_t buckets = kBuckets * (m + 1);
@@ -90,13 +90,11 @@ std::uint32_t MultinomialCounts::build(double q, std::uint32_t m) {
     while (cdf[at] <= level) ++at;
     guide[i] = at;
   }
-  tables_.push_back({offset, guide_offset});
-  return static_cast<std::uint32_t>(tables_.size() - 1);
+  return {offset, guide_offset};
 }
 
 void MultinomialCounts::reset() {
   chains_.clear();
-  tables_.clear();
   cdf_.clear();
   guide_.clear();
   last_ = 0;
@@ -104,8 +102,7 @@ void MultinomialCounts::reset() {
 
 void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits) {
   Chain* chosen = &chain(prob);
-  if (cdf_.size() + chosen->link.size() * (static_cast<std::size_t>(n_) + 1) > kMaxEntries ||
-      tables_.size() + chosen->link.size() >= kUnbuilt) {
+  if (cdf_.size() + chosen->link.size() * (static_cast<std::size_t>(n_) + 1) > kMaxEntries) {
     reset();
     chosen = &chain(prob);
   }
@@ -120,10 +117,9 @@ void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32
   std::uint32_t m = n_;
   for (std::size_t i = 0; i < links && m > 0; ++i) {
     const std::size_t j = c.link[i];
-    std::uint32_t& t = c.table[j * stride + m];
-    if (t == kUnbuilt) t = build(c.q[j], m);
+    Table& tab = c.table[j * stride + m];
+    if (tab.cdf == kUnbuilt) tab = build(c.q[j], m);
     const double u = uniforms_[i];
-    const Table tab = tables_[t];
     const double* cdf = cdf_.data() + tab.cdf;
     std::uint32_t x = guide_[tab.guide + static_cast<std::uint32_t>(u * (kBuckets * (m + 1.0)))];
     while (cdf[x] <= u) ++x;

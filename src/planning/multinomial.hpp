@@ -34,15 +34,18 @@ class MultinomialCounts {
   static constexpr std::uint32_t kUnbuilt = 0xffffffffu;
   // One distribution's chain: its probabilities (the cache key), the binomial parameter of each
   // link, and per link and remaining count m the offset of Binomial(m, q) in the pools.
+  struct Table {
+    std::uint32_t cdf = kUnbuilt, guide = 0;  // offsets into the pools
+  };
   struct Chain {
     std::vector<double> prob, q;
-    std::vector<std::uint32_t> table;  // link * (n + 1) + m
-    std::vector<std::size_t> link;     // the outcomes with q in (0, 1) before rest, in order
-    std::size_t rest = 0;              // the outcome with q = 1, which takes what is left
+    std::vector<Table> table;       // outcome * (n + 1) + m
+    std::vector<std::size_t> link;  // the outcomes with q in (0, 1) before rest, in order
+    std::size_t rest = 0;           // the outcome with q = 1, which takes what is left
   };
   void reset();
   Chain& chain(std::span<const double> prob);
-  std::uint32_t build(double q, std::uint32_t m);  // returns the table's index
+  Table build(double q, std::uint32_t m);
 
   std::uint32_t n_;
   std::vector<Chain> chains_;
@@ -52,10 +55,6 @@ class MultinomialCounts {
   // outcome most buckets hold no boundary, so the search after the guide rarely steps and its
   // branch is predicted (one bucket per outcome mispredicted about once per draw).
   static constexpr std::uint32_t kBuckets = 4;
-  struct Table {
-    std::uint32_t cdf, guide;  // offsets into the pools
-  };
-  std::vector<Table> tables_;  // Chain::table holds indices into it
   std::vector<double> cdf_, uniforms_;
   std::vector<std::uint32_t> guide_;
 };

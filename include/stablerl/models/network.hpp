@@ -94,11 +94,24 @@ class Network final : public Model, public QueueingModel {
   static constexpr std::size_t kMaxActions = 1 << 16;
 
  private:
-  struct Outcome;
+  // One step's outcome: per server whether it completes and where the job goes (-1: it
+  // leaves), per class whether a job arrives (slotted); or one event and its target
+  // (uniformized).
+  struct Outcome {
+    std::vector<char> success;
+    std::vector<int> target;
+    std::vector<char> arrival;
+    int event = -1;
+  };
   /// Writes the next state; where `lost` is given, adds there the jobs each class turned away
   /// at a full buffer.
   void apply(State s, std::size_t a, const Outcome& o, double* out, double* lost = nullptr) const;
   int draw_route(std::size_t k, Rng& rng) const;
+  // Slotted: calls emit(p) with o set to each outcome of action a of positive probability p,
+  // in a fixed order, until emit returns false.
+  template <class F>
+  void for_each_slot_outcome(std::size_t a, Outcome& o, F&& emit) const;
+  void tabulate_slot_outcomes();  // fills slot_* when they fit
 
   NetworkSpec spec_;
   std::string registry_name_;
@@ -117,6 +130,11 @@ class Network final : public Model, public QueueingModel {
     int event, target;  // Outcome::event and target[0]
   };
   std::vector<UniformEvent> events_;  // uniformized: the explicit distribution's entries
+  // Slotted: each action's outcomes, those of action a at [slot_begin_[a], slot_begin_[a + 1])
+  // (empty: too many to keep, enumerated per call).
+  std::vector<std::size_t> slot_begin_;
+  std::vector<double> slot_prob_;
+  std::vector<Outcome> slot_outcomes_;
 };
 
 }  // namespace stablerl
