@@ -344,7 +344,13 @@ void GridOracle::expand_level_nested(std::size_t h, bool collect) {
 }
 
 void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect) {
-  const std::vector<std::uint32_t>& nodes = levels_[h];
+  // Once the levels nest only the states new to level h have pairs to draw (every state of
+  // level h - 1 was expanded there) and children that can be new to level h + 1; they are
+  // level h's states in the same (id) order, so the pairs are numbered as in the full walk.
+  const bool nested = nested_from_ != 0;
+  const std::uint64_t chain = stamp_ * (depth_ + 1) + nested_from_;
+  const std::uint64_t here = stamp_ * (depth_ + 1) + h;
+  const std::vector<std::uint32_t>& nodes = nested ? fresh_ : levels_[h];
   // The (x, a) pairs to draw, numbered in level order; node i's first is node_pairs_[i].
   node_pairs_.resize(nodes.size() + 1);
   std::size_t pairs = 0;
@@ -406,7 +412,8 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
               if (!collect) continue;
               for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
                 const std::uint32_t child = edges_[e].child;
-                if (child != kNoNode && !w.flags[child]) {
+                if (child != kNoNode && !w.flags[child] &&
+                    !(nested && seen_level_[child] >= chain)) {
                   w.flags[child] = 1;
                   w.flagged.push_back(child);
                 }
@@ -441,7 +448,26 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   }
   std::sort(next_ids_.begin(), next_ids_.end());
   next_ids_.erase(std::unique(next_ids_.begin(), next_ids_.end()), next_ids_.end());
-  for (std::uint32_t id : next_ids_) visit(id, h + 1);
+  if (nested) {
+    // Level h + 1: level h and the new states, merged in id order.
+    for (std::uint32_t id : next_ids_) visit(id, h + 1);
+    std::vector<std::uint32_t>& level = levels_[h + 1];
+    next_fresh_.swap(level);
+    level.resize(levels_[h].size() + next_fresh_.size());
+    std::merge(levels_[h].begin(), levels_[h].end(), next_fresh_.begin(), next_fresh_.end(),
+               level.begin());
+    fresh_.swap(next_fresh_);
+    return;
+  }
+  fresh_.clear();
+  for (std::uint32_t id : next_ids_) {
+    if (seen_level_[id] != here) fresh_.push_back(id);  // not on level h
+    visit(id, h + 1);
+  }
+  for (std::uint32_t node : levels_[h]) {
+    if (seen_level_[node] != here + 1) return;
+  }
+  nested_from_ = h + 1;
 }
 
 void GridOracle::ensure_workers() {

@@ -169,7 +169,7 @@ class GridOracle final : public Oracle {
   // ids, in the order the full walk gives.
   void expand_level_nested(std::size_t h, bool collect);
   // Parallel: expands every (node, a) of level h not expanded yet and, with `collect`, lists
-  // level h + 1.
+  // level h + 1 in id order (walking only the new states' children once the levels nest).
   void expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect);
   struct Worker;
   void ensure_workers();
@@ -210,8 +210,9 @@ class GridOracle final : public Oracle {
   std::vector<std::uint64_t> seen_level_;  // stamp_ * (H + 1) + level of the last visit
   std::vector<std::uint64_t> seen_call_;   // stamp_ of the last call that reached the node
   std::vector<std::vector<std::uint32_t>> levels_;
-  // Sequential, without common random numbers: the level from which every level lies within the
-  // next (0: not found yet this call); the states new to the current level, in level order.
+  // The level from which every level lies within the next (0: not found yet this call; the
+  // sequential oracle with common random numbers does not look); the states new to the current
+  // level, in level order.
   std::size_t nested_from_ = 0;
   std::vector<std::uint32_t> fresh_, next_fresh_;
   std::vector<EdgeList> root_edges_;
