@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <functional>
 #include <set>
@@ -44,7 +45,7 @@ class Scripted final : public Model {
     return 1.0 / (1.0 + s[0] * s[0]) + 0.1 * a;
   }
   const Steps& steps() const { return step_; }
-  mutable int calls = 0;
+  mutable std::atomic<int> calls = 0;  // atomic: the parallel oracle samples on two threads
 
  private:
   Steps step_;
@@ -88,7 +89,8 @@ TEST(GridOracle, HandBuiltExampleFollowsTheBackupEquation) {
 // Levels nest (each within the next) from level 2 with a step of 0, from level 3 with steps
 // {-1, 1, 2}, and never with steps of odd parity or with a drift: the oracle walks only the new
 // states' children once the levels nest, and the levels, distinct states, samples and values
-// must still be those of the backup equation, which the test computes by brute force.
+// must still be those of the backup equation, which the test computes by brute force, for the
+// sequential and the parallel oracle (the scripted samples ignore the stream).
 TEST(GridOracle, LevelsFollowTheBackupWhetherOrNotTheyNest) {
   const std::vector<Scripted::Steps> tables = {{{{0.0, 1.0}, {-1.0, 1.0}}},
                                                {{{1.0, -1.0}, {2.0, 2.0}}},
@@ -98,9 +100,12 @@ TEST(GridOracle, LevelsFollowTheBackupWhetherOrNotTheyNest) {
   const int depth = 7;
   auto snap = [](double x) { return std::floor(x + 0.5); };
   for (const Scripted::Steps& step : tables) {
-    for (bool draw_leaves : {false, true}) {
+    for (int variant = 0; variant < 4; ++variant) {
+      const bool draw_leaves = variant % 2 == 1, parallel = variant >= 2;
       Scripted m(step);
-      GridOracle oracle(m, {2, depth, g, 1.0, draw_leaves, false});
+      GridOracleConfig cfg{2, depth, g, 1.0, draw_leaves, false};
+      cfg.parallel = parallel;
+      GridOracle oracle(m, cfg);
       Rng rng(1);
       const OracleEstimate& est = oracle.estimate(std::vector<double>{root}, rng);
       std::vector<std::set<double>> level(depth);
@@ -121,8 +126,9 @@ TEST(GridOracle, LevelsFollowTheBackupWhetherOrNotTheyNest) {
         all.insert(level[h].begin(), level[h].end());
         if (h + 1 < depth || draw_leaves) expanded.insert(level[h].begin(), level[h].end());
       }
-      const std::string what = fmt::format("steps {},{} {},{} draw_leaves {}", step[0][0],
-                                           step[0][1], step[1][0], step[1][1], draw_leaves);
+      const std::string what =
+          fmt::format("steps {},{} {},{} draw_leaves {} parallel {}", step[0][0], step[0][1],
+                      step[1][0], step[1][1], draw_leaves, parallel);
       EXPECT_EQ(est.nodes_per_level, sizes) << what;
       EXPECT_EQ(est.distinct_states, all.size()) << what;
       EXPECT_EQ(est.samples, 4u * (1 + expanded.size())) << what;
