@@ -85,8 +85,11 @@ MultinomialCounts::Table MultinomialCounts::build(double q, std::uint32_t m) {
   cdf[m] = 2.0;  // above every uniform: the search stops at m
   std::uint32_t* guide = guide_.data() + guide_offset;
   std::uint32_t at = 0;
+  // Bucket i starts the search at the first k with cdf[k] > (i - 1) / buckets, one bucket low:
+  // a uniform just below i / buckets can round into bucket i (u buckets is rounded), and the
+  // search only steps up, so a start from i / buckets could skip its outcome.
   for (std::uint32_t i = 0; i < buckets; ++i) {
-    const double level = static_cast<double>(i) / buckets;
+    const double level = i == 0 ? 0.0 : static_cast<double>(i - 1) / buckets;
     while (cdf[at] <= level) ++at;
     guide[i] = at;
   }

@@ -51,7 +51,7 @@ class MultinomialCounts {
   std::vector<Chain> chains_;
   std::size_t last_ = 0;  // the chain used last (the usual hit)
   // Per table: m + 1 cumulative sums (the last one 2, above any uniform) and kBuckets (m + 1)
-  // guide entries, the first k with cdf[k] > i / (kBuckets (m + 1)). With four buckets per
+  // guide entries, the first k with cdf[k] > (i - 1) / (kBuckets (m + 1)). With four buckets per
   // outcome most buckets hold no boundary, so the search after the guide rarely steps and its
   // branch is predicted (one bucket per outcome mispredicted about once per draw).
   static constexpr std::uint32_t kBuckets = 4;
