@@ -3,6 +3,7 @@
 #include <absl/container/flat_hash_set.h>
 #include <fmt/format.h>
 #include <tbb/blocked_range.h>
+#include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -126,6 +127,7 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   root_edges_.resize(actions_);
   root_reward_.resize(actions_);
   sampler_ = std::make_unique<detail::GridSampler>(model, width_, config_.eps, config_.counts);
+  counts_bytes_ = config_.counts ? detail::MultinomialCounts::kMaxBytes : 0.0;
   drawn_ = std::make_unique<detail::GridDraw>();
   result_.q.assign(actions_, 0.0);
   bytes_per_state_ = grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
@@ -194,7 +196,8 @@ void GridOracle::prepare_dense(State root) {
 std::uint32_t GridOracle::add_node(const std::int64_t* key) {
   const std::size_t id = stored_states();
   if (id >= config_.max_nodes ||
-      static_cast<double>(id + 1) * bytes_per_state_ + dense_bytes_ > memory_limit_) {
+      static_cast<double>(id + 1) * bytes_per_state_ + dense_bytes_ + counts_bytes_ >
+          memory_limit_) {
     throw Error("memory", format_bytes(memory_limit_),
                 fmt::format("room for more than {} stored grid states (~{} each) in one grid "
                             "oracle call; lower C or H, raise eps, drop reuse_across_steps, or "
@@ -472,6 +475,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
 
 void GridOracle::ensure_workers() {
   while (workers_.size() < detail::arena_slots()) {
+    counts_bytes_ += config_.counts ? detail::MultinomialCounts::kMaxBytes : 0.0;
     workers_.push_back(std::make_unique<Worker>(
         Worker{detail::GridSampler(model_, width_, config_.eps, config_.counts),
                leaf_ ? leaf_->clone() : nullptr}));
@@ -765,7 +769,8 @@ double GridOracle::sample_bound(const Model& model, std::int64_t width, std::int
 }
 
 double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int64_t depth,
-                                double eps, bool draw_leaves, std::uint64_t max_nodes) {
+                                double eps, bool draw_leaves, std::uint64_t max_nodes, bool counts,
+                                bool parallel) {
   const double d = static_cast<double>(model.dim()), a = static_cast<double>(model.num_actions());
   const double c = static_cast<double>(width), h = static_cast<double>(depth);
   const double states =
@@ -773,7 +778,12 @@ double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int
   const double per_state = grid_state_bytes(d, a, c, h);
   // Per call: the sample buffers and the root's children.
   const double buffers = c * (16 * d + 8) + a * c * 8;
-  return states * per_state + buffers + dense_index_bytes(model, depth, eps) + 1024;
+  // Outcome counts: each sampler's binomial tables (one sampler, and one per thread of the
+  // default arena in parallel).
+  const double samplers =
+      counts ? 1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0) : 0.0;
+  return states * per_state + buffers + dense_index_bytes(model, depth, eps) +
+         samplers * detail::MultinomialCounts::kMaxBytes + 1024;
 }
 
 ParamMap GridOracle::params() const {

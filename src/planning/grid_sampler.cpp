@@ -93,7 +93,7 @@ void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out
     }
     positive += p > 0 ? 1 : 0;
   }
-  if (multinomial_ && multinomial_->worthwhile(positive)) {
+  if (multinomial_ && multinomial_->worthwhile(positive, n)) {
     // One uniform per outcome (a chain of tabulated binomials) instead of one per sample.
     multinomial_->draw(transitions_.prob, rng, hits_.data());
   } else {

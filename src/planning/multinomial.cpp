@@ -8,15 +8,22 @@
 namespace stablerl::detail {
 namespace {
 
-// Bounds on what the tables hold; before a draw that could pass either the cache starts over
-// (the counts keep their distribution, only tables are rebuilt). 2^20 entries are 24 MiB, and
-// one draw adds at most (n + 1)^2 / 2 of them (worthwhile: outcomes <= (n + 1) / 2).
-constexpr std::size_t kMaxEntries = std::size_t{1} << 20;
-constexpr std::size_t kMaxChains = 1024;
-static_assert((MultinomialCounts::kMaxDraws + 1.0) * (MultinomialCounts::kMaxDraws + 1.0) / 2 <
-              kMaxEntries);
+// At most this many chains are searched (built-in models have one per action or fewer).
+constexpr std::size_t kMaxChains = 64;
+
+// The bytes a draw can add at most: a new chain over k outcomes (its tables' offsets, 8 bytes
+// per outcome and remaining count, and its vectors) and a table per outcome (24 bytes per
+// entry: the sum and four guide entries).
+double growth_bound(std::size_t k, std::uint32_t n) {
+  const double per = static_cast<double>(n) + 1;
+  return static_cast<double>(k) * (8 * per + 24 * per + 48);
+}
 
 }  // namespace
+
+bool MultinomialCounts::worthwhile(std::size_t positive, std::size_t outcomes) const {
+  return 2 * positive <= n_ + 1 && growth_bound(outcomes, n_) <= kMaxBytes / 2;
+}
 
 MultinomialCounts::MultinomialCounts(std::uint32_t n) : n_(n) {
   if (n < 1 || n > kMaxDraws) {
@@ -37,6 +44,7 @@ MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob)
   }
   if (chains_.size() >= kMaxChains) reset();
   Chain c;
+  bytes_ += static_cast<double>(prob.size()) * (8 * (n_ + 1.0) + 48);
   c.prob.assign(prob.begin(), prob.end());
   // Link j splits the draws left between outcome j and those after it; the tail sums run from
   // the end so that the last link with mass gets q = 1 exactly.
@@ -65,6 +73,7 @@ MultinomialCounts::Table MultinomialCounts::build(double q, std::uint32_t m) {
   const auto offset = static_cast<std::uint32_t>(cdf_.size());
   const auto guide_offset = static_cast<std::uint32_t>(guide_.size());
   const std::uint32_t buckets = kBuckets * (m + 1);
+  bytes_ += 24 * (m + 1.0);
   cdf_.resize(cdf_.size() + m + 1);
   guide_.resize(guide_.size() + buckets);
   double* cdf = cdf_.data() + offset;
@@ -101,15 +110,12 @@ void MultinomialCounts::reset() {
   cdf_.clear();
   guide_.clear();
   last_ = 0;
+  bytes_ = 0;
 }
 
 void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits) {
-  Chain* chosen = &chain(prob);
-  if (cdf_.size() + chosen->link.size() * (static_cast<std::size_t>(n_) + 1) > kMaxEntries) {
-    reset();
-    chosen = &chain(prob);
-  }
-  Chain& c = *chosen;
+  if (bytes_ + growth_bound(prob.size(), n_) > kMaxBytes) reset();
+  Chain& c = chain(prob);
   // The links' uniforms first: they do not depend on the counts, so the generator runs ahead
   // of the chain of table lookups (each link's table depends on the draws left).
   const std::size_t links = c.link.size();

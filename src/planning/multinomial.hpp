@@ -22,13 +22,17 @@ class MultinomialCounts {
   explicit MultinomialCounts(std::uint32_t n);
   /// The largest n the tables serve (beyond it the per-draw inverse CDF is as cheap per draw).
   static constexpr std::uint32_t kMaxDraws = 1024;
-  /// Whether the chain beats one uniform per draw for `outcomes` outcomes of positive mass.
-  bool worthwhile(std::size_t outcomes) const { return 2 * outcomes <= n_ + 1; }
+  /// The most bytes the tables hold: before a draw that could pass it the cache starts over
+  /// (the counts keep their law, only tables are rebuilt).
+  static constexpr double kMaxBytes = 8 * 1024 * 1024;
+  /// Whether the chain beats one uniform per draw for `positive` outcomes of positive mass out
+  /// of `outcomes`, and one draw's tables fit the byte bound with room to spare.
+  bool worthwhile(std::size_t positive, std::size_t outcomes) const;
   /// hits[j] for every j: counts summing to n with probabilities prob / sum(prob). prob has
   /// finite entries >= 0 and a positive sum (the caller checks).
   void draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits);
-  /// Tabulated outcomes held (for tests and the memory account: 24 bytes each).
-  std::size_t entries() const { return cdf_.size(); }
+  /// The bytes the tables hold now (at most kMaxBytes).
+  double bytes() const { return bytes_; }
 
  private:
   static constexpr std::uint32_t kUnbuilt = 0xffffffffu;
@@ -50,6 +54,7 @@ class MultinomialCounts {
   std::uint32_t n_;
   std::vector<Chain> chains_;
   std::size_t last_ = 0;  // the chain used last (the usual hit)
+  double bytes_ = 0;      // counted as tables and chains are built
   // Per table: m + 1 cumulative sums (the last one 2, above any uniform) and kBuckets (m + 1)
   // guide entries, the first k with cdf[k] > (i - 1) / (kBuckets (m + 1)). With four buckets per
   // outcome most buckets hold no boundary, so the search after the guide rarely steps and its

@@ -129,7 +129,8 @@ void register_builtin_oracles(OracleRegistry& registry) {
        [](const Model& model, const Params& p) {
          return GridOracle::memory_bound(model, p.integer("C"), p.integer("H"), p.real("eps"),
                                          p.flag("draw_leaves") || has_leaf(p),
-                                         GridOracleConfig{}.max_nodes);
+                                         GridOracleConfig{}.max_nodes, p.flag("counts"),
+                                         p.flag("parallel"));
        }});
 }
 

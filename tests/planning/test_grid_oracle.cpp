@@ -7,6 +7,7 @@
 #include <functional>
 #include <set>
 
+#include "planning/multinomial.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/simulate.hpp"
 #include "stablerl/models/queueing.hpp"
@@ -379,6 +380,36 @@ TEST(GridOracle, ARuntimeMemoryLimitStopsACallWithAnErrorNamingMemory) {
     FAIL();
   } catch (const Error& e) {
     EXPECT_EQ(e.field(), "memory");
+  }
+}
+
+// Outcome counts reserve their binomial tables' bound: in the static bound (one set, and one
+// per thread in parallel) and against a runtime limit, which then stops a call the per-sample
+// oracle fits in.
+TEST(GridOracle, OutcomeCountsCountTheirTablesAgainstTheMemory) {
+  auto m = builtin_models().create("two_queue");
+  const double plain = GridOracle::memory_bound(*m, 50, 10, 1.0, false, 1u << 24);
+  const double counted = GridOracle::memory_bound(*m, 50, 10, 1.0, false, 1u << 24, true);
+  EXPECT_DOUBLE_EQ(counted - plain, detail::MultinomialCounts::kMaxBytes);
+  EXPECT_GT(GridOracle::memory_bound(*m, 50, 10, 1.0, false, 1u << 24, true, true), counted);
+  for (bool counts : {false, true}) {
+    GridOracleConfig cfg;
+    cfg.width = 50;
+    cfg.depth = 10;
+    cfg.counts = counts;
+    GridOracle oracle(*m, cfg);
+    oracle.set_memory_limit(detail::MultinomialCounts::kMaxBytes);
+    Rng rng(1);
+    if (!counts) {
+      EXPECT_NO_THROW(oracle.estimate(std::vector<double>{5, 3}, rng));
+      continue;
+    }
+    try {
+      oracle.estimate(std::vector<double>{5, 3}, rng);
+      FAIL() << "the tables' reservation fits no state under the limit";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.field(), "memory");
+    }
   }
 }
 

@@ -134,7 +134,8 @@ TEST(MultinomialCounts, ManyDistributionsRestartTheCacheAndStayExact) {
       first += hits[0];
     }
   }
-  EXPECT_LE(sampler.entries(), std::size_t{1} << 20);
+  EXPECT_LE(sampler.bytes(), MultinomialCounts::kMaxBytes);
+  EXPECT_GT(sampler.bytes(), 0.0);
   // Outcome 0 has mass 0.25 to 0.253: its mean count over the draws is 8 times their mean.
   const double d = static_cast<double>(distributions * each), pbar = 0.25 + 1.5e-3;
   EXPECT_NEAR(

@@ -97,9 +97,11 @@ class GridOracle final : public Oracle {
   /// lattice points within reach by the model's step bounds.
   static double state_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
                             bool draw_leaves);
-  /// An upper bound on the bytes an oracle with these parameters holds (tables and buffers).
+  /// An upper bound on the bytes an oracle with these parameters holds (tables and buffers;
+  /// with `counts` the binomial tables, one set per thread when `parallel`).
   static double memory_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
-                             bool draw_leaves, std::uint64_t max_nodes);
+                             bool draw_leaves, std::uint64_t max_nodes, bool counts = false,
+                             bool parallel = false);
   ParamMap params() const override;
   std::unique_ptr<Oracle> clone() const override;
   const Model& model() const override { return model_; }
@@ -203,7 +205,8 @@ class GridOracle final : public Oracle {
   std::vector<std::size_t> box_stride_;
   std::vector<std::uint32_t> cell_stamp_, cell_id_;
   std::uint32_t cell_gen_ = 0;
-  double dense_bytes_ = 0;  // the arrays' bytes, counted against the memory limit
+  double dense_bytes_ = 0;   // the arrays' bytes, counted against the memory limit
+  double counts_bytes_ = 0;  // outcome counts: the samplers' table bounds, counted likewise
 
   // Per call.
   std::uint64_t stamp_ = 0;
