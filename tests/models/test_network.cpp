@@ -1,3 +1,4 @@
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -157,6 +158,51 @@ TEST(Network, TwoQueueNetworkHasTheSingleServerTransitions) {
   }
   EXPECT_EQ(net->action_name(2), "s1:k2");
   EXPECT_EQ(net->action_name(0), "s1:idle");
+}
+
+// A slotted network of K classes with independent arrivals (2^K patterns) at one server: with
+// 4 classes each action's outcomes are tabulated once, with 16 (2^17 outcomes per action) they
+// are past the table's bound and enumerated per call. Both must give the closed forms: total
+// mass 1, E[s'_k] = s_k + lambda_k [s_k < cap] - mu [k served], and a class at its buffer loses
+// lambda_k per slot.
+TEST(Network, SlottedOutcomesTabulatedOrEnumeratedFollowTheClosedForms) {
+  for (std::size_t classes : {4u, 16u}) {
+    std::string toml;
+    std::vector<double> lambda;
+    for (std::size_t k = 0; k < classes; ++k) {
+      lambda.push_back(0.02 + 0.01 * static_cast<double>(k));
+      toml += fmt::format("[[class]]\nlambda = {}\n", lambda.back());
+    }
+    toml += "[[server]]\nmu = [";
+    for (std::size_t k = 0; k < classes; ++k) toml += k ? ", 0.5" : "0.5";
+    toml += "]\n";
+    const std::int64_t cap = 4;
+    Network net(parse_network_toml(toml, "wide.toml"), "wide", {}, cap);
+    // Classes at 1, 2, 3 and at the buffer, in turn.
+    std::vector<double> s(classes);
+    for (std::size_t k = 0; k < classes; ++k) s[k] = static_cast<double>(1 + k % 4);
+    Transitions t;
+    for (std::size_t a : {std::size_t{0}, std::size_t{2}}) {
+      const int served = net.choice(a, 0);
+      ASSERT_TRUE(net.transitions(s, a, t));
+      const std::size_t outcomes = (std::size_t{1} << classes) * (served >= 0 ? 2 : 1);
+      ASSERT_EQ(t.size(), outcomes) << classes << " classes, action " << a;
+      double mass = 0;
+      std::vector<double> mean(classes, 0.0);
+      for (std::size_t i = 0; i < t.size(); ++i) {
+        mass += t.prob[i];
+        for (std::size_t k = 0; k < classes; ++k) mean[k] += t.prob[i] * t.states[i * classes + k];
+      }
+      EXPECT_NEAR(mass, 1.0, 1e-12);
+      for (std::size_t k = 0; k < classes; ++k) {
+        const bool full = s[k] >= static_cast<double>(cap);
+        const double expected =
+            s[k] + (full ? 0.0 : lambda[k]) - (served == static_cast<int>(k) ? 0.5 : 0.0);
+        EXPECT_NEAR(mean[k], expected, 1e-12) << classes << " classes, class " << k;
+        EXPECT_NEAR(t.lost[k], full ? lambda[k] : 0.0, 1e-12) << classes << " classes, " << k;
+      }
+    }
+  }
 }
 
 std::string error_of(const std::string& toml) {
