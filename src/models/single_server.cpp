@@ -63,7 +63,10 @@ SingleServer::SingleServer(SingleServerParams p, std::string registry_name)
     mu_bits_.push_back(bernoulli_threshold(p_.mu[k]));
   }
   ranges["buffer"].check(p_.buffer);
-  if (has_transitions()) {
+  // At most this many outcomes over all actions are kept (24 bytes each): up to 10 queues;
+  // more enumerate their outcomes per call.
+  constexpr std::size_t kMaxTabulated = std::size_t{1} << 15;
+  if (has_transitions() && k_ * (std::size_t{2} << k_) <= kMaxTabulated) {
     // Per action: no completion, then a completion, each with every arrival pattern, the
     // outcomes of positive probability in that order.
     outcomes_.resize(k_);
@@ -265,6 +268,10 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
   // The outcomes' probabilities do not depend on the state: they are tabulated per action, and
   // the next states written in place (the grid oracle calls this once per (grid state, action)
   // to draw counts, so no allocation once grown and no copy per outcome).
+  if (outcomes_.empty()) {
+    enumerate_transitions(s, a, out);
+    return true;
+  }
   const std::vector<SlotOutcome>& outcomes = outcomes_[a];
   out.prob.resize(outcomes.size());
   out.states.resize(outcomes.size() * k_);
@@ -286,6 +293,40 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
     out.prob[o] = e.prob;
   }
   return true;
+}
+
+void SingleServer::enumerate_transitions(State s, std::size_t a, Transitions& out) const {
+  // The tabulated outcomes' order and arithmetic, computed per call.
+  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
+  const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
+  out.prob.clear();
+  out.states.clear();
+  out.lost.assign(k_, 0.0);
+  for (int completes = 0; completes <= 1; ++completes) {
+    const double p_service = completes ? p_.mu[a] : 1.0 - p_.mu[a];
+    if (p_service == 0.0) continue;
+    for (std::uint64_t mask = 0; mask < (std::uint64_t{1} << k_); ++mask) {
+      double prob = p_service;
+      for (std::size_t k = 0; k < k_; ++k) {
+        prob *= (mask >> k) & 1 ? p_.lambda[k] : 1.0 - p_.lambda[k];
+      }
+      if (prob == 0.0) continue;
+      const std::size_t at = out.states.size();
+      out.states.insert(out.states.end(), s.begin(), s.end());
+      double* q = out.states.data() + at;
+      if (service_first && completes && q[a] > 0) q[a] -= 1;
+      for (std::size_t k = 0; k < k_; ++k) {
+        if (!((mask >> k) & 1)) continue;
+        if (q[k] < cap) {
+          q[k] += 1;
+        } else {
+          out.lost[k] += prob;
+        }
+      }
+      if (!service_first && completes && q[a] > 0) q[a] -= 1;
+      out.prob.push_back(prob);
+    }
+  }
 }
 
 std::unique_ptr<Model> SingleServer::truncated(std::int64_t cap) const {

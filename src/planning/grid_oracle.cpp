@@ -127,7 +127,11 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   root_edges_.resize(actions_);
   root_reward_.resize(actions_);
   sampler_ = std::make_unique<detail::GridSampler>(model, width_, config_.eps, config_.counts);
-  counts_bytes_ = config_.counts ? detail::MultinomialCounts::kMaxBytes : 0.0;
+  // The binomial tables, when the sampler keeps them (C small enough to tabulate).
+  tables_bytes_ = config_.counts && config_.width <= detail::MultinomialCounts::kMaxDraws
+                      ? detail::MultinomialCounts::kMaxBytes
+                      : 0.0;
+  counts_bytes_ = tables_bytes_;
   drawn_ = std::make_unique<detail::GridDraw>();
   result_.q.assign(actions_, 0.0);
   bytes_per_state_ = grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
@@ -475,7 +479,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
 
 void GridOracle::ensure_workers() {
   while (workers_.size() < detail::arena_slots()) {
-    counts_bytes_ += config_.counts ? detail::MultinomialCounts::kMaxBytes : 0.0;
+    counts_bytes_ += tables_bytes_;
     workers_.push_back(std::make_unique<Worker>(
         Worker{detail::GridSampler(model_, width_, config_.eps, config_.counts),
                leaf_ ? leaf_->clone() : nullptr}));
@@ -781,7 +785,9 @@ double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int
   // Outcome counts: each sampler's binomial tables (one sampler, and one per thread of the
   // default arena in parallel).
   const double samplers =
-      counts ? 1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0) : 0.0;
+      counts && width <= detail::MultinomialCounts::kMaxDraws
+          ? 1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0)
+          : 0.0;
   return states * per_state + buffers + dense_index_bytes(model, depth, eps) +
          samplers * detail::MultinomialCounts::kMaxBytes + 1024;
 }

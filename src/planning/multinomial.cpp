@@ -11,23 +11,39 @@ namespace {
 // At most this many chains are searched (built-in models have one per action or fewer).
 constexpr std::size_t kMaxChains = 64;
 
-// The bytes a draw can add at most: a new chain over k outcomes (its tables' offsets, 8 bytes
-// per outcome and remaining count, and its vectors) and a table per outcome (24 bytes per
-// entry: the sum and four guide entries).
-double growth_bound(std::size_t k, std::uint32_t n) {
-  const double per = static_cast<double>(n) + 1;
-  return static_cast<double>(k) * (8 * per + 24 * per + 48);
+// A chain's own bytes over k outcomes: its tables' locations (16 bytes per outcome and
+// remaining count) and its vectors.
+double chain_bytes(std::size_t k, std::uint32_t n) {
+  return static_cast<double>(k) * (16 * (static_cast<double>(n) + 1) + 32);
+}
+
+// Blocks holding `entries` sums of tables of at most n + 1 each: a table that does not fit the
+// rest of a block starts the next, wasting less than n + 1 sums of each.
+double block_bytes(double entries, std::uint32_t n, std::size_t block, double bytes_per_block) {
+  return (std::floor(entries / static_cast<double>(block - n - 1)) + 1) * bytes_per_block;
 }
 
 }  // namespace
 
+// One distribution's working set: per link the tables of the remaining counts it meets, which
+// lie within a few standard deviations (at most sqrt(n) / 2) of their mean, 1 + 6 sqrt(n) of
+// them, or all n + 1 for small n. A distribution whose tables would not fit half the bound is
+// drawn one uniform per sample instead, so that a draw sequence cannot keep rebuilding them.
 bool MultinomialCounts::worthwhile(std::size_t positive, std::size_t outcomes) const {
-  return 2 * positive <= n_ + 1 && growth_bound(outcomes, n_) <= kMaxBytes / 2;
+  const double per = static_cast<double>(n_) + 1;
+  const double reach = std::min(per, 1 + 6 * std::sqrt(static_cast<double>(n_)));
+  const double entries = static_cast<double>(positive) * reach * per;
+  return 2 * positive <= n_ + 1 &&
+         chain_bytes(outcomes, n_) + block_bytes(entries, n_, kBlock, kBlockBytes) <= kMaxBytes / 2;
 }
 
 MultinomialCounts::MultinomialCounts(std::uint32_t n) : n_(n) {
   if (n < 1 || n > kMaxDraws) {
     throw Error("draws", std::to_string(n), "an integer in [1, " + std::to_string(kMaxDraws) + "]");
+  }
+  log_factorial_.assign(n + 1, 0.0);
+  for (std::uint32_t k = 2; k <= n; ++k) {
+    log_factorial_[k] = log_factorial_[k - 1] + std::log(static_cast<double>(k));
   }
 }
 
@@ -44,7 +60,7 @@ MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob)
   }
   if (chains_.size() >= kMaxChains) reset();
   Chain c;
-  bytes_ += static_cast<double>(prob.size()) * (8 * (n_ + 1.0) + 48);
+  bytes_ += chain_bytes(prob.size(), n_);
   c.prob.assign(prob.begin(), prob.end());
   // Link j splits the draws left between outcome j and those after it; the tail sums run from
   // the end so that the last link with mass gets q = 1 exactly.
@@ -70,29 +86,31 @@ MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob)
 }
 
 MultinomialCounts::Table MultinomialCounts::build(double q, std::uint32_t m) {
-  const auto offset = static_cast<std::uint32_t>(cdf_.size());
-  const auto guide_offset = static_cast<std::uint32_t>(guide_.size());
+  if (blocks_.empty() || blocks_.back().used + m + 1 > kBlock) {
+    blocks_.push_back({std::vector<double>(kBlock), std::vector<std::uint32_t>(kBuckets * kBlock)});
+    bytes_ += kBlockBytes;
+  }
+  Block& b = blocks_.back();
+  double* cdf = b.cdf.data() + b.used;
+  std::uint32_t* guide = b.guide.data() + kBuckets * b.used;
+  b.used += m + 1;
   const std::uint32_t buckets = kBuckets * (m + 1);
-  bytes_ += 24 * (m + 1.0);
-  cdf_.resize(cdf_.size() + m + 1);
-  guide_.resize(guide_.size() + buckets);
-  double* cdf = cdf_.data() + offset;
   if (q >= 1.0) {
     std::fill(cdf, cdf + m, 0.0);
   } else {
     // The pmf in log space (no underflow of (1 - q)^m for large m), normalised by its sum.
-    const double lq = std::log(q), lp = std::log1p(-q), lm = std::lgamma(m + 1.0);
+    const double lq = std::log(q), lp = std::log1p(-q);
+    const double* lf = log_factorial_.data();
     double total = 0;
     for (std::uint32_t i = 0; i <= m; ++i) {
       const double x = static_cast<double>(i);
-      cdf[i] = std::exp(lm - std::lgamma(x + 1) - std::lgamma(m - x + 1) + x * lq + (m - x) * lp);
+      cdf[i] = std::exp(lf[m] - lf[i] - lf[m - i] + x * lq + (m - x) * lp);
       total += cdf[i];
     }
     double acc = 0;
     for (std::uint32_t i = 0; i <= m; ++i) cdf[i] = acc += cdf[i] / total;
   }
   cdf[m] = 2.0;  // above every uniform: the search stops at m
-  std::uint32_t* guide = guide_.data() + guide_offset;
   std::uint32_t at = 0;
   // Bucket i starts the search at the first k with cdf[k] > (i - 1) / buckets, one bucket low:
   // a uniform just below i / buckets can round into bucket i (u buckets is rounded), and the
@@ -102,19 +120,23 @@ MultinomialCounts::Table MultinomialCounts::build(double q, std::uint32_t m) {
     while (cdf[at] <= level) ++at;
     guide[i] = at;
   }
-  return {offset, guide_offset};
+  return {cdf, guide};
 }
 
 void MultinomialCounts::reset() {
   chains_.clear();
-  cdf_.clear();
-  guide_.clear();
+  blocks_.clear();  // frees the blocks: bytes_ counts what is allocated
   last_ = 0;
   bytes_ = 0;
+  ++resets_;
 }
 
 void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits) {
-  if (bytes_ + growth_bound(prob.size(), n_) > kMaxBytes) reset();
+  // What this draw can add: a chain and a table per link.
+  const double growth =
+      chain_bytes(prob.size(), n_) +
+      block_bytes(static_cast<double>(prob.size()) * (n_ + 1.0), n_, kBlock, kBlockBytes);
+  if (bytes_ + growth > kMaxBytes) reset();
   Chain& c = chain(prob);
   // The links' uniforms first: they do not depend on the counts, so the generator runs ahead
   // of the chain of table lookups (each link's table depends on the draws left).
@@ -127,11 +149,10 @@ void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32
   for (std::size_t i = 0; i < links && m > 0; ++i) {
     const std::size_t j = c.link[i];
     Table& tab = c.table[j * stride + m];
-    if (tab.cdf == kUnbuilt) tab = build(c.q[j], m);
+    if (!tab.cdf) tab = build(c.q[j], m);
     const double u = uniforms_[i];
-    const double* cdf = cdf_.data() + tab.cdf;
-    std::uint32_t x = guide_[tab.guide + static_cast<std::uint32_t>(u * (kBuckets * (m + 1.0)))];
-    while (cdf[x] <= u) ++x;
+    std::uint32_t x = tab.guide[static_cast<std::uint32_t>(u * (kBuckets * (m + 1.0)))];
+    while (tab.cdf[x] <= u) ++x;
     hits[j] = x;
     m -= x;
   }

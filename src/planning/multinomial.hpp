@@ -22,24 +22,27 @@ class MultinomialCounts {
   explicit MultinomialCounts(std::uint32_t n);
   /// The largest n the tables serve (beyond it the per-draw inverse CDF is as cheap per draw).
   static constexpr std::uint32_t kMaxDraws = 1024;
-  /// The most bytes the tables hold: before a draw that could pass it the cache starts over
-  /// (the counts keep their law, only tables are rebuilt).
+  /// The most bytes the tables hold, allocated as they are (fixed blocks): before a draw that
+  /// could pass it the cache starts over (the counts keep their law, only tables are rebuilt).
   static constexpr double kMaxBytes = 8 * 1024 * 1024;
-  /// Whether the chain beats one uniform per draw for `positive` outcomes of positive mass out
-  /// of `outcomes`, and one draw's tables fit the byte bound with room to spare.
+  /// Whether to use the chain for `positive` outcomes of positive mass out of `outcomes`: it
+  /// beats one uniform per draw (2 positive <= n + 1), and every table one distribution can need
+  /// fits half the byte bound, so that drawing from it never thrashes the cache.
   bool worthwhile(std::size_t positive, std::size_t outcomes) const;
   /// hits[j] for every j: counts summing to n with probabilities prob / sum(prob). prob has
   /// finite entries >= 0 and a positive sum (the caller checks).
   void draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits);
-  /// The bytes the tables hold now (at most kMaxBytes).
+  /// The bytes the tables and chains hold now (at most kMaxBytes).
   double bytes() const { return bytes_; }
+  /// How often the cache started over (for tests).
+  std::size_t resets() const { return resets_; }
 
  private:
-  static constexpr std::uint32_t kUnbuilt = 0xffffffffu;
   // One distribution's chain: its probabilities (the cache key), the binomial parameter of each
-  // link, and per link and remaining count m the offset of Binomial(m, q) in the pools.
+  // link, and per link and remaining count m where Binomial(m, q)'s table lies.
   struct Table {
-    std::uint32_t cdf = kUnbuilt, guide = 0;  // offsets into the pools
+    const double* cdf = nullptr;  // nullptr: not built yet
+    const std::uint32_t* guide = nullptr;
   };
   struct Chain {
     std::vector<double> prob, q;
@@ -52,16 +55,28 @@ class MultinomialCounts {
   Table build(double q, std::uint32_t m);
 
   std::uint32_t n_;
+  std::vector<double> log_factorial_;  // log k! for k <= n, by summing logs (no lgamma: it
+                                       // writes the global signgam, a race between samplers)
   std::vector<Chain> chains_;
   std::size_t last_ = 0;  // the chain used last (the usual hit)
-  double bytes_ = 0;      // counted as tables and chains are built
+  double bytes_ = 0;      // the blocks and the chains' vectors, as allocated
+  std::size_t resets_ = 0;
   // Per table: m + 1 cumulative sums (the last one 2, above any uniform) and kBuckets (m + 1)
   // guide entries, the first k with cdf[k] > (i - 1) / (kBuckets (m + 1)). With four buckets per
   // outcome most buckets hold no boundary, so the search after the guide rarely steps and its
   // branch is predicted (one bucket per outcome mispredicted about once per draw).
   static constexpr std::uint32_t kBuckets = 4;
-  std::vector<double> cdf_, uniforms_;
-  std::vector<std::uint32_t> guide_;
+  // Tables live in blocks of kBlock sums and kBuckets kBlock guide entries (192 KiB), a table
+  // never across two, so the bytes held are the blocks' and stay put while tables are added.
+  static constexpr std::size_t kBlock = 8192;
+  static constexpr double kBlockBytes = kBlock * (8.0 + 4.0 * kBuckets);
+  struct Block {
+    std::vector<double> cdf;
+    std::vector<std::uint32_t> guide;
+    std::size_t used = 0;  // sums in use (guide entries: kBuckets times as many)
+  };
+  std::vector<Block> blocks_;
+  std::vector<double> uniforms_;
 };
 
 }  // namespace stablerl::detail

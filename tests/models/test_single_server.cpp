@@ -192,3 +192,49 @@ TEST(SingleServer, BatchedMaxRewardsAreMaxRewardBitForBit) {
 
 }  // namespace
 }  // namespace stablerl
+
+namespace stablerl {
+namespace {
+
+// With 4 queues each action's outcomes are tabulated once, with 11 (2^12 outcomes per action,
+// past the table's bound) they are enumerated per call: both give mass 1, E[s'_k] = s_k +
+// lambda_k [s_k < M] - mu_a [k = a] (the served queue holds a job and has room), and a full
+// queue loses lambda_k per slot, for either slot order.
+TEST(SingleServer, TabulatedAndEnumeratedOutcomesFollowTheClosedForms) {
+  for (std::size_t queues : {4u, 11u}) {
+    for (SlotOrder order : {SlotOrder::kServiceFirst, SlotOrder::kArrivalsFirst}) {
+      SingleServerParams p;
+      p.lambda.clear();
+      p.mu.clear();
+      for (std::size_t k = 0; k < queues; ++k) {
+        p.lambda.push_back(0.02 + 0.01 * static_cast<double>(k));
+        p.mu.push_back(0.3 + 0.05 * static_cast<double>(k));
+      }
+      p.slot_order = order;
+      p.buffer = 4;
+      SingleServer m(p);
+      std::vector<double> s(queues);
+      for (std::size_t k = 0; k < queues; ++k) s[k] = static_cast<double>(1 + k % 4);
+      Transitions t;
+      const std::size_t a = 1;  // queue 2 holds 2 jobs
+      ASSERT_TRUE(m.transitions(s, a, t));
+      EXPECT_EQ(t.size(), std::size_t{2} << queues);
+      double mass = 0;
+      std::vector<double> mean(queues, 0.0);
+      for (std::size_t i = 0; i < t.size(); ++i) {
+        mass += t.prob[i];
+        for (std::size_t k = 0; k < queues; ++k) mean[k] += t.prob[i] * t.states[i * queues + k];
+      }
+      EXPECT_NEAR(mass, 1.0, 1e-12);
+      for (std::size_t k = 0; k < queues; ++k) {
+        const bool full = s[k] >= 4;
+        const double expected = s[k] + (full ? 0.0 : p.lambda[k]) - (k == a ? p.mu[a] : 0.0);
+        EXPECT_NEAR(mean[k], expected, 1e-12) << queues << " queues, queue " << k;
+        EXPECT_NEAR(t.lost[k], full ? p.lambda[k] : 0.0, 1e-12) << queues << " queues, " << k;
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace stablerl

@@ -45,7 +45,9 @@ void expect_multinomial(std::uint32_t n, const std::vector<double>& p, std::size
   for (std::size_t j = 0; j < p.size(); ++j) {
     if (p[j] > 0) support.push_back(j);
   }
-  double chi2 = 0, total = 0, cells = 0;
+  // Cells expected fewer than 5 times are pooled into one (Pearson's statistic is chi-square
+  // only when every cell's expectation is not small).
+  double chi2 = 0, total = 0, cells = 0, pooled_o = 0, pooled_e = 0;
   std::vector<std::uint32_t> x(p.size(), 0);
   std::function<void(std::size_t, std::uint32_t)> walk = [&](std::size_t i, std::uint32_t left) {
     if (i + 1 == support.size()) {
@@ -54,8 +56,13 @@ void expect_multinomial(std::uint32_t n, const std::vector<double>& p, std::size
       const double expected = prob * static_cast<double>(draws);
       const auto it = seen.find(x);
       const double o = it == seen.end() ? 0.0 : it->second;
-      chi2 += (o - expected) * (o - expected) / expected;
       total += prob;
+      if (expected < 5) {
+        pooled_o += o;
+        pooled_e += expected;
+        return;
+      }
+      chi2 += (o - expected) * (o - expected) / expected;
       cells += 1;
       return;
     }
@@ -66,6 +73,10 @@ void expect_multinomial(std::uint32_t n, const std::vector<double>& p, std::size
     x[support[i]] = 0;
   };
   walk(0, n);
+  if (pooled_e > 0) {
+    chi2 += (pooled_o - pooled_e) * (pooled_o - pooled_e) / pooled_e;
+    cells += 1;
+  }
   EXPECT_NEAR(total, 1.0, 1e-12);
   EXPECT_LT(chi2, stablerl::testing::chi_square_upper(cells - 1))
       << "n " << n << ", " << cells << " cells";
@@ -142,6 +153,44 @@ TEST(MultinomialCounts, ManyDistributionsRestartTheCacheAndStayExact) {
       first / d, 8 * pbar,
       stablerl::testing::t_multiplier(distributions * each) * std::sqrt(8 * pbar * (1 - pbar) / d) +
           1e-3);
+}
+
+// Twelve distributions of eight outcomes at n = 200 need more tables together than the byte
+// bound holds: the cache starts over, never holds more than the bound, and each distribution's
+// counts keep their means (t standard errors over the draws).
+TEST(MultinomialCounts, TheByteBoundRestartsTheCacheAndTheCountsStayExact) {
+  const std::uint32_t n = 200;
+  MultinomialCounts sampler(n);
+  std::vector<std::vector<double>> dists;
+  const std::size_t count = 12;
+  for (std::size_t d = 0; d < count; ++d) {
+    std::vector<double> p(8);
+    for (std::size_t j = 0; j < 8; ++j) p[j] = 1.0 + static_cast<double>((j + 3 * d) % 8) + 0.1 * d;
+    dists.push_back(p);
+  }
+  ASSERT_TRUE(sampler.worthwhile(8, 8));
+  Rng rng(5);
+  const std::size_t rounds = 2000;
+  std::vector<std::vector<double>> sum(count, std::vector<double>(8, 0.0));
+  std::vector<std::uint32_t> hits(8);
+  for (std::size_t r = 0; r < rounds; ++r) {
+    for (std::size_t d = 0; d < count; ++d) {
+      sampler.draw(dists[d], rng, hits.data());
+      for (std::size_t j = 0; j < 8; ++j) sum[d][j] += hits[j];
+      ASSERT_LE(sampler.bytes(), MultinomialCounts::kMaxBytes);
+    }
+  }
+  EXPECT_GT(sampler.resets(), 0u);
+  const double t = stablerl::testing::t_multiplier(rounds, 8 * count);
+  for (std::size_t d = 0; d < count; ++d) {
+    const double mass = std::accumulate(dists[d].begin(), dists[d].end(), 0.0);
+    for (std::size_t j = 0; j < 8; ++j) {
+      const double p = dists[d][j] / mass, np = n * p;
+      EXPECT_NEAR(sum[d][j] / rounds, np, t * std::sqrt(np * (1 - p) / rounds)) << d << " " << j;
+    }
+  }
+  // Where one distribution's tables would not fit half the bound, the chain is not used.
+  EXPECT_FALSE(MultinomialCounts(1024).worthwhile(40, 40));
 }
 
 TEST(MultinomialCounts, RefusesDrawCountsItCannotTabulate) {

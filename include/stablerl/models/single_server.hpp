@@ -104,7 +104,8 @@ class SingleServer final : public Model, public QueueingModel {
     std::uint64_t arrivals;
     bool completes;
   };
-  std::vector<std::vector<SlotOutcome>> outcomes_;
+  std::vector<std::vector<SlotOutcome>> outcomes_;  // empty: too many, enumerated per call
+  void enumerate_transitions(State s, std::size_t a, Transitions& out) const;
 };
 
 }  // namespace stablerl

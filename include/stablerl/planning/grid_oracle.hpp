@@ -98,7 +98,8 @@ class GridOracle final : public Oracle {
   static double state_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
                             bool draw_leaves);
   /// An upper bound on the bytes an oracle with these parameters holds (tables and buffers;
-  /// with `counts` the binomial tables, one set per thread when `parallel`).
+  /// with `counts` the binomial tables, one set per thread of the default arena when
+  /// `parallel`; at run time the oracle charges one set per sampler it has).
   static double memory_bound(const Model& model, std::int64_t width, std::int64_t depth, double eps,
                              bool draw_leaves, std::uint64_t max_nodes, bool counts = false,
                              bool parallel = false);
@@ -207,6 +208,7 @@ class GridOracle final : public Oracle {
   std::uint32_t cell_gen_ = 0;
   double dense_bytes_ = 0;   // the arrays' bytes, counted against the memory limit
   double counts_bytes_ = 0;  // outcome counts: the samplers' table bounds, counted likewise
+  double tables_bytes_ = 0;  // one sampler's bound (0 without tables)
 
   // Per call.
   std::uint64_t stamp_ = 0;
