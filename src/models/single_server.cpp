@@ -67,21 +67,9 @@ SingleServer::SingleServer(SingleServerParams p, std::string registry_name)
   // more enumerate their outcomes per call.
   constexpr std::size_t kMaxTabulated = std::size_t{1} << 15;
   if (has_transitions() && k_ * (std::size_t{2} << k_) <= kMaxTabulated) {
-    // Per action: no completion, then a completion, each with every arrival pattern, the
-    // outcomes of positive probability in that order.
     outcomes_.resize(k_);
     for (std::size_t a = 0; a < k_; ++a) {
-      for (int completes = 0; completes <= 1; ++completes) {
-        const double p_service = completes ? p_.mu[a] : 1.0 - p_.mu[a];
-        if (p_service == 0.0) continue;
-        for (std::uint64_t mask = 0; mask < (std::uint64_t{1} << k_); ++mask) {
-          double prob = p_service;
-          for (std::size_t k = 0; k < k_; ++k) {
-            prob *= (mask >> k) & 1 ? p_.lambda[k] : 1.0 - p_.lambda[k];
-          }
-          if (prob != 0.0) outcomes_[a].push_back({prob, mask, completes == 1});
-        }
-      }
+      for_each_slot_outcome(a, [&](const SlotOutcome& e) { outcomes_[a].push_back(e); });
     }
   }
   if (!p_.init.empty()) {
@@ -260,48 +248,10 @@ void SingleServer::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::
   }
 }
 
-bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
-  if (!has_transitions()) return false;
-  out.reward = reward(s, a);
-  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
-  const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
-  // The outcomes' probabilities do not depend on the state: they are tabulated per action, and
-  // the next states written in place (the grid oracle calls this once per (grid state, action)
-  // to draw counts, so no allocation once grown and no copy per outcome).
-  if (outcomes_.empty()) {
-    enumerate_transitions(s, a, out);
-    return true;
-  }
-  const std::vector<SlotOutcome>& outcomes = outcomes_[a];
-  out.prob.resize(outcomes.size());
-  out.states.resize(outcomes.size() * k_);
-  out.lost.assign(k_, 0.0);
-  double* q = out.states.data();
-  for (std::size_t o = 0; o < outcomes.size(); ++o, q += k_) {
-    const SlotOutcome& e = outcomes[o];
-    std::copy(s.begin(), s.end(), q);
-    if (service_first && e.completes && q[a] > 0) q[a] -= 1;
-    for (std::size_t k = 0; k < k_; ++k) {
-      if (!((e.arrivals >> k) & 1)) continue;
-      if (q[k] < cap) {
-        q[k] += 1;
-      } else {
-        out.lost[k] += e.prob;
-      }
-    }
-    if (!service_first && e.completes && q[a] > 0) q[a] -= 1;
-    out.prob[o] = e.prob;
-  }
-  return true;
-}
-
-void SingleServer::enumerate_transitions(State s, std::size_t a, Transitions& out) const {
-  // The tabulated outcomes' order and arithmetic, computed per call.
-  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
-  const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
-  out.prob.clear();
-  out.states.clear();
-  out.lost.assign(k_, 0.0);
+template <class F>
+void SingleServer::for_each_slot_outcome(std::size_t a, F&& f) const {
+  // No completion, then a completion, each with every arrival pattern, the outcomes of
+  // positive probability in that order.
   for (int completes = 0; completes <= 1; ++completes) {
     const double p_service = completes ? p_.mu[a] : 1.0 - p_.mu[a];
     if (p_service == 0.0) continue;
@@ -310,23 +260,53 @@ void SingleServer::enumerate_transitions(State s, std::size_t a, Transitions& ou
       for (std::size_t k = 0; k < k_; ++k) {
         prob *= (mask >> k) & 1 ? p_.lambda[k] : 1.0 - p_.lambda[k];
       }
-      if (prob == 0.0) continue;
-      const std::size_t at = out.states.size();
-      out.states.insert(out.states.end(), s.begin(), s.end());
-      double* q = out.states.data() + at;
-      if (service_first && completes && q[a] > 0) q[a] -= 1;
-      for (std::size_t k = 0; k < k_; ++k) {
-        if (!((mask >> k) & 1)) continue;
-        if (q[k] < cap) {
-          q[k] += 1;
-        } else {
-          out.lost[k] += prob;
-        }
-      }
-      if (!service_first && completes && q[a] > 0) q[a] -= 1;
-      out.prob.push_back(prob);
+      if (prob != 0.0) f(SlotOutcome{prob, mask, completes == 1});
     }
   }
+}
+
+void SingleServer::apply_slot_outcome(State s, std::size_t a, const SlotOutcome& e, double* q,
+                                      double* lost) const {
+  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
+  const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
+  std::copy(s.begin(), s.end(), q);
+  if (service_first && e.completes && q[a] > 0) q[a] -= 1;
+  for (std::size_t k = 0; k < k_; ++k) {
+    if (!((e.arrivals >> k) & 1)) continue;
+    if (q[k] < cap) {
+      q[k] += 1;
+    } else {
+      lost[k] += e.prob;
+    }
+  }
+  if (!service_first && e.completes && q[a] > 0) q[a] -= 1;
+}
+
+bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
+  if (!has_transitions()) return false;
+  out.reward = reward(s, a);
+  out.lost.assign(k_, 0.0);
+  // The outcomes' probabilities do not depend on the state: they are tabulated per action
+  // (up to 2^15 outcomes, else enumerated here), and the next states written in place (the
+  // grid oracle calls this once per (grid state, action) to draw counts).
+  if (outcomes_.empty()) {
+    out.prob.clear();
+    out.states.clear();
+    for_each_slot_outcome(a, [&](const SlotOutcome& e) {
+      out.states.resize(out.states.size() + k_);
+      apply_slot_outcome(s, a, e, out.states.data() + out.states.size() - k_, out.lost.data());
+      out.prob.push_back(e.prob);
+    });
+    return true;
+  }
+  const std::vector<SlotOutcome>& outcomes = outcomes_[a];
+  out.prob.resize(outcomes.size());
+  out.states.resize(outcomes.size() * k_);
+  for (std::size_t o = 0; o < outcomes.size(); ++o) {
+    apply_slot_outcome(s, a, outcomes[o], out.states.data() + o * k_, out.lost.data());
+    out.prob[o] = outcomes[o].prob;
+  }
+  return true;
 }
 
 std::unique_ptr<Model> SingleServer::truncated(std::int64_t cap) const {

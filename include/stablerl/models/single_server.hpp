@@ -105,7 +105,13 @@ class SingleServer final : public Model, public QueueingModel {
     bool completes;
   };
   std::vector<std::vector<SlotOutcome>> outcomes_;  // empty: too many, enumerated per call
-  void enumerate_transitions(State s, std::size_t a, Transitions& out) const;
+  // Calls f(outcome) for each outcome of positive probability under action a, in table order.
+  template <class F>
+  void for_each_slot_outcome(std::size_t a, F&& f) const;
+  // Writes outcome e's next state from s to q; arrivals a full buffer turns away add e.prob to
+  // lost.
+  void apply_slot_outcome(State s, std::size_t a, const SlotOutcome& e, double* q,
+                          double* lost) const;
 };
 
 }  // namespace stablerl
