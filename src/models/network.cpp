@@ -9,9 +9,6 @@
 
 namespace stablerl {
 
-// What one slot's randomness decided: per server whether its service completes and where the
-// job goes (-1 exit), per class whether an external job arrives; for uniformized time, the
-// event index instead.
 Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_params,
                  std::int64_t buffer)
     : spec_(std::move(spec)),

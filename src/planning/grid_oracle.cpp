@@ -128,7 +128,7 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   root_reward_.resize(actions_);
   sampler_ = std::make_unique<detail::GridSampler>(model, width_, config_.eps, config_.counts);
   // The binomial tables, when the sampler keeps them (C small enough to tabulate).
-  tables_bytes_ = config_.counts && config_.width <= detail::MultinomialCounts::kMaxDraws
+  tables_bytes_ = config_.counts && detail::MultinomialCounts::tabulates(width_)
                       ? detail::MultinomialCounts::kMaxBytes
                       : 0.0;
   counts_bytes_ = tables_bytes_;
@@ -314,9 +314,13 @@ void GridOracle::expand_level(std::size_t h, bool collect) {
   }
   // Common random numbers draw one key per state of each level, expanded or not, so those
   // calls keep the full walk (the keys would otherwise fall to other states).
-  if (!collect || config_.crn) return;
+  if (collect && !config_.crn) check_nesting(h);
+}
+
+void GridOracle::check_nesting(std::size_t h) {
+  const std::uint64_t next = stamp_ * (depth_ + 1) + h + 1;
   for (std::uint32_t node : levels_[h]) {
-    if (seen_level_[node] != here + 1) return;
+    if (seen_level_[node] != next) return;
   }
   nested_from_ = h + 1;
 }
@@ -471,10 +475,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
     if (seen_level_[id] != here) fresh_.push_back(id);  // not on level h
     visit(id, h + 1);
   }
-  for (std::uint32_t node : levels_[h]) {
-    if (seen_level_[node] != here + 1) return;
-  }
-  nested_from_ = h + 1;
+  check_nesting(h);
 }
 
 void GridOracle::ensure_workers() {
@@ -785,7 +786,7 @@ double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int
   // Outcome counts: each sampler's binomial tables (one sampler, and one per thread of the
   // default arena in parallel).
   const double samplers =
-      counts && width <= detail::MultinomialCounts::kMaxDraws
+      counts && detail::MultinomialCounts::tabulates(static_cast<std::size_t>(width))
           ? 1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0)
           : 0.0;
   return states * per_state + buffers + dense_index_bytes(model, depth, eps) +

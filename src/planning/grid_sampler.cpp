@@ -18,7 +18,7 @@ GridSampler::GridSampler(const Model& model, std::size_t width, double eps, bool
   states_.resize(width_ * dim_);
   rewards_.resize(width_);
   keys_.resize(width_ * dim_);
-  if (counts_ && width_ <= MultinomialCounts::kMaxDraws) {
+  if (counts_ && MultinomialCounts::tabulates(width_)) {
     multinomial_.emplace(static_cast<std::uint32_t>(width_));
   }
 }
@@ -79,25 +79,30 @@ void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out
   model_.transitions(from, a, transitions_);
   const std::size_t n = transitions_.size();
   hits_.assign(n, 0);
-  last_ = n;
-  while (last_ > 0 && !(transitions_.prob[last_ - 1] > 0)) --last_;
-  if (last_ == 0) {
-    throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
-  }
-  std::size_t positive = 0;
+  // The outcomes up to the last with mass, how many have mass, the first value that is not a
+  // probability.
+  std::size_t last = 0, positive = 0, bad = n;
   for (std::size_t j = 0; j < n; ++j) {
     const double p = transitions_.prob[j];
-    if (!(std::isfinite(p) && p >= 0)) {
-      throw Error("transitions", model_.name() + " probability " + format_double(p),
-                  "finite probabilities >= 0");
+    if (!(std::isfinite(p) && p >= 0) && bad == n) bad = j;
+    if (p > 0) {
+      last = j + 1;
+      ++positive;
     }
-    positive += p > 0 ? 1 : 0;
+  }
+  if (last == 0) {
+    throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
+  }
+  if (bad < n) {
+    throw Error("transitions",
+                model_.name() + " probability " + format_double(transitions_.prob[bad]),
+                "finite probabilities >= 0");
   }
   if (multinomial_ && multinomial_->worthwhile(positive, n)) {
     // One uniform per outcome (a chain of tabulated binomials) instead of one per sample.
     multinomial_->draw(transitions_.prob, rng, hits_.data());
   } else {
-    draw_each(rng);
+    draw_each(rng, last);
   }
   out.reward = transitions_.reward;
   for (std::size_t j = 0; j < n; ++j) {
@@ -119,7 +124,7 @@ void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out
   }
 }
 
-void GridSampler::draw_each(Rng& rng) {
+void GridSampler::draw_each(Rng& rng, std::size_t last) {
   // Inverse CDF; a uniform above the last running sum (rounding) goes to the last outcome with
   // positive probability.
   cumulative_.resize(transitions_.size());
@@ -129,7 +134,7 @@ void GridSampler::draw_each(Rng& rng) {
   // counted without a branch: an unpredictable branch per sample cost more than the draw, and
   // so did a Walker alias table (its two dependent loads), measured on two_queue.
   const double* cum = cumulative_.data();
-  const std::size_t bounds = last_ - 1;
+  const std::size_t bounds = last - 1;
   if (bounds <= 16) {
     for (std::size_t i = 0; i < width_; ++i) {
       const double u = rng.uniform();

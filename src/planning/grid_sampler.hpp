@@ -46,8 +46,9 @@ class GridSampler {
  private:
   void draw_samples(State from, std::size_t a, Rng& rng, GridDraw& out);
   void draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out);
-  // Fills hits_ with C draws of transitions_ by one uniform each (inverse CDF).
-  void draw_each(Rng& rng);
+  // Fills hits_ with C draws of transitions_ by one uniform each (inverse CDF); `last`: the
+  // outcomes up to the last one with mass.
+  void draw_each(Rng& rng, std::size_t last);
 
   const Model& model_;
   std::size_t dim_, width_;
@@ -58,7 +59,6 @@ class GridSampler {
   Transitions transitions_;
   std::vector<double> cumulative_;
   std::vector<std::uint32_t> hits_;
-  std::size_t last_ = 0;  // transitions_'s outcomes up to the last one with mass
   std::optional<MultinomialCounts> multinomial_;  // counts, when C is small enough to tabulate
   // Per batch: distinct keys so far, through a small direct-mapped cache (see draw_samples).
   static constexpr std::size_t kCacheSlots = 32;

@@ -38,7 +38,7 @@ bool MultinomialCounts::worthwhile(std::size_t positive, std::size_t outcomes) c
 }
 
 MultinomialCounts::MultinomialCounts(std::uint32_t n) : n_(n) {
-  if (n < 1 || n > kMaxDraws) {
+  if (!tabulates(n)) {
     throw Error("draws", std::to_string(n), "an integer in [1, " + std::to_string(kMaxDraws) + "]");
   }
   log_factorial_.assign(n + 1, 0.0);

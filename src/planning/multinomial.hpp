@@ -22,6 +22,8 @@ class MultinomialCounts {
   explicit MultinomialCounts(std::uint32_t n);
   /// The largest n the tables serve (beyond it the per-draw inverse CDF is as cheap per draw).
   static constexpr std::uint32_t kMaxDraws = 1024;
+  /// Whether a sampler for n draws can be built (n in [1, kMaxDraws]).
+  static bool tabulates(std::size_t n) { return n >= 1 && n <= kMaxDraws; }
   /// The most bytes the tables hold, allocated as they are (fixed blocks): before a draw that
   /// could pass it the cache starts over (the counts keep their law, only tables are rebuilt).
   static constexpr double kMaxBytes = 8 * 1024 * 1024;

@@ -10,6 +10,7 @@
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
 #include "stablerl/planning/value_iteration.hpp"
+#include "transition_moments.hpp"
 
 namespace stablerl {
 namespace {
@@ -187,12 +188,7 @@ TEST(Network, SlottedOutcomesTabulatedOrEnumeratedFollowTheClosedForms) {
       ASSERT_TRUE(net.transitions(s, a, t));
       const std::size_t outcomes = (std::size_t{1} << classes) * (served >= 0 ? 2 : 1);
       ASSERT_EQ(t.size(), outcomes) << classes << " classes, action " << a;
-      double mass = 0;
-      std::vector<double> mean(classes, 0.0);
-      for (std::size_t i = 0; i < t.size(); ++i) {
-        mass += t.prob[i];
-        for (std::size_t k = 0; k < classes; ++k) mean[k] += t.prob[i] * t.states[i * classes + k];
-      }
+      const auto [mass, mean] = stablerl::testing::transition_moments(t, classes);
       EXPECT_NEAR(mass, 1.0, 1e-12);
       for (std::size_t k = 0; k < classes; ++k) {
         const bool full = s[k] >= static_cast<double>(cap);

@@ -7,6 +7,7 @@
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/models/single_server.hpp"
+#include "transition_moments.hpp"
 
 namespace stablerl {
 namespace {
@@ -219,12 +220,7 @@ TEST(SingleServer, TabulatedAndEnumeratedOutcomesFollowTheClosedForms) {
       const std::size_t a = 1;  // queue 2 holds 2 jobs
       ASSERT_TRUE(m.transitions(s, a, t));
       EXPECT_EQ(t.size(), std::size_t{2} << queues);
-      double mass = 0;
-      std::vector<double> mean(queues, 0.0);
-      for (std::size_t i = 0; i < t.size(); ++i) {
-        mass += t.prob[i];
-        for (std::size_t k = 0; k < queues; ++k) mean[k] += t.prob[i] * t.states[i * queues + k];
-      }
+      const auto [mass, mean] = stablerl::testing::transition_moments(t, queues);
       EXPECT_NEAR(mass, 1.0, 1e-12);
       for (std::size_t k = 0; k < queues; ++k) {
         const bool full = s[k] >= 4;

@@ -171,6 +171,8 @@ class GridOracle final : public Oracle {
   // new to level h + 1, so the walk covers them alone. The states are expanded, and get their
   // ids, in the order the full walk gives.
   void expand_level_nested(std::size_t h, bool collect);
+  // After a full walk listed level h + 1: sets nested_from_ when level h lies within it.
+  void check_nesting(std::size_t h);
   // Parallel: expands every (node, a) of level h not expanded yet and, with `collect`, lists
   // level h + 1 in id order (walking only the new states' children once the levels nest).
   void expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect);
