@@ -95,11 +95,13 @@ double uniforms_per_sample(const Model& model, State s, std::size_t batch, std::
 namespace {
 
 // The configs are filled member by member, so that members added later keep their defaults.
-SparseSamplingConfig vanilla_config(std::int64_t width, std::int64_t depth, double gamma) {
+SparseSamplingConfig vanilla_config(std::int64_t width, std::int64_t depth, double gamma,
+                                    bool counts = false) {
   SparseSamplingConfig cfg;
   cfg.width = width;
   cfg.depth = depth;
   cfg.gamma = gamma;
+  cfg.counts = counts;
   return cfg;
 }
 
@@ -347,10 +349,10 @@ nlohmann::json model_samples_report(const Model& model, State s, RoundPlan plan)
 
 nlohmann::json oracle_report(const Model& model, State s,
                              const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                             double gamma, RoundPlan plan) {
+                             double gamma, RoundPlan plan, bool counts) {
   nlohmann::json rows = nlohmann::json::array();
   for (auto [c, h] : sizes) {
-    SparseSamplingOracle oracle(model, vanilla_config(c, h, gamma));
+    SparseSamplingOracle oracle(model, vanilla_config(c, h, gamma, counts));
     nlohmann::json row = oracle_point(oracle, model, s, static_cast<std::size_t>(c), plan, [] {});
     row["model"] = model.name();
     row["root"] = std::vector<double>(s.begin(), s.end());
@@ -358,14 +360,15 @@ nlohmann::json oracle_report(const Model& model, State s,
     row["H"] = h;
     row["gamma"] = gamma;
     row["samples_per_call_exact"] = oracle.samples_per_call();
+    row["counts"] = counts;
     rows.push_back(row);
   }
   return rows;
 }
 
 nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t width,
-                                std::int64_t depth, double gamma, RoundPlan plan) {
-  SparseSamplingOracle oracle(two_queue, vanilla_config(width, depth, gamma));
+                                std::int64_t depth, double gamma, RoundPlan plan, bool counts) {
+  SparseSamplingOracle oracle(two_queue, vanilla_config(width, depth, gamma, counts));
   PeerSparseSampling peer(static_cast<int>(width), static_cast<int>(depth), gamma, 1);
   const std::vector<double> root(s.begin(), s.end());
   auto peer_calls = [&](std::uint64_t calls) {
@@ -394,6 +397,7 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
   row["H"] = depth;
   row["gamma"] = gamma;
   row["samples_per_call_exact"] = oracle.samples_per_call();
+  row["counts"] = counts;
   row["reference"] = {
       {"implementation",
        "bench/bench_kernels.cpp PeerSparseSampling: std::mt19937, std::bernoulli_distribution, "
@@ -524,7 +528,8 @@ nlohmann::json parallel_report(const Model& model, State s, const ParallelPoint&
                                RoundPlan plan) {
   auto make = [&](bool parallel) -> std::unique_ptr<Oracle> {
     if (point.oracle == "vanilla") {
-      SparseSamplingConfig cfg = vanilla_config(point.width, point.depth, point.gamma);
+      SparseSamplingConfig cfg =
+          vanilla_config(point.width, point.depth, point.gamma, point.counts);
       cfg.parallel = parallel;
       return std::make_unique<SparseSamplingOracle>(model, cfg);
     }

@@ -117,16 +117,18 @@ struct RoundPlan {
 /// Model samples alone (batches of 4 from s), with the pcg64 and one-uniform-per-sample floors.
 nlohmann::json model_samples_report(const Model& model, State s, RoundPlan plan);
 
-/// The vanilla oracle at each (C, H) with its three floors, on `model` from s.
+/// The vanilla oracle at each (C, H) with its three floors, on `model` from s; `counts`: with
+/// outcome counts (SparseSamplingConfig::counts).
 nlohmann::json oracle_report(const Model& model, State s,
                              const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                             double gamma, RoundPlan plan);
+                             double gamma, RoundPlan plan, bool counts = false);
 
 /// stablerl's vanilla oracle on two_queue (defaults) against PeerSparseSampling at (C, H), from
 /// s, in the same rounds, with the three floors; "speedup" is the reference's time per call
-/// over stablerl's.
+/// over stablerl's; `counts`: stablerl's with outcome counts.
 nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t width,
-                                std::int64_t depth, double gamma, RoundPlan plan);
+                                std::int64_t depth, double gamma, RoundPlan plan,
+                                bool counts = false);
 
 /// The grid oracle at each (C, H) with its three floors and its memory: the grid states stored
 /// (the most after any call), those times grid_state_bytes, GridOracle::memory_bound, and the
@@ -153,7 +155,7 @@ struct ParallelPoint {
   std::string oracle;  ///< "vanilla" or "grid" (eps = 1)
   std::int64_t width = 8, depth = 6;
   double gamma = 0.9;
-  bool counts = false;  ///< grid: outcome counts
+  bool counts = false;  ///< outcome counts
 };
 
 /// Both cores inside one decision: the oracle at `point` with parallel = false in an arena of

@@ -93,6 +93,20 @@ int execute(const BenchArgs& a) {
       ref["speedup_median"].get<double>(), ref["speedup_min"].get<double>(),
       ref["speedup_max"].get<double>());
 
+  // The vanilla oracle with outcome counts: at C = 8 two_queue's 8 outcomes per (state,
+  // action) leave nothing to save, at C = 50 the counts draw 8 binomials instead of 150
+  // Bernoulli uniforms (the sample path at C = 50 timed beside it).
+  j["oracle_counts"] = bench::oracle_report(*model, root, {{50, 4}}, gamma, plan);
+  for (auto& row : bench::oracle_report(*model, root, {{8, 6}, {50, 4}}, gamma, plan, true)) {
+    j["oracle_counts"].push_back(row);
+  }
+  text << "\nwith outcome counts (option counts: C draws over the explicit transitions), after "
+          "the sample path at C = 50:\n"
+       << oracle_header() << "  counts\n";
+  for (const auto& row : j["oracle_counts"]) {
+    text << oracle_line(row) << (row["counts"].get<bool>() ? "  yes" : "  no") << "\n";
+  }
+
   j["grid"] = bench::grid_report(*model, root, {{50, 30}, {200, 40}}, gamma, 1.0, plan);
   auto lu_kumar = builtin_models().create("lu_kumar");
   const std::vector<double> lk_root{5, 3, 5, 3};
@@ -130,6 +144,7 @@ int execute(const BenchArgs& a) {
   }
   const std::vector<std::tuple<const Model*, std::vector<double>, bench::ParallelPoint>> points = {
       {model.get(), root, {"vanilla", 8, 6, gamma, false}},
+      {model.get(), root, {"vanilla", 8, 6, gamma, true}},
       {model.get(), root, {"grid", 50, 30, gamma, true}},
       {model.get(), root, {"grid", 200, 40, gamma, true}},
       {lu_kumar.get(), lk_root, {"grid", 20, 10, gamma, true}}};

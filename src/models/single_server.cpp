@@ -68,8 +68,18 @@ SingleServer::SingleServer(SingleServerParams p, std::string registry_name)
   constexpr std::size_t kMaxTabulated = std::size_t{1} << 15;
   if (has_transitions() && k_ * (std::size_t{2} << k_) <= kMaxTabulated) {
     outcomes_.resize(k_);
+    outcome_prob_.resize(k_);
+    outcome_arrivals_.resize(k_);
+    outcome_completes_.resize(k_);
     for (std::size_t a = 0; a < k_; ++a) {
-      for_each_slot_outcome(a, [&](const SlotOutcome& e) { outcomes_[a].push_back(e); });
+      for_each_slot_outcome(a, [&](const SlotOutcome& e) {
+        outcomes_[a].push_back(e);
+        outcome_prob_[a].push_back(e.prob);
+        for (std::size_t k = 0; k < k_; ++k) {
+          outcome_arrivals_[a].push_back(static_cast<double>((e.arrivals >> k) & 1));
+        }
+        outcome_completes_[a].push_back(e.completes ? 1.0 : 0.0);
+      });
     }
   }
   if (!p_.init.empty()) {
@@ -300,6 +310,25 @@ bool SingleServer::transitions(State s, std::size_t a, Transitions& out) const {
     return true;
   }
   const std::vector<SlotOutcome>& outcomes = outcomes_[a];
+  if (p_.buffer == 0) {
+    // No buffer, no loss: s plus the arrivals, less a completion where the served queue holds
+    // a job (before the arrivals or after them, by slot order), without a branch; the vanilla
+    // and grid oracles call this once per (state, action) to draw counts.
+    const std::size_t n = outcomes.size();
+    out.prob.assign(outcome_prob_[a].begin(), outcome_prob_[a].end());
+    out.states.resize(n * k_);
+    const double* arrivals = outcome_arrivals_[a].data();
+    const double* completes = outcome_completes_[a].data();
+    const double busy = s[a] > 0 ? 1.0 : 0.0;
+    const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
+    double* q = out.states.data();
+    for (std::size_t o = 0; o < n; ++o, q += k_, arrivals += k_) {
+      for (std::size_t k = 0; k < k_; ++k) q[k] = s[k] + arrivals[k];
+      const double can = service_first ? busy : static_cast<double>(q[a] > 0);
+      q[a] -= completes[o] * can;
+    }
+    return true;
+  }
   out.prob.resize(outcomes.size());
   out.states.resize(outcomes.size() * k_);
   for (std::size_t o = 0; o < outcomes.size(); ++o) {

@@ -18,9 +18,7 @@ GridSampler::GridSampler(const Model& model, std::size_t width, double eps, bool
   states_.resize(width_ * dim_);
   rewards_.resize(width_);
   keys_.resize(width_ * dim_);
-  if (counts_ && MultinomialCounts::tabulates(width_)) {
-    multinomial_.emplace(static_cast<std::uint32_t>(width_));
-  }
+  if (counts_) outcomes_.emplace(model, width_);
 }
 
 void GridSampler::draw(State from, std::size_t a, Rng& rng, GridDraw& out) {
@@ -76,34 +74,8 @@ void GridSampler::draw_samples(State from, std::size_t a, Rng& rng, GridDraw& ou
 }
 
 void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out) {
-  model_.transitions(from, a, transitions_);
+  outcomes_->draw(from, a, rng, transitions_, hits_);
   const std::size_t n = transitions_.size();
-  hits_.assign(n, 0);
-  // The outcomes up to the last with mass, how many have mass, the first value that is not a
-  // probability.
-  std::size_t last = 0, positive = 0, bad = n;
-  for (std::size_t j = 0; j < n; ++j) {
-    const double p = transitions_.prob[j];
-    if (!(std::isfinite(p) && p >= 0) && bad == n) bad = j;
-    if (p > 0) {
-      last = j + 1;
-      ++positive;
-    }
-  }
-  if (last == 0) {
-    throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
-  }
-  if (bad < n) {
-    throw Error("transitions",
-                model_.name() + " probability " + format_double(transitions_.prob[bad]),
-                "finite probabilities >= 0");
-  }
-  if (multinomial_ && multinomial_->worthwhile(positive, n)) {
-    // One uniform per outcome (a chain of tabulated binomials) instead of one per sample.
-    multinomial_->draw(transitions_.prob, rng, hits_.data());
-  } else {
-    draw_each(rng, last);
-  }
   out.reward = transitions_.reward;
   for (std::size_t j = 0; j < n; ++j) {
     if (!hits_[j]) continue;
@@ -121,32 +93,6 @@ void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out
     }
     out.counts.push_back(hits_[j]);
     out.overflow.push_back(0);
-  }
-}
-
-void GridSampler::draw_each(Rng& rng, std::size_t last) {
-  // Inverse CDF; a uniform above the last running sum (rounding) goes to the last outcome with
-  // positive probability.
-  cumulative_.resize(transitions_.size());
-  double acc = 0;
-  for (std::size_t j = 0; j < cumulative_.size(); ++j) cumulative_[j] = acc += transitions_.prob[j];
-  // The outcome of a uniform is the number of running sums at or below it (at most last - 1),
-  // counted without a branch: an unpredictable branch per sample cost more than the draw, and
-  // so did a Walker alias table (its two dependent loads), measured on two_queue.
-  const double* cum = cumulative_.data();
-  const std::size_t bounds = last - 1;
-  if (bounds <= 16) {
-    for (std::size_t i = 0; i < width_; ++i) {
-      const double u = rng.uniform();
-      std::size_t j = 0;
-      for (std::size_t k = 0; k < bounds; ++k) j += static_cast<std::size_t>(u >= cum[k]);
-      ++hits_[j];
-    }
-  } else {
-    for (std::size_t i = 0; i < width_; ++i) {
-      const double u = rng.uniform();
-      ++hits_[static_cast<std::size_t>(std::upper_bound(cum, cum + bounds, u) - cum)];
-    }
   }
 }
 

@@ -8,7 +8,7 @@
 #include <optional>
 #include <vector>
 
-#include "multinomial.hpp"
+#include "outcome_counts.hpp"
 
 #include "stablerl/core/model.hpp"
 
@@ -46,9 +46,6 @@ class GridSampler {
  private:
   void draw_samples(State from, std::size_t a, Rng& rng, GridDraw& out);
   void draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out);
-  // Fills hits_ with C draws of transitions_ by one uniform each (inverse CDF); `last`: the
-  // outcomes up to the last one with mass.
-  void draw_each(Rng& rng, std::size_t last);
 
   const Model& model_;
   std::size_t dim_, width_;
@@ -57,9 +54,8 @@ class GridSampler {
   std::vector<double> states_, rewards_;
   std::vector<std::int64_t> keys_;
   Transitions transitions_;
-  std::vector<double> cumulative_;
   std::vector<std::uint32_t> hits_;
-  std::optional<MultinomialCounts> multinomial_;  // counts, when C is small enough to tabulate
+  std::optional<OutcomeCounts> outcomes_;  // counts
   // Per batch: distinct keys so far, through a small direct-mapped cache (see draw_samples).
   static constexpr std::size_t kCacheSlots = 32;
   struct Slot {

@@ -28,8 +28,8 @@ ParamDef counts_param() {
   return ParamDef("counts", ParamType::kBool)
       .def(false)
       .doc(
-          "grid oracle: draw each (grid state, action)'s C samples as outcome counts over the "
-          "model's explicit transitions (same distribution, fewer operations per sample)");
+          "draw each (state, action)'s C samples as outcome counts over the model's explicit "
+          "transitions (same distribution, fewer random numbers and operations per sample)");
 }
 
 // The leaf and crn parameters every oracle takes, after its own.
@@ -75,13 +75,14 @@ void register_builtin_oracles(OracleRegistry& registry) {
       {"vanilla",
        "Sparse Sampling Monte Carlo oracle (Section 3.1): C samples per action at every node "
        "to depth H, no stored tree",
-       with_leaf(
-           {width_param(), depth_param(), gamma_param(), draw_leaves_param(), parallel_param()}),
+       with_leaf({width_param(), depth_param(), gamma_param(), draw_leaves_param(), counts_param(),
+                  parallel_param()}),
        [](const Model& model, const Params& p) -> std::unique_ptr<Oracle> {
          SparseSamplingConfig c{p.integer("C"), p.integer("H"), p.real("gamma"),
                                 p.flag("draw_leaves")};
          c.leaf = make_leaf(model, p, c.gamma);
          c.crn = p.flag("crn");
+         c.counts = p.flag("counts");
          c.parallel = p.flag("parallel");
          auto o = std::make_unique<SparseSamplingOracle>(model, c);
          o->set_recorded_params(leaf_texts(p));
@@ -93,12 +94,8 @@ void register_builtin_oracles(OracleRegistry& registry) {
                                                    leaf_samples(p));
        },
        [](const Model& model, const Params& p) {
-         // One C-sample buffer of states and rewards and |A| Q values per level.
-         const double d = static_cast<double>(model.dim()),
-                      a = static_cast<double>(model.num_actions());
-         return static_cast<double>(p.integer("H")) *
-                    (static_cast<double>(p.integer("C")) * (d + 1) + a) * 8 +
-                1024;
+         return SparseSamplingOracle::memory_bound(model, p.integer("C"), p.integer("H"),
+                                                   p.flag("counts"), p.flag("parallel"));
        }});
   registry.add(
       {"grid",

@@ -1,6 +1,7 @@
 #include "stablerl/planning/sparse_sampling.hpp"
 
 #include <tbb/blocked_range.h>
+#include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -10,6 +11,7 @@
 #include <utility>
 
 #include "arena_slot.hpp"
+#include "outcome_counts.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/theory.hpp"
 
@@ -27,6 +29,12 @@ SparseSamplingOracle::SparseSamplingOracle(const Model& model, SparseSamplingCon
   width_ = static_cast<std::size_t>(config_.width);
   depth_ = static_cast<std::size_t>(config_.depth);
   skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !config_.leaf;
+  if (config_.counts && !(model.has_transitions() && model.deterministic_reward())) {
+    throw Error(
+        "counts", "true",
+        "a model with explicit transitions and a deterministic reward (" + model.name() + " has " +
+            (model.has_transitions() ? "a random reward" : "no explicit transitions") + ")");
+  }
   main_ = make_walker();
   result_.q.assign(actions_, 0.0);
 }
@@ -37,8 +45,15 @@ std::unique_ptr<SparseSamplingOracle::Walker> SparseSamplingOracle::make_walker(
   w->rewards.assign(depth_, std::vector<double>(width_));
   w->q.assign(depth_, std::vector<double>(actions_));
   if (config_.leaf) w->leaf = config_.leaf->clone();
+  if (config_.counts) {
+    w->counts = std::make_unique<detail::OutcomeCounts>(model_, width_);
+    w->outcomes.resize(depth_);
+    w->hits.resize(depth_);
+  }
   return w;
 }
+
+SparseSamplingOracle::~SparseSamplingOracle() = default;
 
 const OracleEstimate& SparseSamplingOracle::estimate(State s, Rng& rng) {
   if (s.size() != dim_)
@@ -82,8 +97,22 @@ void SparseSamplingOracle::parallel_root(State s, Rng& rng) {
   // numbers, else one per action.
   for (std::size_t a = 0; a < actions_; ++a) {
     Rng stream(key, crn ? 0 : a + 1, 0, Task::kPlanning);
-    model_.sample(s, a, width_, stream, std::span<double>(root_next_).subspan(a * width_ * dim_),
-                  std::span<double>(root_rewards_).subspan(a * width_, width_));
+    double* next = root_next_.data() + a * width_ * dim_;
+    double* rewards = root_rewards_.data() + a * width_;
+    if (config_.counts) {
+      // The children in outcome order, each as often as it was drawn.
+      const Transitions& t = root.outcomes[0];
+      root.counts->draw(s, a, stream, root.outcomes[0], root.hits[0]);
+      for (std::size_t j = 0, i = 0; j < t.size(); ++j) {
+        for (std::uint32_t k = 0; k < root.hits[0][j]; ++k, ++i) {
+          std::copy_n(t.states.data() + j * dim_, dim_, next + i * dim_);
+          rewards[i] = t.reward;
+        }
+      }
+    } else {
+      model_.sample(s, a, width_, stream, std::span<double>(next, width_ * dim_),
+                    std::span<double>(rewards, width_));
+    }
     root.samples += width_;
   }
   while (workers_.size() < detail::arena_slots()) workers_.push_back(make_walker());
@@ -155,6 +184,17 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
   std::optional<Rng> node_stream;
   if (crn) node_stream.emplace(key, 0, 0, Task::kPlanning);
   for (std::size_t a = 0; a < actions_; ++a) {
+    if (config_.counts) {
+      double reward_sum = 0, value_sum = 0;
+      if (crn) {
+        Rng stream = *node_stream;  // the same stream for every action
+        value_sum = counted_children(w, level, s, a, stream, key, reward_sum);
+      } else {
+        value_sum = counted_children(w, level, s, a, *w.rng, key, reward_sum);
+      }
+      q[a] = reward_sum * inv_c + gamma * value_sum * inv_c;
+      continue;
+    }
     if (crn) {
       Rng stream = *node_stream;  // the same stream for every action
       model_.sample(s, a, width_, stream, next, rewards);
@@ -190,6 +230,59 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
   }
 }
 
+double SparseSamplingOracle::counted_children(Walker& w, std::size_t level, State s, std::size_t a,
+                                              Rng& rng, std::uint64_t key, double& reward_sum) {
+  Transitions& t = w.outcomes[level];
+  const std::vector<std::uint32_t>& hits = w.hits[level];
+  w.counts->draw(s, a, rng, t, w.hits[level]);
+  w.samples += width_;
+  reward_sum = static_cast<double>(width_) * t.reward;
+  const std::size_t n = t.size();
+  const bool last = level + 1 == depth_;
+  if (last && !w.leaf) return 0;  // drawn leaves (draw_leaves), V^H = 0
+  double value_sum = 0;
+  if (!last && skip_leaves_ && level + 2 == depth_) {
+    // The children's values are max_a R: one per outcome, however often it was drawn.
+    w.values.resize(n);
+    model_.max_rewards(t.states, n, w.values);
+    for (std::size_t j = 0; j < n; ++j) value_sum += static_cast<double>(hits[j]) * w.values[j];
+    w.nodes += width_;
+    return value_sum;
+  }
+  // Every draw of an outcome is a child of its own: its subtree (or leaf value) is drawn anew.
+  std::size_t i = 0;  // the child's index among the C draws, which keys its crn leaf stream
+  for (std::size_t j = 0; j < n; ++j) {
+    const State child(t.states.data() + j * dim_, dim_);
+    for (std::uint32_t k = 0; k < hits[j]; ++k, ++i) {
+      if (!last) {
+        value_sum += node_value(w, level + 1, child);
+      } else if (config_.crn) {
+        Rng stream(key, i + 1, 0, Task::kPlanning);
+        value_sum += w.leaf->value(child, stream);
+      } else {
+        value_sum += w.leaf->value(child, *w.rng);
+      }
+    }
+  }
+  if (last) w.samples += static_cast<std::uint64_t>(w.leaf->samples_per_value()) * width_;
+  return value_sum;
+}
+
+double SparseSamplingOracle::memory_bound(const Model& model, std::int64_t width,
+                                          std::int64_t depth, bool counts, bool parallel) {
+  const double d = static_cast<double>(model.dim()), a = static_cast<double>(model.num_actions());
+  const double c = static_cast<double>(width), h = static_cast<double>(depth);
+  // One C-sample buffer of states and rewards and |A| Q values per level.
+  const double walker = h * (c * (d + 1) + a) * 8;
+  if (!counts) return walker + 1024;
+  // With counts each walker also keeps its binomial tables (and per level one list of the
+  // model's outcomes, small beside them).
+  const double walkers =
+      1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0);
+  return walkers * (walker + detail::OutcomeCounts::table_bound(static_cast<std::size_t>(width))) +
+         1024;
+}
+
 ParamMap SparseSamplingOracle::params() const {
   ParamMap m{{"oracle", "vanilla"},
              {"C", std::to_string(config_.width)},
@@ -198,6 +291,7 @@ ParamMap SparseSamplingOracle::params() const {
              {"draw_leaves", config_.draw_leaves ? "true" : "false"},
              {"skips_leaves", skip_leaves_ ? "true" : "false"},
              {"crn", config_.crn ? "true" : "false"},
+             {"counts", config_.counts ? "true" : "false"},
              {"parallel", config_.parallel ? "true" : "false"}};
   return with_leaf_params(std::move(m), main_->leaf.get());
 }

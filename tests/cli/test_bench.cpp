@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -180,6 +181,18 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
   EXPECT_EQ(j["oracle"][2]["samples_per_call"], 1118480.0);
   EXPECT_EQ(j["reference"]["reference"]["samples_per_call"], 1118480.0);
   EXPECT_GT(j["reference"]["reference"]["speedup_median"].get<double>(), 0);
+  // The vanilla oracle at C = 50 by samples, then with outcome counts at (8, 6) and (50, 4).
+  ASSERT_EQ(j["oracle_counts"].size(), 3u);
+  const std::vector<std::tuple<int, int, bool>> counted{
+      {50, 4, false}, {8, 6, true}, {50, 4, true}};
+  for (std::size_t i = 0; i < counted.size(); ++i) {
+    const auto& row = j["oracle_counts"][i];
+    EXPECT_EQ(row["C"], std::get<0>(counted[i]));
+    EXPECT_EQ(row["H"], std::get<1>(counted[i]));
+    EXPECT_EQ(row["counts"], std::get<2>(counted[i]));
+    expect_floors(row);
+    EXPECT_EQ(row["samples_per_call"].get<double>(), row["samples_per_call_exact"].get<double>());
+  }
   ASSERT_EQ(j["grid"].size(), 4u);
   const std::vector<std::pair<std::string, std::pair<int, int>>> points{{"two_queue", {50, 30}},
                                                                         {"two_queue", {200, 40}},
@@ -211,8 +224,9 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
     EXPECT_FALSE(j.contains("parallel"));
     return;
   }
-  ASSERT_EQ(j["parallel"].size(), 4u);
+  ASSERT_EQ(j["parallel"].size(), 5u);
   EXPECT_EQ(j["parallel"][0]["oracle"], "vanilla");
+  EXPECT_EQ(j["parallel"][1]["counts"], true);
   for (const auto& row : j["parallel"]) {
     for (const char* k :
          {"sequential_ms_median", "parallel_1_thread_ms_median", "parallel_2_threads_ms_median"}) {

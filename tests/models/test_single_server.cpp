@@ -214,6 +214,7 @@ TEST(SingleServer, TabulatedAndEnumeratedOutcomesFollowTheClosedForms) {
       p.slot_order = order;
       p.buffer = 4;
       SingleServer m(p);
+      SCOPED_TRACE(std::to_string(queues) + " queues");
       std::vector<double> s(queues);
       for (std::size_t k = 0; k < queues; ++k) s[k] = static_cast<double>(1 + k % 4);
       Transitions t;
@@ -227,6 +228,40 @@ TEST(SingleServer, TabulatedAndEnumeratedOutcomesFollowTheClosedForms) {
         const double expected = s[k] + (full ? 0.0 : p.lambda[k]) - (k == a ? p.mu[a] : 0.0);
         EXPECT_NEAR(mean[k], expected, 1e-12) << queues << " queues, queue " << k;
         EXPECT_NEAR(t.lost[k], full ? p.lambda[k] : 0.0, 1e-12) << queues << " queues, " << k;
+      }
+    }
+  }
+}
+
+// Without a buffer transitions() takes a branch-free path over its tables; a buffer far above
+// every queue turns nothing away, so the general path must give the same outcomes bit for bit,
+// for each queue count, slot order, action and an empty or busy served queue.
+TEST(SingleServer, TransitionsWithoutABufferAreThoseOfABufferNeverReached) {
+  for (std::size_t queues = 1; queues <= 4; ++queues) {
+    for (SlotOrder order : {SlotOrder::kServiceFirst, SlotOrder::kArrivalsFirst}) {
+      SingleServerParams p;
+      p.lambda.clear();
+      p.mu.clear();
+      for (std::size_t k = 0; k < queues; ++k) {
+        p.lambda.push_back(0.05 + 0.03 * static_cast<double>(k));
+        p.mu.push_back(0.4 + 0.1 * static_cast<double>(k));
+      }
+      p.slot_order = order;
+      SingleServer open(p);
+      p.buffer = 1000;
+      SingleServer capped(p);
+      for (std::vector<double> s :
+           {std::vector<double>(queues, 0.0), std::vector<double>(queues, 3.0)}) {
+        s[0] = 0;  // queue 1 empty: serving it completes nothing
+        for (std::size_t a = 0; a < queues; ++a) {
+          Transitions x, y;
+          ASSERT_TRUE(open.transitions(s, a, x));
+          ASSERT_TRUE(capped.transitions(s, a, y));
+          EXPECT_EQ(x.prob, y.prob) << queues << " queues, action " << a;
+          EXPECT_EQ(x.states, y.states) << queues << " queues, action " << a;
+          EXPECT_EQ(x.reward, y.reward);
+          for (double l : x.lost) EXPECT_EQ(l, 0.0);
+        }
       }
     }
   }

@@ -27,9 +27,10 @@ struct ErrorStats {
 };
 
 ErrorStats oracle_error(const Model& m, const ValueIterationSolution& ref, std::int64_t c,
-                        std::int64_t h, double bound, bool parallel) {
+                        std::int64_t h, double bound, int variant) {
   SparseSamplingConfig cfg{c, h, kGamma, false};
-  cfg.parallel = parallel;
+  cfg.parallel = (variant & 1) != 0;
+  cfg.counts = (variant & 2) != 0;
   SparseSamplingOracle oracle(m, cfg);
   ErrorStats st;
   int cells = 0;
@@ -61,9 +62,10 @@ ErrorStats oracle_error(const Model& m, const ValueIterationSolution& ref, std::
   return st;
 }
 
-// The parameter: the parallel root (subtrees as tasks on keyed streams) instead of the
-// sequential walk; both must meet the same truth.
-class OracleVsValueIteration : public ::testing::TestWithParam<bool> {
+// Bit 0 of the parameter: the parallel root (subtrees as tasks on keyed streams) instead of the
+// sequential walk; bit 1: outcome counts instead of model samples. Each must meet the same
+// truth.
+class OracleVsValueIteration : public ::testing::TestWithParam<int> {
  protected:
   void SetUp() override {
     model_ = builtin_models().create("two_queue");
@@ -109,8 +111,11 @@ TEST_P(OracleVsValueIteration, MatchesTheExactFiniteHorizonValuesAndSharpensWith
   EXPECT_LE(oracle_error(*model_, two, 3, 2, 0.0, GetParam()).max_excess, 0.0);
 }
 
-INSTANTIATE_TEST_SUITE_P(Vanilla, OracleVsValueIteration, ::testing::Bool(),
-                         [](const auto& info) { return info.param ? "Parallel" : "Sequential"; });
+INSTANTIATE_TEST_SUITE_P(Vanilla, OracleVsValueIteration, ::testing::Values(0, 1, 2, 3),
+                         [](const auto& info) {
+                           return std::string(info.param & 1 ? "Parallel" : "Sequential") +
+                                  (info.param & 2 ? "Counts" : "");
+                         });
 
 TEST(GreedyPlanner, AgreesWithValueIterationWhereTheGapIsClear) {
   // Linear reward with c = (1, 2), mu = (0.9, 0.6): c mu = (0.9, 1.2), so the c-mu rule (optimal

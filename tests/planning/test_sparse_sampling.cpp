@@ -8,7 +8,9 @@
 #include "stablerl/models/random_walk.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
+#include "stablerl/planning/leaf_value.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
+#include "stats.hpp"
 
 namespace stablerl {
 namespace {
@@ -149,6 +151,95 @@ TEST(SparseSampling, BadParametersNameTheirField) {
   EXPECT_EQ(field_of({3, 0, 0.9, false}), "H");
   EXPECT_EQ(field_of({3, 3, 1.0, false}), "gamma");
   EXPECT_EQ(field_of({3, 3, std::nan(""), false}), "gamma");
+}
+
+// Outcome counts draw the same multinomial as C model samples and expand every draw of an
+// outcome as a child of its own. On two_queue and three networks, alone and with common random
+// numbers, the parallel root or a rollout leaf, the Q estimates of every action agree in mean
+// with the sample path's under the same settings (two-sample t-test with df n - 1,
+// conservative for Welch's, Bonferroni over every cell), and every call draws as many samples
+// and expands as many nodes. C = 4 draws the counts one uniform per sample, C = 16 mostly
+// through the chain of binomials.
+TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
+  const std::vector<std::pair<std::string, std::vector<double>>> cases = {
+      {"two_queue", {2, 1}},
+      {"lu_kumar", {3, 1, 2, 4}},
+      {"criss_cross_ih", {4, 2, 3}},
+      {"n_model_harrison", {6, 3}}};
+  struct Variant {
+    const char* name;
+    bool crn, parallel, leaf;
+  };
+  const std::vector<Variant> variants = {{"counts", false, false, false},
+                                         {"crn", true, false, false},
+                                         {"parallel", false, true, false},
+                                         {"rollout leaf", false, false, true}};
+  const std::vector<std::int64_t> widths = {4, 16};
+  const std::size_t seeds = 100;
+  std::size_t cells = 0;
+  for (const auto& c : cases) cells += builtin_models().create(c.first)->num_actions();
+  const double t = stablerl::testing::t_multiplier(seeds, cells * variants.size() * widths.size());
+  std::size_t varied = 0;
+  for (const auto& [name, root] : cases) {
+    auto m = builtin_models().create(name);
+    const std::size_t actions = m->num_actions();
+    for (const Variant& v : variants) {
+      for (const std::int64_t width : widths) {
+        SparseSamplingConfig cfg;
+        cfg.width = width;
+        cfg.depth = v.leaf ? 2 : 3;
+        cfg.crn = v.crn;
+        cfg.parallel = v.parallel;
+        if (v.leaf) {
+          cfg.leaf =
+              std::make_shared<RolloutLeaf>(*m, make_base_policy(*m, "maxweight"), 5, 1, cfg.gamma);
+        }
+        SparseSamplingOracle sampled(*m, cfg);
+        cfg.counts = true;
+        SparseSamplingOracle counted(*m, cfg);
+        std::vector<std::vector<double>> qs(actions), qc(actions);
+        for (std::size_t seed = 0; seed < seeds; ++seed) {
+          Rng r1(seed, 1, 0, Task::kPlanning), r2(seed, 2, 0, Task::kPlanning);
+          const OracleEstimate& a = sampled.estimate(root, r1);
+          for (std::size_t i = 0; i < actions; ++i) qs[i].push_back(a.q[i]);
+          const std::uint64_t samples = a.samples, nodes = a.nodes;
+          const OracleEstimate& b = counted.estimate(root, r2);
+          for (std::size_t i = 0; i < actions; ++i) qc[i].push_back(b.q[i]);
+          ASSERT_EQ(b.samples, samples) << name << " " << v.name;
+          ASSERT_EQ(b.nodes, nodes) << name << " " << v.name;
+        }
+        for (std::size_t i = 0; i < actions; ++i) {
+          const auto mv = [&](const std::vector<double>& x) {
+            double mean = 0, var = 0;
+            for (double y : x) mean += y / static_cast<double>(seeds);
+            for (double y : x) var += (y - mean) * (y - mean) / static_cast<double>(seeds - 1);
+            return std::make_pair(mean, var);
+          };
+          const auto [ms, vs] = mv(qs[i]);
+          const auto [mc, vc] = mv(qc[i]);
+          if (vs > 0 && vc > 0) ++varied;
+          EXPECT_LE(std::fabs(ms - mc),
+                    t * std::sqrt((vs + vc) / static_cast<double>(seeds)) + 1e-12)
+              << name << " " << v.name << " C = " << width << " " << m->action_name(i)
+              << ": samples " << ms << ", counts " << mc;
+        }
+      }
+    }
+  }
+  EXPECT_GT(varied, cells * variants.size()) << "the estimates vary: the test compares laws";
+}
+
+TEST(SparseSampling, OutcomeCountsNeedExplicitTransitions) {
+  auto m = builtin_models().create("workload");
+  SparseSamplingConfig cfg;
+  cfg.counts = true;
+  try {
+    SparseSamplingOracle oracle(*m, cfg);
+    FAIL() << "a model without explicit transitions was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "counts");
+    EXPECT_NE(std::string(e.what()).find("explicit transitions"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -105,6 +105,10 @@ class SingleServer final : public Model, public QueueingModel {
     bool completes;
   };
   std::vector<std::vector<SlotOutcome>> outcomes_;  // empty: too many, enumerated per call
+  // The same tables laid out for transitions() without a buffer, where no arrival is lost: per
+  // action the probabilities, the arrivals as 0/1 per queue (outcome-major) and the completions
+  // as 0/1.
+  std::vector<std::vector<double>> outcome_prob_, outcome_arrivals_, outcome_completes_;
   // Calls f(outcome) for each outcome of positive probability under action a, in table order.
   template <class F>
   void for_each_slot_outcome(std::size_t a, F&& f) const;

@@ -18,6 +18,10 @@
 
 namespace stablerl {
 
+namespace detail {
+class OutcomeCounts;
+}
+
 /// The oracle's parameters.
 struct SparseSamplingConfig {
   std::int64_t width = 4;    ///< C, samples per (node, action), >= 1
@@ -35,6 +39,12 @@ struct SparseSamplingConfig {
   /// index, so an estimate is identical for any thread count. The same distribution as the
   /// sequential walk, a different use of the stream.
   bool parallel = false;
+  /// Outcome counts: draw the C samples of every (node, action) as counts over the model's
+  /// explicit transitions (a model with transitions and a deterministic reward) and expand
+  /// each next state as often as it was drawn. The same law as C model samples, fewer random
+  /// numbers and operations per sample; most of the gain is one level above the leaves, where
+  /// a child's value is max_a R and an outcome drawn k times is evaluated once.
+  bool counts = false;
   /// Throws stablerl::Error naming C, H or gamma when out of range.
   void validate() const;
 };
@@ -42,7 +52,10 @@ struct SparseSamplingConfig {
 /// The vanilla sparse-sampling oracle bound to one model; owns its scratch, not thread-safe.
 class SparseSamplingOracle final : public Oracle {
  public:
+  /// Throws stablerl::Error naming the field of a bad config, or counts for a model without
+  /// explicit transitions and a deterministic reward.
   SparseSamplingOracle(const Model& model, SparseSamplingConfig config);
+  ~SparseSamplingOracle() override;
 
   /// Estimates Q^0(s, .) drawing every sample from rng.
   const OracleEstimate& estimate(State s, Rng& rng) override;
@@ -57,6 +70,11 @@ class SparseSamplingOracle final : public Oracle {
   /// samples_per_call() for any parameters, without building an oracle (the cost guard).
   static double sample_count(const Model& model, std::int64_t width, std::int64_t depth,
                              bool draw_leaves, bool leaf = false, double leaf_samples = 0);
+  /// Bytes one oracle holds at most: a C-sample buffer and |A| Q values per level, and with
+  /// counts the binomial tables (one set, and one per thread of the default arena in
+  /// parallel).
+  static double memory_bound(const Model& model, std::int64_t width, std::int64_t depth,
+                             bool counts, bool parallel);
   /// Whether the last level's draws are skipped (deterministic reward and !draw_leaves).
   bool skips_leaves() const { return skip_leaves_; }
 
@@ -71,12 +89,21 @@ class SparseSamplingOracle final : public Oracle {
     std::vector<std::vector<double>> rewards;  // per level: C rewards
     std::vector<std::vector<double>> q;        // per level: |A| Q values
     std::unique_ptr<LeafValue> leaf;
+    // Counts: the tables, and per level the transitions drawn and their counts.
+    std::unique_ptr<detail::OutcomeCounts> counts;
+    std::vector<Transitions> outcomes;
+    std::vector<std::vector<std::uint32_t>> hits;
+    std::vector<double> values;  // max_a R of the outcomes one level above the leaves
     Rng* rng = nullptr;
     std::uint64_t samples = 0, nodes = 0;
   };
   std::unique_ptr<Walker> make_walker() const;
   double node_value(Walker& w, std::size_t level, State s);
   void expand(Walker& w, std::size_t level, State s, double* q);
+  // expand's sum over the C children of action a's values (V^{level+1}, or the leaf's), on the
+  // counts path; draws from `rng`.
+  double counted_children(Walker& w, std::size_t level, State s, std::size_t a, Rng& rng,
+                          std::uint64_t key, double& reward_sum);
   // The root expanded here, the subtrees below its children as parallel tasks.
   void parallel_root(State s, Rng& rng);
 

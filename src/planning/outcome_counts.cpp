@@ -1,0 +1,81 @@
+#include "outcome_counts.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "stablerl/core/error.hpp"
+#include "stablerl/core/params.hpp"
+
+namespace stablerl::detail {
+
+OutcomeCounts::OutcomeCounts(const Model& model, std::size_t width) : model_(model), width_(width) {
+  if (MultinomialCounts::tabulates(width_)) {
+    multinomial_.emplace(static_cast<std::uint32_t>(width_));
+  }
+}
+
+void OutcomeCounts::draw(State from, std::size_t a, Rng& rng, Transitions& out,
+                         std::vector<std::uint32_t>& hits) {
+  model_.transitions(from, a, out);
+  const std::size_t n = out.size();
+  hits.assign(n, 0);
+  // The outcomes up to the last with mass, how many have mass, the first value that is not a
+  // probability.
+  std::size_t last = 0, positive = 0, bad = n;
+  for (std::size_t j = 0; j < n; ++j) {
+    const double p = out.prob[j];
+    if (!(std::isfinite(p) && p >= 0) && bad == n) bad = j;
+    if (p > 0) {
+      last = j + 1;
+      ++positive;
+    }
+  }
+  if (last == 0) {
+    throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
+  }
+  if (bad < n) {
+    throw Error("transitions", model_.name() + " probability " + format_double(out.prob[bad]),
+                "finite probabilities >= 0");
+  }
+  if (multinomial_ && (positive != asked_positive_ || n != asked_outcomes_)) {
+    asked_positive_ = positive;
+    asked_outcomes_ = n;
+    worthwhile_ = multinomial_->worthwhile(positive, n);
+  }
+  if (multinomial_ && worthwhile_) {
+    // One uniform per outcome (a chain of tabulated binomials) instead of one per draw.
+    multinomial_->draw(out.prob, rng, hits.data());
+  } else {
+    draw_each(out, last, rng, hits.data());
+  }
+}
+
+void OutcomeCounts::draw_each(const Transitions& t, std::size_t last, Rng& rng,
+                              std::uint32_t* hits) {
+  // Inverse CDF; a uniform above the last running sum (rounding) goes to the last outcome with
+  // positive probability.
+  cumulative_.resize(t.size());
+  double acc = 0;
+  for (std::size_t j = 0; j < cumulative_.size(); ++j) cumulative_[j] = acc += t.prob[j];
+  // The outcome of a uniform is the number of running sums at or below it (at most last - 1),
+  // counted without a branch: an unpredictable branch per draw cost more than the draw, and
+  // so did a Walker alias table (its two dependent loads), measured on two_queue. (A fixed
+  // count of 8 or 16 sums, padded, was no faster on two_queue's 8 outcomes.)
+  const double* cum = cumulative_.data();
+  const std::size_t bounds = last - 1;
+  if (bounds <= 16) {
+    for (std::size_t i = 0; i < width_; ++i) {
+      const double u = rng.uniform();
+      std::size_t j = 0;
+      for (std::size_t k = 0; k < bounds; ++k) j += static_cast<std::size_t>(u >= cum[k]);
+      ++hits[j];
+    }
+  } else {
+    for (std::size_t i = 0; i < width_; ++i) {
+      const double u = rng.uniform();
+      ++hits[static_cast<std::size_t>(std::upper_bound(cum, cum + bounds, u) - cum)];
+    }
+  }
+}
+
+}  // namespace stablerl::detail

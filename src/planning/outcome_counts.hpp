@@ -1,0 +1,47 @@
+#pragma once
+// C draws of a model's next state from (x, a) as counts over its explicit transitions: the same
+// multinomial as C model samples, at a cost per outcome or per uniform instead of per model
+// sample. The grid oracle and the vanilla oracle draw this way when asked for counts.
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "multinomial.hpp"
+
+#include "stablerl/core/model.hpp"
+
+namespace stablerl::detail {
+
+/// The counts of C draws over (x, a)'s transitions; owns the binomial tables (one per thread),
+/// not the transitions and counts it fills, so that a caller can keep one set per tree level.
+class OutcomeCounts {
+ public:
+  /// width: C, the draws per call, >= 1.
+  OutcomeCounts(const Model& model, std::size_t width);
+  /// Fills `out` with the transitions of (from, a) and hits[j] with how many of the C draws
+  /// took outcome j (summing to C). One uniform per draw (inverse CDF), or one per outcome
+  /// through a chain of tabulated binomials where that is cheaper. Throws stablerl::Error when
+  /// the distribution has no mass or a probability that is not finite and >= 0.
+  void draw(State from, std::size_t a, Rng& rng, Transitions& out,
+            std::vector<std::uint32_t>& hits);
+  /// The most bytes the binomial tables of a sampler for C draws can hold.
+  static double table_bound(std::size_t width) {
+    return MultinomialCounts::tabulates(width) ? MultinomialCounts::kMaxBytes : 0.0;
+  }
+
+ private:
+  // hits from one uniform per draw; `last`: the outcomes up to the last one with mass.
+  void draw_each(const Transitions& t, std::size_t last, Rng& rng, std::uint32_t* hits);
+
+  const Model& model_;
+  std::size_t width_;
+  std::vector<double> cumulative_;
+  std::optional<MultinomialCounts> multinomial_;  // when C is small enough to tabulate
+  // MultinomialCounts::worthwhile for the last (positive, outcomes) asked: a model's outcome
+  // lists mostly repeat one shape.
+  std::size_t asked_positive_ = 0, asked_outcomes_ = 0;
+  bool worthwhile_ = false;
+};
+
+}  // namespace stablerl::detail
