@@ -65,7 +65,22 @@ BENCHMARK(BM_VanillaOracle)
     ->Args({4, 6})
     ->Args({8, 5})
     ->Args({8, 6})
+    ->Args({50, 4})
     ->Unit(benchmark::kMillisecond);
+
+// With outcome counts (counts = true): no gain at C = 8, where two_queue's 8 outcomes per slot
+// are as many as the draws; at C = 50 8 binomials replace 150 Bernoulli uniforms.
+void BM_VanillaOracleCounts(benchmark::State& state) {
+  auto model = builtin_models().create("two_queue");
+  SparseSamplingConfig cfg;
+  cfg.width = state.range(0);
+  cfg.depth = state.range(1);
+  cfg.gamma = 0.9;
+  cfg.counts = true;
+  SparseSamplingOracle oracle(*model, cfg);
+  run_oracle(state, oracle);
+}
+BENCHMARK(BM_VanillaOracleCounts)->Args({8, 6})->Args({50, 4})->Unit(benchmark::kMillisecond);
 
 // The parallel root at (C, H) on two_queue in an arena of range(2) threads; wall time (the
 // process's CPU time is the sum over threads, which Google Benchmark does not measure here).
