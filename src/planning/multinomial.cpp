@@ -25,7 +25,7 @@ double block_bytes(double entries, std::uint32_t n, std::size_t block, double by
 
 }  // namespace
 
-// One distribution's working set: per link the tables of the remaining counts it meets, which
+// One distribution's working set: per node of its tree the tables of the remaining counts it meets, which
 // lie within a few standard deviations (at most sqrt(n) / 2) of their mean, 1 + 6 sqrt(n) of
 // them, or all n + 1 for small n. A distribution whose tables would not fit half the bound is
 // drawn one uniform per sample instead, so that a draw sequence cannot keep rebuilding them.
@@ -62,24 +62,48 @@ MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob)
   Chain c;
   bytes_ += chain_bytes(prob.size(), n_);
   c.prob.assign(prob.begin(), prob.end());
-  // Link j splits the draws left between outcome j and those after it; the tail sums run from
-  // the end so that the last link with mass gets q = 1 exactly.
-  const std::size_t k = prob.size();
-  c.q.assign(k, 0.0);
-  double tail = 0;
-  for (std::size_t j = k; j-- > 0;) {
-    tail += prob[j];
-    c.q[j] = prob[j] > 0 ? std::min(1.0, prob[j] / tail) : 0.0;
+  std::vector<std::uint32_t> positive;
+  for (std::size_t j = 0; j < prob.size(); ++j) {
+    if (prob[j] > 0) positive.push_back(static_cast<std::uint32_t>(j));
   }
-  // The links with a binomial to draw, up to the first outcome that takes all that is left
-  // (q = 1: the last with mass, or one whose successors' mass is below its rounding).
-  c.rest = 0;
-  while (c.rest < k && c.q[c.rest] < 1.0) {
-    if (c.q[c.rest] > 0) c.link.push_back(c.rest);
-    ++c.rest;
+  if (positive.empty()) throw Error("probabilities", "no positive mass", "a positive sum");
+  c.single = positive.front();
+  // The tree over positive[lo, hi), breadth first: a queue of ranges, each split in the middle
+  // (balanced depth), a range of one outcome a leaf. Each half's mass is summed in the order of
+  // the outcomes.
+  struct Range {
+    std::size_t lo, hi, parent;
+    bool left;
+  };
+  std::vector<Range> queue;
+  if (positive.size() > 1) queue.push_back({0, positive.size(), 0, false});
+  for (std::size_t at = 0; at < queue.size(); ++at) {
+    const Range r = queue[at];
+    const std::size_t mid = r.lo + (r.hi - r.lo) / 2;
+    double left = 0, right = 0;
+    for (std::size_t k = r.lo; k < mid; ++k) left += prob[positive[k]];
+    for (std::size_t k = mid; k < r.hi; ++k) right += prob[positive[k]];
+    const auto index = static_cast<std::uint32_t>(c.node.size());
+    Node node;
+    node.q = left / (left + right);
+    c.node.push_back(node);
+    if (at > 0) {
+      Node& parent = c.node[r.parent];
+      (r.left ? parent.left : parent.right) = index;
+    }
+    // A half of one outcome is a leaf, else a node further down the queue.
+    if (mid - r.lo == 1) {
+      c.node[index].left = kLeaf + positive[r.lo];
+    } else {
+      queue.push_back({r.lo, mid, index, true});
+    }
+    if (r.hi - mid == 1) {
+      c.node[index].right = kLeaf + positive[mid];
+    } else {
+      queue.push_back({mid, r.hi, index, false});
+    }
   }
-  if (c.rest == k) throw Error("probabilities", "no positive mass", "a positive sum");
-  c.table.assign(k * (static_cast<std::size_t>(n_) + 1), Table{});
+  c.table.assign(c.node.size() * (static_cast<std::size_t>(n_) + 1), Table{});
   chains_.push_back(std::move(c));
   last_ = chains_.size() - 1;
   return chains_.back();
@@ -96,7 +120,9 @@ MultinomialCounts::Table MultinomialCounts::build(double q, std::uint32_t m) {
   b.used += m + 1;
   const std::uint32_t buckets = kBuckets * (m + 1);
   if (q >= 1.0) {
-    std::fill(cdf, cdf + m, 0.0);
+    std::fill(cdf, cdf + m, 0.0);  // every draw goes left
+  } else if (!(q > 0.0)) {
+    std::fill(cdf, cdf + m, 1.0);  // none does (a left mass below the rounding of the sum)
   } else {
     // The pmf in log space (no underflow of (1 - q)^m for large m), normalised by its sum.
     const double lq = std::log(q), lp = std::log1p(-q);
@@ -138,25 +164,34 @@ void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32
       block_bytes(static_cast<double>(prob.size()) * (n_ + 1.0), n_, kBlock, kBlockBytes);
   if (bytes_ + growth > kMaxBytes) reset();
   Chain& c = chain(prob);
-  // The links' uniforms first: they do not depend on the counts, so the generator runs ahead
-  // of the chain of table lookups (each link's table depends on the draws left).
-  const std::size_t links = c.link.size();
-  uniforms_.resize(links);
-  for (std::size_t i = 0; i < links; ++i) uniforms_[i] = rng.uniform();
   std::fill(hits, hits + prob.size(), 0u);
-  const std::size_t stride = static_cast<std::size_t>(n_) + 1;
-  std::uint32_t m = n_;
-  for (std::size_t i = 0; i < links && m > 0; ++i) {
-    const std::size_t j = c.link[i];
-    Table& tab = c.table[j * stride + m];
-    if (!tab.cdf) tab = build(c.q[j], m);
-    const double u = uniforms_[i];
-    std::uint32_t x = tab.guide[static_cast<std::uint32_t>(u * (kBuckets * (m + 1.0)))];
-    while (tab.cdf[x] <= u) ++x;
-    hits[j] = x;
-    m -= x;
+  const std::size_t nodes = c.node.size();
+  if (nodes == 0) {
+    hits[c.single] = n_;
+    return;
   }
-  hits[c.rest] += m;  // the last outcome with mass takes the rest
+  // The nodes' uniforms first: they do not depend on the counts, so the generator runs ahead
+  // of the table lookups (each node's table depends on the draws that reach it).
+  uniforms_.resize(nodes);
+  for (std::size_t i = 0; i < nodes; ++i) uniforms_[i] = rng.uniform();
+  reach_.resize(nodes);
+  reach_[0] = n_;
+  const std::size_t stride = static_cast<std::size_t>(n_) + 1;
+  for (std::size_t i = 0; i < nodes; ++i) {
+    const std::uint32_t m = reach_[i];
+    const Node& node = c.node[i];
+    std::uint32_t x = 0;
+    if (m > 0) {
+      Table& tab = c.table[i * stride + m];
+      if (!tab.cdf) tab = build(node.q, m);
+      const double u = uniforms_[i];
+      x = tab.guide[static_cast<std::uint32_t>(u * (kBuckets * (m + 1.0)))];
+      while (tab.cdf[x] <= u) ++x;
+    }
+    // Breadth-first order puts every child after its parent.
+    (node.left >= kLeaf ? hits[node.left - kLeaf] : reach_[node.left]) = x;
+    (node.right >= kLeaf ? hits[node.right - kLeaf] : reach_[node.right]) = m - x;
+  }
 }
 
 }  // namespace stablerl::detail

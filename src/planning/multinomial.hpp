@@ -1,8 +1,9 @@
 #pragma once
-// Multinomial(n, p) counts at a cost per outcome rather than per draw: the counts are a chain of
-// binomials (outcome j takes Binomial(m, p_j / (p_j + ... + p_K)) of the m draws left), each
-// drawn by one uniform through the inverse CDF of that binomial, tabulated once with a guide
-// table and kept for as long as the sampler lives. The grid oracle's counts path draws the C
+// Multinomial(n, p) counts at a cost per outcome rather than per draw: the counts are a tree of
+// binomials (the draws that reach a set of outcomes split between its two halves as
+// Binomial(m, p_left / (p_left + p_right))), each drawn by one uniform through the inverse CDF
+// of that binomial, tabulated once with a guide table and kept for as long as the sampler
+// lives. The grid oracle's counts path draws the C
 // samples of (x, a) this way: a model's outcome probabilities take few distinct values (on a
 // single server one vector per action), so the tables are built once and reused for every
 // grid state.
@@ -40,17 +41,25 @@ class MultinomialCounts {
   std::size_t resets() const { return resets_; }
 
  private:
-  // One distribution's chain: its probabilities (the cache key), the binomial parameter of each
-  // link, and per link and remaining count m where Binomial(m, q)'s table lies.
+  // One distribution's tree: its probabilities (the cache key) and, over the outcomes of
+  // positive mass, a balanced binary tree of splits in breadth-first order. Node i sends
+  // Binomial(m, q) of the m draws that reach it to its left half and the rest to its right, so
+  // that the splits of one depth are independent: the dependent table lookups a draw waits on
+  // are log2 of the outcomes deep rather than one per outcome, as a chain of binomials is.
   struct Table {
     const double* cdf = nullptr;  // nullptr: not built yet
     const std::uint32_t* guide = nullptr;
   };
+  struct Node {
+    double q = 0;                       // the left half's share of the node's mass
+    std::uint32_t left = 0, right = 0;  // a child node's index, or kLeaf + the outcome
+  };
+  static constexpr std::uint32_t kLeaf = 1u << 31;
   struct Chain {
-    std::vector<double> prob, q;
-    std::vector<Table> table;       // outcome * (n + 1) + m
-    std::vector<std::size_t> link;  // the outcomes with q in (0, 1) before rest, in order
-    std::size_t rest = 0;           // the outcome with q = 1, which takes what is left
+    std::vector<double> prob;
+    std::vector<Node> node;    // breadth-first: every node after its parent
+    std::vector<Table> table;  // node * (n + 1) + m
+    std::uint32_t single = 0;  // with no node (one outcome of mass): that outcome
   };
   void reset();
   Chain& chain(std::span<const double> prob);
@@ -79,6 +88,7 @@ class MultinomialCounts {
   };
   std::vector<Block> blocks_;
   std::vector<double> uniforms_;
+  std::vector<std::uint32_t> reach_;  // per node the draws that reach it, during a draw
 };
 
 }  // namespace stablerl::detail

@@ -247,6 +247,17 @@ TEST(GridOracle, SampleCountGrowsPolynomiallyInTheHorizon) {
   }
 }
 
+struct MeanVar {
+  double mean = 0, var = 0;
+};
+
+MeanVar mean_var(const std::vector<double>& x) {
+  MeanVar m;
+  for (double v : x) m.mean += v / static_cast<double>(x.size());
+  for (double v : x) m.var += (v - m.mean) * (v - m.mean) / static_cast<double>(x.size() - 1);
+  return m;
+}
+
 // Bit 0 of the parameter: outcome counts; bit 1: the parallel oracle. Each must meet the same
 // truth as the sequential per-sample path.
 class GridAgainstValueIteration : public ::testing::TestWithParam<int> {};
@@ -254,10 +265,12 @@ class GridAgainstValueIteration : public ::testing::TestWithParam<int> {};
 TEST_P(GridAgainstValueIteration, OnTwoQueue) {
   auto m = builtin_models().create("two_queue");
   auto box = truncate(*m, 60);
-  ValueIterationSolution exact = solve_discounted(*box, {0.9, 60});
   const int seeds = 6, h = 50;
+  ValueIterationSolution exact = solve_discounted(*box, {0.9, 60});
+  ValueIterationSolution finite = solve_discounted(*box, {0.9, 60, 0, 1, h});
   const double bound = std::pow(0.9, h) / (1 - 0.9);  // gamma^H V_max, R in [0, 1]
   GridOracleConfig cfg{200, h, 0.9, 1.0, false, false};
+  GridOracle sampled(*m, cfg);
   cfg.counts = (GetParam() & 1) != 0;
   cfg.parallel = (GetParam() & 2) != 0;
   GridOracle grid(*m, cfg);
@@ -265,20 +278,29 @@ TEST_P(GridAgainstValueIteration, OnTwoQueue) {
   const double t = testing::t_multiplier(seeds, 8);  // 4 states x 2 actions, df 5
   for (const std::vector<double>& s :
        std::vector<std::vector<double>>{{0, 0}, {3, 0}, {0, 5}, {6, 2}}) {
-    std::vector<std::vector<double>> q(2);
+    std::vector<std::vector<double>> q(2), base(2);
     for (int seed = 0; seed < seeds; ++seed) {
-      Rng rng(seed, 0, 0, Task::kPlanning);
+      Rng rng(seed, 0, 0, Task::kPlanning), other(seed, 1, 0, Task::kPlanning);
       const auto& est = grid.estimate(s, rng);
       for (std::size_t a = 0; a < 2; ++a) q[a].push_back(est.q[a]);
+      if (GetParam() == 0) continue;
+      const auto& b = sampled.estimate(s, other);
+      for (std::size_t a = 0; a < 2; ++a) base[a].push_back(b.q[a]);
     }
-    std::vector<double> mean(2, 0), se(2, 0);
     for (std::size_t a = 0; a < 2; ++a) {
-      for (double v : q[a]) mean[a] += v / seeds;
-      double var = 0;
-      for (double v : q[a]) var += (v - mean[a]) * (v - mean[a]) / (seeds - 1);
-      se[a] = std::sqrt(var / seeds);
-      EXPECT_LE(std::fabs(mean[a] - exact.q_value(s, a)), bound + t * se[a] + 1e-12)
-          << s[0] << "," << s[1] << " a=" << a;
+      const MeanVar e = mean_var(q[a]);
+      const double se = std::sqrt(e.var / seeds);
+      // The max over noisy estimates biases the oracle only upward (Jensen), so its mean never
+      // falls significantly below the exact H-step values. Above them it carries that bias as
+      // well as the truncation, and no closed form bounds the bias: a variant is held to the
+      // per-sample path's mean instead (the same law).
+      EXPECT_GE(e.mean, finite.q_value(s, a) - t * se) << s[0] << "," << s[1] << " a=" << a;
+      EXPECT_LE(finite.q_value(s, a), exact.q_value(s, a));
+      if (GetParam() != 0) {
+        const MeanVar b = mean_var(base[a]);
+        EXPECT_LE(std::fabs(e.mean - b.mean), t * std::sqrt((e.var + b.var) / seeds) + 1e-12)
+            << s[0] << "," << s[1] << " a=" << a << ": samples " << b.mean;
+      }
     }
     // The truncated tails gamma^H E[V*(s_H)] of the two actions lie in [0, bound], so they
     // move the gap by at most `bound`: where the exact gap exceeds that plus t standard
@@ -297,6 +319,25 @@ TEST_P(GridAgainstValueIteration, OnTwoQueue) {
     }
   }
   EXPECT_GE(clear, 2) << "states with one queue empty have a clear gap";
+  // Above Q^H the error is the truncation and the max's bias, which shrinks as C grows: over
+  // the 8 cells the mean error against Q* at C = 200 is below that at C = 20.
+  const auto mean_error = [&](std::int64_t width) {
+    GridOracleConfig c = cfg;
+    c.width = width;
+    GridOracle oracle(*m, c);
+    double total = 0;
+    for (const std::vector<double>& s :
+         std::vector<std::vector<double>>{{0, 0}, {3, 0}, {0, 5}, {6, 2}}) {
+      for (int seed = 0; seed < seeds; ++seed) {
+        Rng rng(seed, 2, 0, Task::kPlanning);
+        const auto& est = oracle.estimate(s, rng);
+        for (std::size_t a = 0; a < 2; ++a) total += est.q[a] - exact.q_value(s, a);
+      }
+    }
+    return total / (8 * seeds);
+  };
+  const double coarse = mean_error(20), fine = mean_error(200);
+  EXPECT_LT(fine, coarse) << "C = 200: " << fine << ", C = 20: " << coarse;
 }
 
 INSTANTIATE_TEST_SUITE_P(GridOracle, GridAgainstValueIteration, ::testing::Values(0, 1, 2, 3),
@@ -487,17 +528,6 @@ TEST(GridOracle, TheDenseIndexGivesTheHashIndexResultsBitForBit) {
 
 namespace stablerl {
 namespace {
-
-struct MeanVar {
-  double mean = 0, var = 0;
-};
-
-MeanVar mean_var(const std::vector<double>& x) {
-  MeanVar m;
-  for (double v : x) m.mean += v / static_cast<double>(x.size());
-  for (double v : x) m.var += (v - m.mean) * (v - m.mean) / static_cast<double>(x.size() - 1);
-  return m;
-}
 
 // Outcome counts draw the same multinomial as C model samples, and the parallel oracle draws
 // the sequential one's samples on other streams: on a slotted and two uniformized networks the

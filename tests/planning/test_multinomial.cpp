@@ -90,6 +90,16 @@ TEST(MultinomialCounts, DrawsTheMultinomialLaw) {
   expect_multinomial(3, {0.049, 0.021, 0.021, 0.009, 0.441, 0.189, 0.189, 0.081}, 200000, 4);
   // Probabilities that do not sum to one are normalised.
   expect_multinomial(5, {2.0, 1.0, 1.0}, 100000, 5);
+  // Five outcomes of mass split 2 + 3 at the root of the tree, a zero among them.
+  expect_multinomial(5, {0.1, 0.2, 0.0, 0.3, 0.15, 0.25}, 200000, 6);
+}
+
+TEST(MultinomialCounts, OneOutcomeOfMassTakesEveryDraw) {
+  MultinomialCounts sampler(7);
+  Rng rng(1);
+  std::vector<std::uint32_t> hits(3, 99);
+  sampler.draw(std::vector<double>{0.0, 0.4, 0.0}, rng, hits.data());
+  EXPECT_EQ(hits, (std::vector<std::uint32_t>{0, 7, 0}));
 }
 
 // For n = 50 over eight outcomes (two_queue's) and n = 1024 (where (1 - q)^n is below 1e-300
@@ -155,14 +165,14 @@ TEST(MultinomialCounts, ManyDistributionsRestartTheCacheAndStayExact) {
           1e-3);
 }
 
-// Twelve distributions of eight outcomes at n = 200 need more tables together than the byte
+// Thirty distributions of eight outcomes at n = 200 need more tables together than the byte
 // bound holds: the cache starts over, never holds more than the bound, and each distribution's
 // counts keep their means (t standard errors over the draws).
 TEST(MultinomialCounts, TheByteBoundRestartsTheCacheAndTheCountsStayExact) {
   const std::uint32_t n = 200;
   MultinomialCounts sampler(n);
   std::vector<std::vector<double>> dists;
-  const std::size_t count = 12;
+  const std::size_t count = 30;
   for (std::size_t d = 0; d < count; ++d) {
     std::vector<double> p(8);
     for (std::size_t j = 0; j < 8; ++j) p[j] = 1.0 + static_cast<double>((j + 3 * d) % 8) + 0.1 * d;
