@@ -45,7 +45,6 @@ std::unique_ptr<SparseSamplingOracle::Walker> SparseSamplingOracle::make_walker(
   w->rewards.assign(depth_, std::vector<double>(width_));
   w->q.assign(depth_, std::vector<double>(actions_));
   if (config_.leaf) w->leaf = config_.leaf->clone();
-  w->values.resize(width_);
   if (config_.counts) {
     w->counts = std::make_unique<detail::OutcomeCounts>(model_, width_);
     w->outcomes.resize(depth_);
@@ -203,22 +202,9 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
       model_.sample(s, a, width_, *w.rng, next, rewards);
     }
     w.samples += width_;
-    double reward_sum = 0, value_sum = 0;
-    if (above_last) {
-      // One batched call for the C children's values, then both sums in one pass: two
-      // independent chains of additions overlap (in the order of separate loops, so the sums
-      // are those bit for bit).
-      model_.max_rewards(next, width_, w.values);
-      const double* values = w.values.data();
-      for (std::size_t i = 0; i < width_; ++i) {
-        reward_sum += rewards[i];
-        value_sum += values[i];
-      }
-      w.nodes += width_;
-      q[a] = reward_sum * inv_c + gamma * value_sum * inv_c;
-      continue;
-    }
+    double reward_sum = 0;
     for (std::size_t i = 0; i < width_; ++i) reward_sum += rewards[i];
+    double value_sum = 0;
     if (last && w.leaf) {
       for (std::size_t i = 0; i < width_; ++i) {
         const State child(next.data() + i * dim_, dim_);
@@ -230,6 +216,11 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
         }
       }
       w.samples += static_cast<std::uint64_t>(w.leaf->samples_per_value()) * width_;
+    } else if (above_last) {
+      // One batched call for the C children (the values of rewards are used up above).
+      model_.max_rewards(next, width_, rewards);
+      for (std::size_t i = 0; i < width_; ++i) value_sum += rewards[i];
+      w.nodes += width_;
     } else if (!last) {
       for (std::size_t i = 0; i < width_; ++i) {
         value_sum += node_value(w, level + 1, State(next.data() + i * dim_, dim_));

@@ -93,7 +93,7 @@ class SparseSamplingOracle final : public Oracle {
     std::unique_ptr<detail::OutcomeCounts> counts;
     std::vector<Transitions> outcomes;
     std::vector<std::vector<std::uint32_t>> hits;
-    std::vector<double> values;  // max_a R of the children (or outcomes) above the leaves
+    std::vector<double> values;  // max_a R of the outcomes one level above the leaves
     Rng* rng = nullptr;
     std::uint64_t samples = 0, nodes = 0;
   };
