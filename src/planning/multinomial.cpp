@@ -25,9 +25,9 @@ double block_bytes(double entries, std::uint32_t n, std::size_t block, double by
 
 }  // namespace
 
-// One distribution's working set: per node of its tree the tables of the remaining counts it meets, which
-// lie within a few standard deviations (at most sqrt(n) / 2) of their mean, 1 + 6 sqrt(n) of
-// them, or all n + 1 for small n. A distribution whose tables would not fit half the bound is
+// One distribution's working set: per node of its tree the tables of the counts that reach it,
+// which lie within a few standard deviations (at most sqrt(n) / 2) of their mean, 1 + 6 sqrt(n)
+// of them, or all n + 1 for small n. A distribution whose tables would not fit half the bound is
 // drawn one uniform per sample instead, so that a draw sequence cannot keep rebuilding them.
 bool MultinomialCounts::worthwhile(std::size_t positive, std::size_t outcomes) const {
   const double per = static_cast<double>(n_) + 1;

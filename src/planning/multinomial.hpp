@@ -28,7 +28,7 @@ class MultinomialCounts {
   /// The most bytes the tables hold, allocated as they are (fixed blocks): before a draw that
   /// could pass it the cache starts over (the counts keep their law, only tables are rebuilt).
   static constexpr double kMaxBytes = 8 * 1024 * 1024;
-  /// Whether to use the chain for `positive` outcomes of positive mass out of `outcomes`: it
+  /// Whether to use the tree for `positive` outcomes of positive mass out of `outcomes`: it
   /// beats one uniform per draw (2 positive <= n + 1), and every table one distribution can need
   /// fits half the byte bound, so that drawing from it never thrashes the cache.
   bool worthwhile(std::size_t positive, std::size_t outcomes) const;

@@ -43,7 +43,7 @@ void OutcomeCounts::draw(State from, std::size_t a, Rng& rng, Transitions& out,
     worthwhile_ = multinomial_->worthwhile(positive, n);
   }
   if (multinomial_ && worthwhile_) {
-    // One uniform per outcome (a chain of tabulated binomials) instead of one per draw.
+    // One uniform per outcome (a tree of tabulated binomials) instead of one per draw.
     multinomial_->draw(out.prob, rng, hits.data());
   } else {
     draw_each(out, last, rng, hits.data());

@@ -21,7 +21,7 @@ class OutcomeCounts {
   OutcomeCounts(const Model& model, std::size_t width);
   /// Fills `out` with the transitions of (from, a) and hits[j] with how many of the C draws
   /// took outcome j (summing to C). One uniform per draw (inverse CDF), or one per outcome
-  /// through a chain of tabulated binomials where that is cheaper. Throws stablerl::Error when
+  /// through a tree of tabulated binomials where that is cheaper. Throws stablerl::Error when
   /// the distribution has no mass or a probability that is not finite and >= 0.
   void draw(State from, std::size_t a, Rng& rng, Transitions& out,
             std::vector<std::uint32_t>& hits);

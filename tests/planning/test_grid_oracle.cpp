@@ -545,7 +545,7 @@ TEST(GridOracle, OutcomeCountsAndTheParallelOracleAgreeWithModelSamplesInDistrib
       {"counts", true, false}, {"parallel", false, true}, {"parallel counts", true, true}};
   const std::size_t seeds = 120;
   // C = 4 draws the counts one uniform per sample on these networks, C = 16 mostly through the
-  // chain of binomials (MultinomialCounts).
+  // tree of binomials (MultinomialCounts).
   const std::vector<std::int64_t> widths = {4, 16};
   std::size_t cells = 0;
   for (const auto& c : cases) cells += builtin_models().create(c.first)->num_actions() + 1;

@@ -159,7 +159,7 @@ TEST(SparseSampling, BadParametersNameTheirField) {
 // with the sample path's under the same settings (two-sample t-test with df n - 1,
 // conservative for Welch's, Bonferroni over every cell), and every call draws as many samples
 // and expands as many nodes. C = 4 draws the counts one uniform per sample, C = 16 mostly
-// through the chain of binomials.
+// through the tree of binomials.
 TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
   const std::vector<std::pair<std::string, std::vector<double>>> cases = {
       {"two_queue", {2, 1}},
