@@ -449,6 +449,25 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
     edges_[w.miss_edges[m]].child = child;
     if (collect) next_ids_.push_back(child);
   }
+  // The runs hold C slots each and a draw fills only its distinct entries (a handful on the
+  // counts path): move each new pair's entries down behind the previous pair's, in pair order,
+  // so that the backward pass reads the level's edges contiguously, as on the sequential path.
+  // The order of edges, and so every sum over them, is unchanged.
+  std::size_t packed = base;
+  for (const std::uint32_t node : nodes) {
+    for (std::size_t a = 0; a < actions_; ++a) {
+      const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
+      const std::size_t begin = edge_begin_[slot], end = edge_end_[slot];
+      if (begin < base) continue;  // expanded at an earlier level
+      std::copy(edges_.begin() + static_cast<std::ptrdiff_t>(begin),
+                edges_.begin() + static_cast<std::ptrdiff_t>(end),
+                edges_.begin() + static_cast<std::ptrdiff_t>(packed));
+      edge_begin_[slot] = packed;
+      packed += end - begin;
+      edge_end_[slot] = packed;
+    }
+  }
+  edges_.resize(packed);
   if (!collect) return;
   // The next level: the ids any thread flagged and the new children, in id order, the same
   // list for any thread count; the flags are cleared through the same lists.
