@@ -69,7 +69,8 @@ BENCHMARK(BM_VanillaOracle)
     ->Unit(benchmark::kMillisecond);
 
 // With outcome counts (counts = true): no gain at C = 8, where two_queue's 8 outcomes per slot
-// are as many as the draws; at C = 50 8 binomials replace 150 Bernoulli uniforms.
+// are as many as the draws; at C = 50 7 binomials (a tree over 8 outcomes) replace 150 Bernoulli
+// uniforms.
 void BM_VanillaOracleCounts(benchmark::State& state) {
   auto model = builtin_models().create("two_queue");
   SparseSamplingConfig cfg;

@@ -94,8 +94,8 @@ int execute(const BenchArgs& a) {
       ref["speedup_max"].get<double>());
 
   // The vanilla oracle with outcome counts: at C = 8 two_queue's 8 outcomes per (state,
-  // action) leave nothing to save, at C = 50 the counts draw 8 binomials instead of 150
-  // Bernoulli uniforms (the sample path at C = 50 timed beside it).
+  // action) leave nothing to save, at C = 50 the counts draw 7 binomials (a tree over 8 outcomes)
+  // instead of 150 Bernoulli uniforms (the sample path at C = 50 timed beside it).
   j["oracle_counts"] = bench::oracle_report(*model, root, {{50, 4}}, gamma, plan);
   for (auto& row : bench::oracle_report(*model, root, {{8, 6}, {50, 4}}, gamma, plan, true)) {
     j["oracle_counts"].push_back(row);

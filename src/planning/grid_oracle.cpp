@@ -115,22 +115,15 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !leaf_;
   integer_grid_ = model.integer_states() && config_.eps == 1.0;
   if (integer_grid_) step_bounds_ = model.step_bounds();
-  if (config_.counts && !(model.has_transitions() && model.deterministic_reward())) {
-    throw Error(
-        "counts", "true",
-        fmt::format("a model with explicit transitions and a deterministic reward ({} "
-                    "has {})",
-                    model.name(),
-                    model.has_transitions() ? "a random reward" : "no explicit transitions"));
-  }
+  if (config_.counts) detail::OutcomeCounts::require(model);
   levels_.resize(depth_ + 1);  // level H holds the leaves when a leaf value is set
   root_edges_.resize(actions_);
   root_reward_.resize(actions_);
   sampler_ = std::make_unique<detail::GridSampler>(model, width_, config_.eps, config_.counts);
   // The binomial tables, when the sampler keeps them (C small enough to tabulate).
-  tables_bytes_ = config_.counts && detail::MultinomialCounts::tabulates(width_)
-                      ? detail::MultinomialCounts::kMaxBytes
-                      : 0.0;
+  tables_bytes_ = config_.counts ? detail::OutcomeCounts::table_bound(width_) +
+                                       detail::OutcomeCounts::transitions_bound(dim_)
+                                 : 0.0;
   counts_bytes_ = tables_bytes_;
   drawn_ = std::make_unique<detail::GridDraw>();
   result_.q.assign(actions_, 0.0);
@@ -802,14 +795,14 @@ double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int
   const double per_state = grid_state_bytes(d, a, c, h);
   // Per call: the sample buffers and the root's children.
   const double buffers = c * (16 * d + 8) + a * c * 8;
-  // Outcome counts: each sampler's binomial tables (one sampler, and one per thread of the
-  // default arena in parallel).
+  // Outcome counts: each sampler's binomial tables and its list of outcomes (one sampler, and
+  // one per thread of the default arena in parallel).
   const double samplers =
-      counts && detail::MultinomialCounts::tabulates(static_cast<std::size_t>(width))
-          ? 1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0)
-          : 0.0;
+      counts ? 1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0) : 0.0;
   return states * per_state + buffers + dense_index_bytes(model, depth, eps) +
-         samplers * detail::MultinomialCounts::kMaxBytes + 1024;
+         samplers * (detail::OutcomeCounts::table_bound(static_cast<std::size_t>(width)) +
+                     detail::OutcomeCounts::transitions_bound(model.dim())) +
+         1024;
 }
 
 ParamMap GridOracle::params() const {

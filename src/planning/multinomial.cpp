@@ -11,8 +11,8 @@ namespace {
 // At most this many chains are searched (built-in models have one per action or fewer).
 constexpr std::size_t kMaxChains = 64;
 
-// A chain's own bytes over k outcomes: its tables' locations (16 bytes per outcome and
-// remaining count) and its vectors.
+// A tree's own bytes over k outcomes: its tables' locations (16 bytes per node, at most k - 1,
+// and count reaching it) and its vectors.
 double chain_bytes(std::size_t k, std::uint32_t n) {
   return static_cast<double>(k) * (16 * (static_cast<double>(n) + 1) + 32);
 }
@@ -158,10 +158,12 @@ void MultinomialCounts::reset() {
 }
 
 void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits) {
-  // What this draw can add: a chain and a table per link.
+  // What this draw can add: a tree and one table per node (positive - 1 of them).
+  const auto positive =
+      static_cast<double>(std::count_if(prob.begin(), prob.end(), [](double p) { return p > 0; }));
   const double growth =
       chain_bytes(prob.size(), n_) +
-      block_bytes(static_cast<double>(prob.size()) * (n_ + 1.0), n_, kBlock, kBlockBytes);
+      block_bytes(std::max(0.0, positive - 1) * (n_ + 1.0), n_, kBlock, kBlockBytes);
   if (bytes_ + growth > kMaxBytes) reset();
   Chain& c = chain(prob);
   std::fill(hits, hits + prob.size(), 0u);

@@ -3,10 +3,10 @@
 // binomials (the draws that reach a set of outcomes split between its two halves as
 // Binomial(m, p_left / (p_left + p_right))), each drawn by one uniform through the inverse CDF
 // of that binomial, tabulated once with a guide table and kept for as long as the sampler
-// lives. The grid oracle's counts path draws the C
-// samples of (x, a) this way: a model's outcome probabilities take few distinct values (on a
+// lives. The counts paths of the grid and vanilla oracles draw the C samples of (x, a) this
+// way (through OutcomeCounts): a model's outcome probabilities take few distinct values (on a
 // single server one vector per action), so the tables are built once and reused for every
-// grid state.
+// state.
 
 #include <cstdint>
 #include <span>
@@ -33,9 +33,9 @@ class MultinomialCounts {
   /// fits half the byte bound, so that drawing from it never thrashes the cache.
   bool worthwhile(std::size_t positive, std::size_t outcomes) const;
   /// hits[j] for every j: counts summing to n with probabilities prob / sum(prob). prob has
-  /// finite entries >= 0 and a positive sum (the caller checks).
+  /// finite entries >= 0 and a finite positive sum (the caller checks).
   void draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits);
-  /// The bytes the tables and chains hold now (at most kMaxBytes).
+  /// The bytes the tables and trees hold now (at most kMaxBytes).
   double bytes() const { return bytes_; }
   /// How often the cache started over (for tests).
   std::size_t resets() const { return resets_; }

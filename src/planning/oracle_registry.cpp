@@ -29,7 +29,8 @@ ParamDef counts_param() {
       .def(false)
       .doc(
           "draw each (state, action)'s C samples as outcome counts over the model's explicit "
-          "transitions (same distribution, fewer random numbers and operations per sample)");
+          "transitions (same distribution; cheaper where C exceeds the outcomes of a (state, "
+          "action), slower where it does not)");
 }
 
 // The leaf and crn parameters every oracle takes, after its own.

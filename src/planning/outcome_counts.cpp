@@ -14,28 +14,55 @@ OutcomeCounts::OutcomeCounts(const Model& model, std::size_t width) : model_(mod
   }
 }
 
+void OutcomeCounts::require(const Model& model) {
+  if (model.has_transitions() && model.deterministic_reward()) return;
+  throw Error("counts", "true",
+              "a model with explicit transitions and a deterministic reward (" + model.name() +
+                  " has " +
+                  (model.has_transitions() ? "a random reward" : "no explicit transitions") + ")");
+}
+
 void OutcomeCounts::draw(State from, std::size_t a, Rng& rng, Transitions& out,
                          std::vector<std::uint32_t>& hits) {
-  model_.transitions(from, a, out);
-  const std::size_t n = out.size();
+  if (!model_.transitions(from, a, out)) {
+    throw Error("transitions", model_.name(), "explicit transitions for every state and action");
+  }
+  const std::size_t n = out.size(), dim = model_.dim();
+  if (n > kMaxOutcomes) {
+    throw Error("counts", "true",
+                "a model with at most " + std::to_string(kMaxOutcomes) +
+                    " outcomes per (state, action) (" + model_.name() + " lists " +
+                    std::to_string(n) + "; leave counts off)");
+  }
+  if (out.states.size() != n * dim) {
+    throw Error("transitions",
+                model_.name() + " " + std::to_string(out.states.size()) + " next-state values",
+                std::to_string(n * dim) + " (" + std::to_string(n) + " outcomes of " +
+                    std::to_string(dim) + " coordinates)");
+  }
   hits.assign(n, 0);
   // The outcomes up to the last with mass, how many have mass, the first value that is not a
-  // probability.
+  // probability, and their sum.
   std::size_t last = 0, positive = 0, bad = n;
+  double mass = 0;
   for (std::size_t j = 0; j < n; ++j) {
     const double p = out.prob[j];
     if (!(std::isfinite(p) && p >= 0) && bad == n) bad = j;
+    mass += p;
     if (p > 0) {
       last = j + 1;
       ++positive;
     }
   }
-  if (last == 0) {
-    throw Error("transitions", model_.name(), "a next-state distribution with positive mass");
-  }
   if (bad < n) {
     throw Error("transitions", model_.name() + " probability " + format_double(out.prob[bad]),
                 "finite probabilities >= 0");
+  }
+  // Both ways of drawing read the probabilities as a distribution: the inverse CDF as given,
+  // the binomials relative to their sum; off 1 the two would draw different laws.
+  if (!(std::fabs(mass - 1.0) <= 1e-9)) {
+    throw Error("transitions", model_.name() + " probabilities summing to " + format_double(mass),
+                "a sum of 1 (within 1e-9)");
   }
   if (multinomial_ && (positive != asked_positive_ || n != asked_outcomes_)) {
     asked_positive_ = positive;

@@ -17,17 +17,33 @@ namespace stablerl::detail {
 /// not the transitions and counts it fills, so that a caller can keep one set per tree level.
 class OutcomeCounts {
  public:
+  /// The most outcomes one (state, action) may list: a model with more (a single server of 12
+  /// queues or more) has far more outcomes than any practical C, and the per-sample path is
+  /// the cheaper one there.
+  static constexpr std::size_t kMaxOutcomes = 4096;
   /// width: C, the draws per call, >= 1.
   OutcomeCounts(const Model& model, std::size_t width);
+  /// Throws stablerl::Error naming `counts` unless the model has explicit transitions and a
+  /// deterministic reward (what drawing counts over them needs).
+  static void require(const Model& model);
   /// Fills `out` with the transitions of (from, a) and hits[j] with how many of the C draws
   /// took outcome j (summing to C). One uniform per draw (inverse CDF), or one per outcome
   /// through a tree of tabulated binomials where that is cheaper. Throws stablerl::Error when
-  /// the distribution has no mass or a probability that is not finite and >= 0.
+  /// the model gives no transitions, more than kMaxOutcomes, next states that do not match
+  /// its dimension, a probability that is not finite and >= 0, or probabilities that do not
+  /// sum to 1 (within 1e-9).
   void draw(State from, std::size_t a, Rng& rng, Transitions& out,
             std::vector<std::uint32_t>& hits);
   /// The most bytes the binomial tables of a sampler for C draws can hold.
   static double table_bound(std::size_t width) {
     return MultinomialCounts::tabulates(width) ? MultinomialCounts::kMaxBytes : 0.0;
+  }
+  /// The most bytes one Transitions filled by draw() holds for a model of `dim` coordinates
+  /// (kMaxOutcomes outcomes, their probabilities and next states, and the lost vector).
+  static double transitions_bound(std::size_t dim) {
+    return (static_cast<double>(kMaxOutcomes) * (static_cast<double>(dim) + 1) +
+            static_cast<double>(dim)) *
+           8.0;
   }
 
  private:

@@ -29,12 +29,7 @@ SparseSamplingOracle::SparseSamplingOracle(const Model& model, SparseSamplingCon
   width_ = static_cast<std::size_t>(config_.width);
   depth_ = static_cast<std::size_t>(config_.depth);
   skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !config_.leaf;
-  if (config_.counts && !(model.has_transitions() && model.deterministic_reward())) {
-    throw Error(
-        "counts", "true",
-        "a model with explicit transitions and a deterministic reward (" + model.name() + " has " +
-            (model.has_transitions() ? "a random reward" : "no explicit transitions") + ")");
-  }
+  if (config_.counts) detail::OutcomeCounts::require(model);
   main_ = make_walker();
   result_.q.assign(actions_, 0.0);
 }
@@ -275,11 +270,12 @@ double SparseSamplingOracle::memory_bound(const Model& model, std::int64_t width
   // One C-sample buffer of states and rewards and |A| Q values per level.
   const double walker = h * (c * (d + 1) + a) * 8;
   if (!counts) return walker + 1024;
-  // With counts each walker also keeps its binomial tables (and per level one list of the
-  // model's outcomes, small beside them).
+  // With counts each walker also keeps its binomial tables and per level one list of the
+  // model's outcomes (at most OutcomeCounts::kMaxOutcomes, refused beyond).
   const double walkers =
       1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0);
-  return walkers * (walker + detail::OutcomeCounts::table_bound(static_cast<std::size_t>(width))) +
+  return walkers * (walker + detail::OutcomeCounts::table_bound(static_cast<std::size_t>(width)) +
+                    h * detail::OutcomeCounts::transitions_bound(model.dim())) +
          1024;
 }
 

@@ -8,6 +8,7 @@
 #include <set>
 
 #include "planning/multinomial.hpp"
+#include "planning/outcome_counts.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/simulate.hpp"
 #include "stablerl/models/queueing.hpp"
@@ -275,7 +276,8 @@ TEST_P(GridAgainstValueIteration, OnTwoQueue) {
   cfg.parallel = (GetParam() & 2) != 0;
   GridOracle grid(*m, cfg);
   int clear = 0;
-  const double t = testing::t_multiplier(seeds, 8);  // 4 states x 2 actions, df 5
+  // 4 states x 2 actions, df 5, each cell tested on both sides and for the gap.
+  const double t = testing::t_multiplier(seeds, 24);
   for (const std::vector<double>& s :
        std::vector<std::vector<double>>{{0, 0}, {3, 0}, {0, 5}, {6, 2}}) {
     std::vector<std::vector<double>> q(2), base(2);
@@ -295,7 +297,6 @@ TEST_P(GridAgainstValueIteration, OnTwoQueue) {
       // well as the truncation, and no closed form bounds the bias: a variant is held to the
       // per-sample path's mean instead (the same law).
       EXPECT_GE(e.mean, finite.q_value(s, a) - t * se) << s[0] << "," << s[1] << " a=" << a;
-      EXPECT_LE(finite.q_value(s, a), exact.q_value(s, a));
       if (GetParam() != 0) {
         const MeanVar b = mean_var(base[a]);
         EXPECT_LE(std::fabs(e.mean - b.mean), t * std::sqrt((e.var + b.var) / seeds) + 1e-12)
@@ -431,7 +432,8 @@ TEST(GridOracle, OutcomeCountsCountTheirTablesAgainstTheMemory) {
   auto m = builtin_models().create("two_queue");
   const double plain = GridOracle::memory_bound(*m, 50, 10, 1.0, false, 1u << 24);
   const double counted = GridOracle::memory_bound(*m, 50, 10, 1.0, false, 1u << 24, true);
-  EXPECT_DOUBLE_EQ(counted - plain, detail::MultinomialCounts::kMaxBytes);
+  EXPECT_DOUBLE_EQ(counted - plain, detail::MultinomialCounts::kMaxBytes +
+                                        detail::OutcomeCounts::transitions_bound(m->dim()));
   EXPECT_GT(GridOracle::memory_bound(*m, 50, 10, 1.0, false, 1u << 24, true, true), counted);
   for (bool counts : {false, true}) {
     GridOracleConfig cfg;

@@ -199,7 +199,7 @@ TEST(MultinomialCounts, TheByteBoundRestartsTheCacheAndTheCountsStayExact) {
       EXPECT_NEAR(sum[d][j] / rounds, np, t * std::sqrt(np * (1 - p) / rounds)) << d << " " << j;
     }
   }
-  // Where one distribution's tables would not fit half the bound, the chain is not used.
+  // Where one distribution's tables would not fit half the bound, the tree is not used.
   EXPECT_FALSE(MultinomialCounts(1024).worthwhile(40, 40));
 }
 

@@ -154,12 +154,14 @@ TEST(SparseSampling, BadParametersNameTheirField) {
 }
 
 // Outcome counts draw the same multinomial as C model samples and expand every draw of an
-// outcome as a child of its own. On two_queue and three networks, alone and with common random
-// numbers, the parallel root or a rollout leaf, the Q estimates of every action agree in mean
-// with the sample path's under the same settings (two-sample t-test with df n - 1,
-// conservative for Welch's, Bonferroni over every cell), and every call draws as many samples
-// and expands as many nodes. C = 4 draws the counts one uniform per sample, C = 16 mostly
-// through the tree of binomials.
+// outcome as a child of its own. On two_queue and three networks, alone, with common random
+// numbers, the parallel root, a rollout leaf, crn with either, and the leaf level drawn, the Q
+// estimates of every action agree with the sample path's under the same settings in mean
+// (two-sample t-test with df n - 1, conservative for Welch's) and in variance (the log ratio of
+// the sample variances against its standard error from each sample's fourth moment), with a
+// Bonferroni correction over every cell, and every call draws as many samples and expands as
+// many nodes. C = 4 draws the counts one uniform per sample, C = 16 mostly through the tree of
+// binomials.
 TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
   const std::vector<std::pair<std::string, std::vector<double>>> cases = {
       {"two_queue", {2, 1}},
@@ -168,17 +170,35 @@ TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
       {"n_model_harrison", {6, 3}}};
   struct Variant {
     const char* name;
-    bool crn, parallel, leaf;
+    bool crn, parallel, leaf, draw_leaves;
   };
-  const std::vector<Variant> variants = {{"counts", false, false, false},
-                                         {"crn", true, false, false},
-                                         {"parallel", false, true, false},
-                                         {"rollout leaf", false, false, true}};
+  const std::vector<Variant> variants = {
+      {"counts", false, false, false, false},     {"crn", true, false, false, false},
+      {"parallel", false, true, false, false},    {"rollout leaf", false, false, true, false},
+      {"crn parallel", true, true, false, false}, {"crn rollout leaf", true, false, true, false},
+      {"drawn leaves", false, false, false, true}};
   const std::vector<std::int64_t> widths = {4, 16};
   const std::size_t seeds = 100;
   std::size_t cells = 0;
   for (const auto& c : cases) cells += builtin_models().create(c.first)->num_actions();
-  const double t = stablerl::testing::t_multiplier(seeds, cells * variants.size() * widths.size());
+  const double t =
+      stablerl::testing::t_multiplier(seeds, 2 * cells * variants.size() * widths.size());
+  struct Moments {
+    double mean = 0, var = 0, log_var_se = 0;
+  };
+  const auto moments = [&](const std::vector<double>& x) {
+    Moments m;
+    const double n = static_cast<double>(x.size());
+    for (double y : x) m.mean += y / n;
+    double m4 = 0;
+    for (double y : x) {
+      m.var += (y - m.mean) * (y - m.mean) / (n - 1);
+      m4 += std::pow(y - m.mean, 4) / n;
+    }
+    // Var(s^2) ~ (m4 - s^4) / n, so log s^2 has standard error sqrt(m4 / s^4 - 1) / sqrt(n).
+    if (m.var > 0) m.log_var_se = std::sqrt(std::max(0.0, m4 / (m.var * m.var) - 1) / n);
+    return m;
+  };
   std::size_t varied = 0;
   for (const auto& [name, root] : cases) {
     auto m = builtin_models().create(name);
@@ -190,6 +210,7 @@ TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
         cfg.depth = v.leaf ? 2 : 3;
         cfg.crn = v.crn;
         cfg.parallel = v.parallel;
+        cfg.draw_leaves = v.draw_leaves;
         if (v.leaf) {
           cfg.leaf =
               std::make_shared<RolloutLeaf>(*m, make_base_policy(*m, "maxweight"), 5, 1, cfg.gamma);
@@ -209,19 +230,18 @@ TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
           ASSERT_EQ(b.nodes, nodes) << name << " " << v.name;
         }
         for (std::size_t i = 0; i < actions; ++i) {
-          const auto mv = [&](const std::vector<double>& x) {
-            double mean = 0, var = 0;
-            for (double y : x) mean += y / static_cast<double>(seeds);
-            for (double y : x) var += (y - mean) * (y - mean) / static_cast<double>(seeds - 1);
-            return std::make_pair(mean, var);
-          };
-          const auto [ms, vs] = mv(qs[i]);
-          const auto [mc, vc] = mv(qc[i]);
-          if (vs > 0 && vc > 0) ++varied;
-          EXPECT_LE(std::fabs(ms - mc),
-                    t * std::sqrt((vs + vc) / static_cast<double>(seeds)) + 1e-12)
-              << name << " " << v.name << " C = " << width << " " << m->action_name(i)
-              << ": samples " << ms << ", counts " << mc;
+          const Moments ms = moments(qs[i]), mc = moments(qc[i]);
+          const std::string cell = std::string(name) + " " + v.name +
+                                   " C = " + std::to_string(width) + " " + m->action_name(i);
+          EXPECT_LE(std::fabs(ms.mean - mc.mean),
+                    t * std::sqrt((ms.var + mc.var) / static_cast<double>(seeds)) + 1e-12)
+              << cell << ": samples " << ms.mean << ", counts " << mc.mean;
+          if (ms.var > 0 && mc.var > 0) {
+            ++varied;
+            EXPECT_LE(std::fabs(std::log(ms.var / mc.var)),
+                      t * std::hypot(ms.log_var_se, mc.log_var_se))
+                << cell << ": variance samples " << ms.var << ", counts " << mc.var;
+          }
         }
       }
     }

@@ -1,0 +1,97 @@
+// OutcomeCounts refuses transitions it cannot draw from, naming what is wrong, before it draws:
+// a model's explicit distribution is input like any other.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "planning/outcome_counts.hpp"
+#include "stablerl/core/error.hpp"
+
+namespace stablerl::detail {
+namespace {
+
+// A one-coordinate model whose transitions() a test writes.
+class Listed final : public Model {
+ public:
+  using Fill = std::function<bool(Transitions&)>;
+  explicit Listed(Fill fill) : fill_(std::move(fill)) {}
+  std::string name() const override { return "listed"; }
+  ParamMap params() const override { return {}; }
+  std::size_t dim() const override { return 1; }
+  std::size_t num_actions() const override { return 1; }
+  std::string action_name(std::size_t) const override { return "a"; }
+  RewardBounds reward_bounds() const override { return {0, 1}; }
+  void sample(State s, std::size_t, std::size_t n, Rng&, std::span<double> next,
+              std::span<double> rewards) const override {
+    for (std::size_t i = 0; i < n; ++i) next[i] = s[0], rewards[i] = 0;
+  }
+  bool deterministic_reward() const override { return true; }
+  double reward(State, std::size_t) const override { return 0; }
+  bool has_transitions() const override { return true; }
+  bool transitions(State, std::size_t, Transitions& out) const override {
+    out.clear();
+    return fill_(out);
+  }
+
+ private:
+  Fill fill_;
+};
+
+// The error draw() throws for the model's transitions, or "" when it draws.
+std::string refusal(const Listed::Fill& fill, std::size_t width = 8) {
+  Listed m(fill);
+  OutcomeCounts counts(m, width);
+  Transitions t;
+  std::vector<std::uint32_t> hits;
+  Rng rng(1);
+  const std::vector<double> s{0};
+  try {
+    counts.draw(s, 0, rng, t, hits);
+  } catch (const Error& e) {
+    return e.field() + ": " + e.what();
+  }
+  return "";
+}
+
+Listed::Fill outcomes(std::vector<double> prob, std::size_t states) {
+  return [prob, states](Transitions& t) {
+    t.prob = prob;
+    t.states.assign(states, 1.0);
+    return true;
+  };
+}
+
+TEST(OutcomeCounts, RefusesTransitionsItCannotDrawFrom) {
+  EXPECT_EQ(refusal(outcomes({0.25, 0.75}, 2)), "");
+  EXPECT_EQ(refusal(outcomes({0.25, 0.75}, 2), 200), "");  // the tree of binomials
+  const auto has = [](const std::string& got, const std::string& part) {
+    return got.find(part) != std::string::npos;
+  };
+  // Probabilities off 1: the inverse CDF and the binomials would draw different laws.
+  for (const std::vector<double>& p :
+       {std::vector<double>{0.6, 0.6}, {0.2, 0.3}, {1e308, 1e308}, {}}) {
+    const std::string got = refusal(outcomes(p, p.size()));
+    EXPECT_TRUE(has(got, "transitions") && has(got, "a sum of 1")) << got;
+  }
+  for (double bad : {-0.5, std::nan(""), HUGE_VAL}) {
+    const std::string got = refusal(outcomes({bad, 1.0}, 2));
+    EXPECT_TRUE(has(got, "finite probabilities >= 0")) << got;
+  }
+  // Next states that do not match the outcomes: reading them would run past the end.
+  std::string got = refusal(outcomes({0.5, 0.5}, 1));
+  EXPECT_TRUE(has(got, "1 next-state values") && has(got, "2 (2 outcomes of 1 coordinates)"))
+      << got;
+  got = refusal([](Transitions&) { return false; });
+  EXPECT_TRUE(has(got, "explicit transitions for every state and action")) << got;
+  got = refusal(outcomes(
+      std::vector<double>(OutcomeCounts::kMaxOutcomes + 1, 1.0 / (OutcomeCounts::kMaxOutcomes + 1)),
+      OutcomeCounts::kMaxOutcomes + 1));
+  EXPECT_TRUE(has(got, "counts") && has(got, "4097")) << got;
+}
+
+}  // namespace
+}  // namespace stablerl::detail
