@@ -462,15 +462,27 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   }
   edges_.resize(packed);
   if (!collect) return;
-  // The next level: the ids any thread flagged and the new children, in id order, the same
-  // list for any thread count; the flags are cleared through the same lists.
+  // The next level: the ids any thread flagged and the new children, in id order and once
+  // each, the same list for any thread count. They are marked in one byte per stored state and
+  // read back by a scan, which costs less than sorting the lists; the flags are cleared through
+  // the same lists.
+  const std::size_t stored = stored_states();
+  if (marked_.size() < stored) marked_.resize(stored, 0);
+  for (std::uint32_t id : next_ids_) marked_[id] = 1;
   for (auto& w : workers_) {
-    next_ids_.insert(next_ids_.end(), w->flagged.begin(), w->flagged.end());
-    for (std::uint32_t id : w->flagged) w->flags[id] = 0;
+    for (std::uint32_t id : w->flagged) {
+      marked_[id] = 1;
+      w->flags[id] = 0;
+    }
     w->flagged.clear();
   }
-  std::sort(next_ids_.begin(), next_ids_.end());
-  next_ids_.erase(std::unique(next_ids_.begin(), next_ids_.end()), next_ids_.end());
+  next_ids_.clear();
+  for (std::size_t id = 0; id < stored; ++id) {
+    if (marked_[id]) {
+      marked_[id] = 0;
+      next_ids_.push_back(static_cast<std::uint32_t>(id));
+    }
+  }
   if (nested) {
     // Level h + 1: level h and the new states, merged in id order.
     for (std::uint32_t id : next_ids_) visit(id, h + 1);

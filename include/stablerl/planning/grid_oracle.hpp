@@ -238,7 +238,8 @@ class GridOracle final : public Oracle {
   std::vector<std::unique_ptr<Worker>> workers_;
   std::vector<std::size_t> node_pairs_;
   std::vector<std::pair<std::size_t, std::size_t>> misses_;  // (edge, worker) in edge order
-  std::vector<std::uint32_t> next_ids_;                      // the next level, before sorting
+  std::vector<std::uint32_t> next_ids_;  // the next level (new children, then all in id order)
+  std::vector<std::uint8_t> marked_;     // per stored state: on next_ids_ (zero between levels)
 };
 
 }  // namespace stablerl
