@@ -77,10 +77,13 @@ void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out
   outcomes_->draw(from, a, rng, transitions_, hits_);
   const std::size_t n = transitions_.size();
   out.reward = transitions_.reward;
+  // Sized once for every outcome and cut to those drawn: no growth check per entry.
+  out.keys.resize(n * dim_);
+  out.counts.resize(n);
+  std::size_t e = 0;
   for (std::size_t j = 0; j < n; ++j) {
     if (!hits_[j]) continue;
-    out.keys.resize(out.keys.size() + dim_);
-    std::int64_t* key = out.keys.data() + out.keys.size() - dim_;
+    std::int64_t* key = out.keys.data() + e * dim_;
     const double* x = transitions_.states.data() + j * dim_;
     if (integer_grid_) {
       // Integer states on the unit grid are their own keys, as on the sample path.
@@ -91,9 +94,11 @@ void GridSampler::draw_counts(State from, std::size_t a, Rng& rng, GridDraw& out
     } else {
       snap_to_grid(State(x, dim_), eps_, key);
     }
-    out.counts.push_back(hits_[j]);
-    out.overflow.push_back(0);
+    out.counts[e++] = hits_[j];
   }
+  out.keys.resize(e * dim_);
+  out.counts.resize(e);
+  out.overflow.assign(e, 0);
 }
 
 }  // namespace stablerl::detail

@@ -17,10 +17,10 @@ double chain_bytes(std::size_t k, std::uint32_t n) {
   return static_cast<double>(k) * (16 * (static_cast<double>(n) + 1) + 32);
 }
 
-// Blocks holding `entries` sums of tables of at most n + 1 each: a table that does not fit the
-// rest of a block starts the next, wasting less than n + 1 sums of each.
+// Blocks holding `entries` sums of tables of at most n + 2 each (n + 1 sums and a pad): a table
+// that does not fit the rest of a block starts the next, wasting less than n + 2 sums of each.
 double block_bytes(double entries, std::uint32_t n, std::size_t block, double bytes_per_block) {
-  return (std::floor(entries / static_cast<double>(block - n - 1)) + 1) * bytes_per_block;
+  return (std::floor(entries / static_cast<double>(block - n - 2)) + 1) * bytes_per_block;
 }
 
 }  // namespace
@@ -32,7 +32,7 @@ double block_bytes(double entries, std::uint32_t n, std::size_t block, double by
 bool MultinomialCounts::worthwhile(std::size_t positive, std::size_t outcomes) const {
   const double per = static_cast<double>(n_) + 1;
   const double reach = std::min(per, 1 + 6 * std::sqrt(static_cast<double>(n_)));
-  const double entries = static_cast<double>(positive) * reach * per;
+  const double entries = static_cast<double>(positive) * reach * (per + 1);  // with the pad
   return 2 * positive <= n_ + 1 &&
          chain_bytes(outcomes, n_) + block_bytes(entries, n_, kBlock, kBlockBytes) <= kMaxBytes / 2;
 }
@@ -110,14 +110,14 @@ MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob)
 }
 
 MultinomialCounts::Table MultinomialCounts::build(double q, std::uint32_t m) {
-  if (blocks_.empty() || blocks_.back().used + m + 1 > kBlock) {
+  if (blocks_.empty() || blocks_.back().used + m + 2 > kBlock) {
     blocks_.push_back({std::vector<double>(kBlock), std::vector<std::uint32_t>(kBuckets * kBlock)});
     bytes_ += kBlockBytes;
   }
   Block& b = blocks_.back();
   double* cdf = b.cdf.data() + b.used;
   std::uint32_t* guide = b.guide.data() + kBuckets * b.used;
-  b.used += m + 1;
+  b.used += m + 2;  // m + 1 sums and a pad above every uniform, which the search may read
   const std::uint32_t buckets = kBuckets * (m + 1);
   if (q >= 1.0) {
     std::fill(cdf, cdf + m, 0.0);  // every draw goes left
@@ -136,7 +136,7 @@ MultinomialCounts::Table MultinomialCounts::build(double q, std::uint32_t m) {
     double acc = 0;
     for (std::uint32_t i = 0; i <= m; ++i) cdf[i] = acc += cdf[i] / total;
   }
-  cdf[m] = 2.0;  // above every uniform: the search stops at m
+  cdf[m] = cdf[m + 1] = 2.0;  // above every uniform: the search stops at m
   std::uint32_t at = 0;
   // Bucket i starts the search at the first k with cdf[k] > (i - 1) / buckets, one bucket low:
   // a uniform just below i / buckets can round into bucket i (u buckets is rounded), and the
@@ -163,7 +163,7 @@ void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32
       static_cast<double>(std::count_if(prob.begin(), prob.end(), [](double p) { return p > 0; }));
   const double growth =
       chain_bytes(prob.size(), n_) +
-      block_bytes(std::max(0.0, positive - 1) * (n_ + 1.0), n_, kBlock, kBlockBytes);
+      block_bytes(std::max(0.0, positive - 1) * (n_ + 2.0), n_, kBlock, kBlockBytes);
   if (bytes_ + growth > kMaxBytes) reset();
   Chain& c = chain(prob);
   std::fill(hits, hits + prob.size(), 0u);
@@ -187,8 +187,17 @@ void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32
       Table& tab = c.table[i * stride + m];
       if (!tab.cdf) tab = build(node.q, m);
       const double u = uniforms_[i];
+      const double* cdf = tab.cdf;
       x = tab.guide[static_cast<std::uint32_t>(u * (kBuckets * (m + 1.0)))];
-      while (tab.cdf[x] <= u) ++x;
+      // The first two steps of the search without a branch (the sums do not decrease, so the
+      // second step implies the first; the pad after cdf[m] makes cdf[x + 1] readable), the
+      // rare longer walk after: most buckets hold at most one boundary, and a loop's exit
+      // branch mispredicted about once per draw.
+      const auto second = static_cast<std::uint32_t>(cdf[x + 1] <= u);
+      x += static_cast<std::uint32_t>(cdf[x] <= u) + second;
+      if (second) {
+        while (cdf[x] <= u) ++x;
+      }
     }
     // Breadth-first order puts every child after its parent.
     (node.left >= kLeaf ? hits[node.left - kLeaf] : reach_[node.left]) = x;

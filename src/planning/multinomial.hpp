@@ -72,10 +72,10 @@ class MultinomialCounts {
   std::size_t last_ = 0;  // the chain used last (the usual hit)
   double bytes_ = 0;      // the blocks and the chains' vectors, as allocated
   std::size_t resets_ = 0;
-  // Per table: m + 1 cumulative sums (the last one 2, above any uniform) and kBuckets (m + 1)
-  // guide entries, the first k with cdf[k] > (i - 1) / (kBuckets (m + 1)). With four buckets per
-  // outcome most buckets hold no boundary, so the search after the guide rarely steps and its
-  // branch is predicted (one bucket per outcome mispredicted about once per draw).
+  // Per table: m + 1 cumulative sums (the last one 2, above any uniform), a pad of 2 after them
+  // and kBuckets (m + 1) guide entries, the first k with cdf[k] > (i - 1) / (kBuckets (m + 1)).
+  // With four buckets per outcome most buckets hold at most one boundary, so the search after
+  // the guide takes its first two steps without a branch and rarely walks further.
   static constexpr std::uint32_t kBuckets = 4;
   // Tables live in blocks of kBlock sums and kBuckets kBlock guide entries (192 KiB), a table
   // never across two, so the bytes held are the blocks' and stay put while tables are added.
