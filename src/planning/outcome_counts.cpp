@@ -2,13 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/params.hpp"
 
 namespace stablerl::detail {
 
-OutcomeCounts::OutcomeCounts(const Model& model, std::size_t width) : model_(model), width_(width) {
+OutcomeCounts::OutcomeCounts(const Model& model, std::size_t width)
+    : model_(model), width_(width), checked_(model.num_actions()) {
   if (MultinomialCounts::tabulates(width_)) {
     multinomial_.emplace(static_cast<std::uint32_t>(width_));
   }
@@ -41,29 +43,14 @@ void OutcomeCounts::draw(State from, std::size_t a, Rng& rng, Transitions& out,
                     std::to_string(dim) + " coordinates)");
   }
   hits.assign(n, 0);
-  // The outcomes up to the last with mass, how many have mass, the first value that is not a
-  // probability, and their sum.
-  std::size_t last = 0, positive = 0, bad = n;
-  double mass = 0;
-  for (std::size_t j = 0; j < n; ++j) {
-    const double p = out.prob[j];
-    if (!(std::isfinite(p) && p >= 0) && bad == n) bad = j;
-    mass += p;
-    if (p > 0) {
-      last = j + 1;
-      ++positive;
-    }
+  // A model's outcome probabilities mostly repeat (on a single server one vector per action):
+  // a vector equal to the one checked last for this action needs no second check.
+  Checked& known = checked_.at(a);
+  if (n == 0 ||
+      !std::equal(out.prob.begin(), out.prob.end(), known.prob.begin(), known.prob.end())) {
+    check(out.prob, known);
   }
-  if (bad < n) {
-    throw Error("transitions", model_.name() + " probability " + format_double(out.prob[bad]),
-                "finite probabilities >= 0");
-  }
-  // Both ways of drawing read the probabilities as a distribution: the inverse CDF as given,
-  // the binomials relative to their sum; off 1 the two would draw different laws.
-  if (!(std::fabs(mass - 1.0) <= 1e-9)) {
-    throw Error("transitions", model_.name() + " probabilities summing to " + format_double(mass),
-                "a sum of 1 (within 1e-9)");
-  }
+  const std::size_t last = known.last, positive = known.positive;
   if (multinomial_ && (positive != asked_positive_ || n != asked_outcomes_)) {
     asked_positive_ = positive;
     asked_outcomes_ = n;
@@ -75,6 +62,39 @@ void OutcomeCounts::draw(State from, std::size_t a, Rng& rng, Transitions& out,
   } else {
     draw_each(out, last, rng, hits.data());
   }
+}
+
+void OutcomeCounts::check(const std::vector<double>& prob, Checked& known) {
+  // The outcomes up to the last with mass, how many have mass, their sum and whether every
+  // value is a probability, in one pass without a branch (a first pass that kept the index of
+  // the first bad value held its sum in memory: a store and a load per outcome); the bad value
+  // is looked up again only to name it.
+  const std::size_t n = prob.size();
+  std::size_t last = 0, positive = 0;
+  double mass = 0;
+  bool valid = true;
+  for (std::size_t j = 0; j < n; ++j) {
+    const double p = prob[j];
+    valid &= p >= 0 && p <= std::numeric_limits<double>::max();  // false for NaN too
+    mass += p;
+    positive += static_cast<std::size_t>(p > 0);
+    last = p > 0 ? j + 1 : last;
+  }
+  if (!valid) {
+    const auto bad = std::find_if(prob.begin(), prob.end(),
+                                  [](double p) { return !(std::isfinite(p) && p >= 0); });
+    throw Error("transitions", model_.name() + " probability " + format_double(*bad),
+                "finite probabilities >= 0");
+  }
+  // Both ways of drawing read the probabilities as a distribution: the inverse CDF as given,
+  // the binomials relative to their sum; off 1 the two would draw different laws.
+  if (!(std::fabs(mass - 1.0) <= 1e-9)) {
+    throw Error("transitions", model_.name() + " probabilities summing to " + format_double(mass),
+                "a sum of 1 (within 1e-9)");
+  }
+  known.prob.assign(prob.begin(), prob.end());
+  known.last = last;
+  known.positive = positive;
 }
 
 void OutcomeCounts::draw_each(const Transitions& t, std::size_t last, Rng& rng,

@@ -47,12 +47,21 @@ class OutcomeCounts {
   }
 
  private:
+  // One action's probabilities checked last, the outcomes up to its last of mass, and how many
+  // have mass.
+  struct Checked {
+    std::vector<double> prob;
+    std::size_t last = 0, positive = 0;
+  };
+  // Throws unless prob is a distribution (see draw); then keeps it in `known`.
+  void check(const std::vector<double>& prob, Checked& known);
   // hits from one uniform per draw; `last`: the outcomes up to the last one with mass.
   void draw_each(const Transitions& t, std::size_t last, Rng& rng, std::uint32_t* hits);
 
   const Model& model_;
   std::size_t width_;
   std::vector<double> cumulative_;
+  std::vector<Checked> checked_;                  // per action
   std::optional<MultinomialCounts> multinomial_;  // when C is small enough to tabulate
   // MultinomialCounts::worthwhile for the last (positive, outcomes) asked: a model's outcome
   // lists mostly repeat one shape.
