@@ -42,8 +42,8 @@ struct SparseSamplingConfig {
   /// Outcome counts: draw the C samples of every (node, action) as counts over the model's
   /// explicit transitions (a model with transitions and a deterministic reward) and expand
   /// each next state as often as it was drawn. The same law as C model samples; cheaper where
-  /// C exceeds the outcomes of a (state, action) (two_queue, 8 outcomes: 2.4x faster at
-  /// C = 50, 1.25x slower at C = 8), most of all one level above the leaves, where a child's
+  /// C exceeds the outcomes of a (state, action) (two_queue, 8 outcomes: 2.4 to 2.8x faster
+  /// at C = 50, 1.25x slower at C = 8), most of all one level above the leaves, where a child's
   /// value is max_a R and an outcome drawn k times is evaluated once.
   bool counts = false;
   /// Throws stablerl::Error naming C, H or gamma when out of range.
