@@ -47,17 +47,21 @@ MultinomialCounts::MultinomialCounts(std::uint32_t n) : n_(n) {
   }
 }
 
-MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob) {
+MultinomialCounts::Chain* MultinomialCounts::find_chain(std::span<const double> prob) {
   auto same = [&](const Chain& c) {
     return c.prob.size() == prob.size() && std::equal(prob.begin(), prob.end(), c.prob.begin());
   };
-  if (last_ < chains_.size() && same(chains_[last_])) return chains_[last_];
+  if (last_ < chains_.size() && same(chains_[last_])) return &chains_[last_];
   for (std::size_t i = 0; i < chains_.size(); ++i) {
     if (same(chains_[i])) {
       last_ = i;
-      return chains_[i];
+      return &chains_[i];
     }
   }
+  return nullptr;
+}
+
+MultinomialCounts::Chain& MultinomialCounts::add_chain(std::span<const double> prob) {
   if (chains_.size() >= kMaxChains) reset();
   Chain c;
   bytes_ += chain_bytes(prob.size(), n_);
@@ -104,6 +108,7 @@ MultinomialCounts::Chain& MultinomialCounts::chain(std::span<const double> prob)
     }
   }
   c.table.assign(c.node.size() * (static_cast<std::size_t>(n_) + 1), Table{});
+  c.growth = block_bytes(static_cast<double>(c.node.size()) * (n_ + 2.0), n_, kBlock, kBlockBytes);
   chains_.push_back(std::move(c));
   last_ = chains_.size() - 1;
   return chains_.back();
@@ -158,14 +163,24 @@ void MultinomialCounts::reset() {
 }
 
 void MultinomialCounts::draw(std::span<const double> prob, Rng& rng, std::uint32_t* hits) {
-  // What this draw can add: a tree and one table per node (positive - 1 of them).
-  const auto positive =
-      static_cast<double>(std::count_if(prob.begin(), prob.end(), [](double p) { return p > 0; }));
-  const double growth =
-      chain_bytes(prob.size(), n_) +
-      block_bytes(std::max(0.0, positive - 1) * (n_ + 2.0), n_, kBlock, kBlockBytes);
-  if (bytes_ + growth > kMaxBytes) reset();
-  Chain& c = chain(prob);
+  // What this draw can add: one table per node of a cached tree, else a tree and one table per
+  // node (positive - 1 of them). Past the bound the cache starts over first, so that no table a
+  // draw holds is freed under it.
+  Chain* found = find_chain(prob);
+  double growth = 0;
+  if (found) {
+    growth = found->growth;
+  } else {
+    const auto positive = static_cast<double>(
+        std::count_if(prob.begin(), prob.end(), [](double p) { return p > 0; }));
+    growth = chain_bytes(prob.size(), n_) +
+             block_bytes(std::max(0.0, positive - 1) * (n_ + 2.0), n_, kBlock, kBlockBytes);
+  }
+  if (bytes_ + growth > kMaxBytes) {
+    reset();
+    found = nullptr;
+  }
+  Chain& c = found ? *found : add_chain(prob);
   std::fill(hits, hits + prob.size(), 0u);
   const std::size_t nodes = c.node.size();
   if (nodes == 0) {

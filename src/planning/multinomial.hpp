@@ -60,9 +60,11 @@ class MultinomialCounts {
     std::vector<Node> node;    // breadth-first: every node after its parent
     std::vector<Table> table;  // node * (n + 1) + m
     std::uint32_t single = 0;  // with no node (one outcome of mass): that outcome
+    double growth = 0;         // the most bytes of blocks one draw from it can add
   };
   void reset();
-  Chain& chain(std::span<const double> prob);
+  Chain* find_chain(std::span<const double> prob);  // nullptr when not cached
+  Chain& add_chain(std::span<const double> prob);
   Table build(double q, std::uint32_t m);
 
   std::uint32_t n_;
