@@ -42,11 +42,20 @@ double grid_state_bytes(double dim, double actions, double width, double depth) 
 }
 
 Timing rng_uniforms(std::uint64_t count, std::uint64_t seed) {
+  // Four at a time (RngBlock), the fastest way this code has to draw a stream's outputs: the
+  // models draw theirs in blocks too, and a floor drawn one by one (about 1.6x slower, the
+  // generator's multiply latency) would flatter every kernel's ratio.
   Rng rng(seed);
+  RngBlock<4> block(rng);
   Timing t;
   double acc = 0;
   const double t0 = thread_seconds();
-  for (std::uint64_t i = 0; i < count; ++i) acc += rng.uniform();
+  std::uint64_t i = 0;
+  for (; i + 4 <= count; i += 4) {
+    for (std::uint64_t bits : block.next()) acc += static_cast<double>(bits >> 11) * 0x1.0p-53;
+  }
+  block.store(rng);
+  for (; i < count; ++i) acc += rng.uniform();
   t.seconds = thread_seconds() - t0;
   t.units = count;
   t.sink = acc;

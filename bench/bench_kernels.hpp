@@ -39,7 +39,7 @@ struct Timing {
   double per_second() const { return seconds > 0 ? static_cast<double>(units) / seconds : 0; }
 };
 
-/// Draws `count` 53-bit uniforms from pcg64 (stablerl::Rng).
+/// Draws `count` 53-bit uniforms from pcg64 (stablerl::Rng), four at a time (RngBlock<4>).
 Timing rng_uniforms(std::uint64_t count, std::uint64_t seed = 1);
 /// Draws `count` next states of (s, a) in batches of `batch`, cycling over the actions.
 Timing model_samples(const Model& model, State s, std::uint64_t count, std::size_t batch,

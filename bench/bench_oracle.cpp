@@ -28,6 +28,19 @@ void BM_Uniforms(benchmark::State& state) {
 }
 BENCHMARK(BM_Uniforms);
 
+// The same uniforms four at a time (RngBlock<4>): independent multiplies instead of a chain.
+void BM_UniformsInBlocks(benchmark::State& state) {
+  Rng rng(1);
+  RngBlock<4> block(rng);
+  double acc = 0;
+  for (auto _ : state) {
+    for (std::uint64_t bits : block.next()) acc += static_cast<double>(bits >> 11) * 0x1.0p-53;
+  }
+  benchmark::DoNotOptimize(acc);
+  state.SetItemsProcessed(4 * state.iterations());
+}
+BENCHMARK(BM_UniformsInBlocks);
+
 void BM_TwoQueueSamples(benchmark::State& state) {
   auto model = builtin_models().create("two_queue");
   const std::size_t batch = static_cast<std::size_t>(state.range(0));

@@ -138,9 +138,10 @@ inline double one_if_less(double a, double b) {
 // One batch of samples of (s, a) for a fixed number K of queues, bit-identical to the general
 // loop in SingleServer::sample: the same uniforms in the same order (the service, then one per
 // queue) and the same double operations on every coordinate. What changes is what the compiler
-// is left to do. The generator is a local copy, and each Bernoulli outcome compares its 53 bits
-// with the threshold as doubles (integers up to 2^53, exact in a double, so the outcome is
-// bernoulli_below's): that leaves the integer registers to the generator, whose state then
+// is left to do. The generator is a local block copy that steps a sample's K + 1 outputs at once
+// (independent multiplies instead of a chain of them), and each Bernoulli outcome compares its
+// 53 bits with the threshold as doubles (integers up to 2^53, exact in a double, so the outcome
+// is bernoulli_below's): that leaves the integer registers to the generator, whose state then
 // stays in registers over the batch (spilled, every draw waits on a store and a load). The
 // served queue is picked by a 0/1 factor instead of an index (x - 0 * y is x), so nothing is
 // copied or branched on per sample.
@@ -156,15 +157,15 @@ void sample_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, doubl
   }
   const double mu = static_cast<double>(mu_bits);
   const double busy = static_cast<double>(q[a] > 0);
-  Rng g = rng;
-  const auto draw = [&g](double threshold) {
-    return one_if_less(static_cast<double>(static_cast<std::int64_t>(g.next_u64() >> 11)),
-                       threshold);
+  RngBlock<K + 1> g(rng);  // a sample's K + 1 outputs at once
+  const auto below = [](std::uint64_t bits, double threshold) {
+    return one_if_less(static_cast<double>(static_cast<std::int64_t>(bits >> 11)), threshold);
   };
   for (double* out = next; out != next + n * K; out += K) {
-    const double completes = draw(mu);
+    const std::array<std::uint64_t, K + 1> bits = g.next();
+    const double completes = below(bits[0], mu);
     for (std::size_t k = 0; k < K; ++k) {
-      const double arrives = draw(lambda[k]);
+      const double arrives = below(bits[k + 1], lambda[k]);
       if constexpr (ServiceFirst) {
         // q_a - completes [q_a > 0], then the arrival if the queue has room.
         const double x = q[k] - completes * busy * served[k];
@@ -175,7 +176,7 @@ void sample_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, doubl
       }
     }
   }
-  rng = g;
+  g.store(rng);
 }
 
 template <std::size_t K>

@@ -1,7 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <pcg_random.hpp>
+
 #include <cmath>
 #include <set>
+#include <vector>
 
 #include "stablerl/core/rng.hpp"
 
@@ -22,6 +25,60 @@ TEST(Rng, SameKeySameStreamDifferentKeysDiffer) {
     }
   }
   EXPECT_EQ(firsts.size(), 24u);
+}
+
+// The key derivation documented in rng.hpp, into pcg-cpp's own pcg64: stablerl's generator is
+// written out to be stepped in blocks, and must stay this one bit for bit.
+pcg64 reference_generator(std::uint64_t seed, std::uint64_t rep, std::uint64_t step, Task task) {
+  std::uint64_t h = splitmix64(seed);
+  h = splitmix64(h ^ splitmix64(rep + 0x632be59bd9b4e019ULL));
+  h = splitmix64(h ^ splitmix64(step + 0x85157af5ULL));
+  h = splitmix64(h ^ splitmix64(static_cast<std::uint64_t>(task) + 0x1ed5a1a7ULL));
+  const auto word = [h](std::uint64_t i) { return pcg_extras::pcg128_t{splitmix64(h ^ i)}; };
+  return pcg64((word(1) << 64) | word(2), (word(3) << 64) | word(4));
+}
+
+TEST(Rng, IsPcgCppsPcg64BitForBit) {
+  for (std::uint64_t seed : {0ULL, 1ULL, 0xffffffffffffffffULL}) {
+    for (Task task : {Task::kEnvironment, Task::kPlanning, Task::kTest}) {
+      Rng rng(seed, seed + 3, 2 * seed, task);
+      pcg64 ref = reference_generator(seed, seed + 3, 2 * seed, task);
+      for (int i = 0; i < 10000; ++i) ASSERT_EQ(rng.next_u64(), ref()) << seed << " " << i;
+    }
+  }
+}
+
+// Draws `blocks` blocks of N from a copy of rng, then hands the stream back.
+template <std::size_t N>
+std::vector<std::uint64_t> drawn_in_blocks(Rng& rng, int blocks) {
+  RngBlock<N> block(rng);
+  std::vector<std::uint64_t> out;
+  for (int b = 0; b < blocks; ++b) {
+    for (std::uint64_t x : block.next()) out.push_back(x);
+  }
+  block.store(rng);
+  return out;
+}
+
+template <std::size_t N>
+void expect_blocks_are_the_stream() {
+  Rng serial(11, 2, 5, Task::kPlanning), blocked(11, 2, 5, Task::kPlanning);
+  const std::vector<std::uint64_t> got = drawn_in_blocks<N>(blocked, 257);
+  ASSERT_EQ(got.size(), 257 * N);
+  for (std::size_t i = 0; i < got.size(); ++i)
+    ASSERT_EQ(got[i], serial.next_u64()) << N << " " << i;
+  // store() hands back the stream where the blocks left it.
+  for (int i = 0; i < 10; ++i) ASSERT_EQ(blocked.next_u64(), serial.next_u64()) << N;
+}
+
+TEST(Rng, BlocksOfOutputsAreTheStreamInOrder) {
+  expect_blocks_are_the_stream<1>();
+  expect_blocks_are_the_stream<2>();
+  expect_blocks_are_the_stream<3>();
+  expect_blocks_are_the_stream<4>();
+  expect_blocks_are_the_stream<5>();
+  expect_blocks_are_the_stream<7>();
+  expect_blocks_are_the_stream<16>();
 }
 
 TEST(Rng, UniformMeanAndRangeMatchTheory) {
