@@ -54,6 +54,22 @@ void BM_TwoQueueSamples(benchmark::State& state) {
 }
 BENCHMARK(BM_TwoQueueSamples)->Arg(4)->Arg(8)->Arg(64);
 
+// A slotted network's samples (lu_kumar at (5, 3, 5, 3)), cycling over its actions.
+void BM_LuKumarSamples(benchmark::State& state) {
+  auto model = builtin_models().create("lu_kumar");
+  const std::size_t batch = static_cast<std::size_t>(state.range(0));
+  std::vector<double> s{5, 3, 5, 3}, next(batch * 4), rewards(batch);
+  Rng rng(1);
+  std::size_t a = 0;
+  for (auto _ : state) {
+    model->sample(s, a, batch, rng, next, rewards);
+    a = (a + 1) % model->num_actions();
+    benchmark::DoNotOptimize(next.data());
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(batch));
+}
+BENCHMARK(BM_LuKumarSamples)->Arg(20);
+
 // Calls the oracle from s once per iteration, a fresh planning stream each call.
 void run_oracle(benchmark::State& state, Oracle& oracle, std::vector<double> s = {5, 3}) {
   std::uint64_t samples = 0, call = 0;

@@ -3,11 +3,15 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
+#include "branch_free.hpp"
 #include "stablerl/core/error.hpp"
 
 namespace stablerl {
+
+using detail::one_if_less;
 
 Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_params,
                  std::int64_t buffer)
@@ -113,6 +117,25 @@ Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_
     events_.push_back({1.0 - used, -1, -1});
   } else {
     tabulate_slot_outcomes();
+    for (std::size_t a = 0; a < actions_; ++a) {
+      serve_first_.push_back(serve_draws_.size());
+      for (std::size_t sv = 0; sv < servers; ++sv) {
+        const int k = choice(a, sv);
+        if (k < 0) continue;
+        const auto kk = static_cast<std::size_t>(k);
+        serve_draws_.push_back({k,
+                                static_cast<double>(bernoulli_threshold(spec_.servers[sv].mu[kk])),
+                                fixed_next_[kk]});
+      }
+    }
+    serve_first_.push_back(serve_draws_.size());
+    for (std::size_t k = 0; k < k_; ++k) {
+      const double lambda = spec_.classes[k].lambda;
+      if (lambda > 0) {
+        arrival_draws_.push_back(
+            {static_cast<int>(k), static_cast<double>(bernoulli_threshold(lambda))});
+      }
+    }
   }
   for (double x : initial_state()) {
     if (cap_ > 0 && x > static_cast<double>(cap_)) {
@@ -234,9 +257,65 @@ void Network::apply(State s, std::size_t a, const Outcome& o, double* out, doubl
   for (int k : routed_heap) add(k);
 }
 
+void Network::sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, double* next) const {
+  const double cap = cap_ > 0 ? static_cast<double>(cap_) : INFINITY;
+  const bool arrivals_first = spec_.slot_order == SlotOrder::kArrivalsFirst;
+  const ServeDraw* const serve = serve_draws_.data() + serve_first_[a];
+  const std::size_t serving = serve_first_[a + 1] - serve_first_[a];
+  const std::size_t arrivals = arrival_draws_.size();
+  std::array<double, kFastDraws> arrived;
+  // A uniform's 53 bits as a double (through int64: an exact, cheaper conversion).
+  const auto bits53 = [](Rng& g) {
+    return static_cast<double>(static_cast<std::int64_t>(g.next_u64() >> 11));
+  };
+  std::array<double, kFastDraws> done;
+  std::array<int, kFastDraws> target;
+  for (std::size_t i = 0; i < n; ++i) {
+    double* out = next + i * k_;
+    // The draws in Outcome's order: each working server's completion, then its route, then
+    // each class's arrival (the Bernoulli compares of Rng::bernoulli_below, uniform() < p, as
+    // doubles: integers below 2^53 are exact).
+    for (std::size_t j = 0; j < serving; ++j) {
+      done[j] = one_if_less(bits53(rng), serve[j].success);
+      target[j] = serve[j].next == -2 ? draw_route(static_cast<std::size_t>(serve[j].k), rng)
+                                      : serve[j].next;
+    }
+    for (std::size_t j = 0; j < arrivals; ++j) {
+      arrived[j] = one_if_less(bits53(rng), arrival_draws_[j].second);
+    }
+    // Then apply()'s slot without a branch on an outcome (x + 0 and x - 0 are x): arrivals
+    // (first, or after service), service from the counts at that point, routed jobs joining
+    // at the end in server order, each arrival or routed job only below the buffer.
+    std::copy(s.begin(), s.end(), out);
+    const auto arrive = [&] {
+      for (std::size_t j = 0; j < arrivals; ++j) {
+        double& x = out[arrival_draws_[j].first];
+        x += arrived[j] * one_if_less(x, cap);
+      }
+    };
+    if (arrivals_first) arrive();
+    for (std::size_t j = 0; j < serving; ++j) {
+      double& x = out[serve[j].k];
+      done[j] *= one_if_less(0, x);
+      x -= done[j];
+    }
+    if (!arrivals_first) arrive();
+    for (std::size_t j = 0; j < serving; ++j) {
+      if (target[j] < 0) continue;  // fixed per action unless the route is drawn
+      double& x = out[target[j]];
+      x += done[j] * one_if_less(x, cap);
+    }
+  }
+}
+
 void Network::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
                      std::span<double> rewards) const {
   const double r = reward(s, a);
+  if (spec_.time == TimeModel::kSlotted && spec_.num_servers() <= kFastDraws &&
+      arrival_draws_.size() <= kFastDraws) {
+    std::fill(rewards.begin(), rewards.begin() + static_cast<std::ptrdiff_t>(n), r);
+    return sample_slotted(s, a, n, rng, next.data());
+  }
   const std::size_t servers = spec_.num_servers();
   // Every field apply() reads is set below for each sample, so the buffers only need their
   // size (a rollout calls this once per step: refilling them cost more than the sample).

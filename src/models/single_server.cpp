@@ -8,10 +8,7 @@
 #include <cmath>
 #include <numeric>
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
-
+#include "branch_free.hpp"
 #include "stablerl/core/error.hpp"
 
 namespace stablerl {
@@ -123,17 +120,7 @@ double SingleServer::reward(State s, std::size_t) const {
 
 namespace {
 
-// 1.0 if a < b, else +0.0: static_cast<double>(a < b), formed in double registers. With SSE2
-// (every x86-64) from the compare's all-ones mask, so the compiler has no boolean to turn into
-// a branch: on a random outcome, a branch is mispredicted about as often as the rarer outcome.
-inline double one_if_less(double a, double b) {
-#if defined(__SSE2__)
-  const __m128d mask = _mm_cmplt_sd(_mm_set_sd(a), _mm_set_sd(b));
-  return _mm_cvtsd_f64(_mm_and_pd(mask, _mm_set_sd(1.0)));
-#else
-  return static_cast<double>(a < b);
-#endif
-}
+using detail::one_if_less;
 
 // One batch of samples of (s, a) for a fixed number K of queues, bit-identical to the general
 // loop in SingleServer::sample: the same uniforms in the same order (the service, then one per

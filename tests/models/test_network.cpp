@@ -210,6 +210,126 @@ std::string error_of(const std::string& toml) {
   return "no error";
 }
 
+// A slot drawn the documented way, from the QueueingModel view alone: each working server's
+// completion (uniform() < mu) and, where its class has no single next class, its route by
+// inverse CDF; then each class with lambda > 0 its arrival; then arrivals (first or after
+// service), service from the counts at that point, routed jobs last, each capped at `cap`.
+std::vector<double> reference_slot(const Network& net, State s, std::size_t a, double cap,
+                                   Rng& rng) {
+  const std::size_t classes = net.num_classes();
+  std::vector<int> served, target;
+  std::vector<bool> success;
+  for (std::size_t sv = 0; sv < net.num_servers(); ++sv) {
+    const int k = net.served_class(a, sv);
+    if (k < 0) continue;
+    const auto kk = static_cast<std::size_t>(k);
+    served.push_back(k);
+    success.push_back(rng.uniform() < net.service_rate(sv, kk));
+    int nonzero = 0, only = -1;
+    for (std::size_t j = 0; j < classes; ++j) {
+      if (net.routing(kk, j) > 0) ++nonzero, only = static_cast<int>(j);
+    }
+    if (nonzero == 0 || (nonzero == 1 && net.routing(kk, static_cast<std::size_t>(only)) == 1.0)) {
+      target.push_back(only);
+      continue;
+    }
+    const double u = rng.uniform();
+    double acc = 0;
+    int to = -1;
+    for (std::size_t j = 0; j < classes && to < 0; ++j) {
+      acc += net.routing(kk, j);
+      if (u < acc) to = static_cast<int>(j);
+    }
+    target.push_back(to);
+  }
+  std::vector<bool> arrives(classes, false);
+  for (std::size_t k = 0; k < classes; ++k) {
+    arrives[k] = net.arrival_rate(k) > 0 && rng.uniform() < net.arrival_rate(k);
+  }
+  std::vector<double> q(s.begin(), s.end());
+  const auto add = [&](int k) {
+    if (k >= 0 && q[static_cast<std::size_t>(k)] < cap) q[static_cast<std::size_t>(k)] += 1;
+  };
+  const bool first = net.spec().slot_order == SlotOrder::kArrivalsFirst;
+  for (std::size_t k = 0; first && k < classes; ++k) {
+    if (arrives[k]) add(static_cast<int>(k));
+  }
+  std::vector<int> routed;
+  for (std::size_t j = 0; j < served.size(); ++j) {
+    double& x = q[static_cast<std::size_t>(served[j])];
+    if (!success[j] || x <= 0) continue;
+    x -= 1;
+    routed.push_back(target[j]);
+  }
+  for (std::size_t k = 0; !first && k < classes; ++k) {
+    if (arrives[k]) add(static_cast<int>(k));
+  }
+  for (int k : routed) add(k);
+  return q;
+}
+
+// The slotted sampler (tables per action, the Bernoulli compares on raw bits) against that
+// reference, bit for bit and uniform for uniform: every slotted built-in, and a network with
+// drawn routes, two servers on one class, arrivals first and a buffer.
+TEST(Network, SlottedSamplesAreTheDocumentedSlotDrawnFromTheSameUniforms) {
+  const std::string custom = R"(
+name = "drawn_routes"
+time = "slotted"
+slot_order = "arrivals-first"
+[[class]]
+lambda = 0.3
+route = [0, 0.5, 0.25]
+[[class]]
+lambda = 0.7
+[[class]]
+route = [0.4, 0, 0]
+[[server]]
+mu = [0.6, 0, 0.9]
+[[server]]
+mu = [0.5, 0.8, 0]
+[[server]]
+mu = [0, 0.3, 0.2]
+)";
+  std::vector<std::unique_ptr<Model>> models;
+  for (const char* name :
+       {"lu_kumar", "rybko_stolyar", "n_model", "reentrant_line", "switch_2x2", "tandem"}) {
+    models.push_back(builtin_models().create(name));
+  }
+  const NetworkSpec spec = parse_network_toml(custom, "custom");
+  models.push_back(std::make_unique<Network>(spec, "drawn_routes", ParamMap{}, 0));
+  models.push_back(std::make_unique<Network>(spec, "drawn_routes", ParamMap{}, 2));
+  models.push_back(models[0]->queueing()->truncated(1));
+  int checked = 0;
+  for (const auto& m : models) {
+    const auto& net = dynamic_cast<const Network&>(*m);
+    const double cap = m.get() == models[models.size() - 2].get() ? 2
+                       : m.get() == models.back().get()           ? 1
+                                                                  : INFINITY;
+    const std::size_t dim = m->dim();
+    for (std::vector<double> s : {std::vector<double>(dim, 0.0), std::vector<double>(dim, 1.0),
+                                  std::vector<double>(dim, 2.0)}) {
+      s[0] = 0;  // one class empty beside the others
+      for (std::size_t a = 0; a < m->num_actions(); ++a) {
+        Rng fast(3, a), slow(3, a);
+        const std::size_t n = 40;
+        std::vector<double> next(n * dim), rewards(n);
+        m->sample(s, a, n, fast, next, rewards);
+        for (std::size_t i = 0; i < n; ++i) {
+          const std::vector<double> want = reference_slot(net, s, a, cap, slow);
+          for (std::size_t k = 0; k < dim; ++k) {
+            ASSERT_EQ(next[i * dim + k], want[k])
+                << m->name() << " action " << a << " sample " << i << " class " << k;
+          }
+          ASSERT_EQ(rewards[i], m->reward(s, a));
+        }
+        ASSERT_EQ(fast.next_u64(), slow.next_u64()) << m->name() << ": the same uniforms";
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 100);
+}
+
 TEST(Network, BadSpecsNameTheKey) {
   const std::string server = "[[server]]\nmu = [0.5]\n";
   EXPECT_NE(error_of("[[class]]\nlambda = -0.1\n" + server).find("lambda"), std::string::npos);

@@ -25,6 +25,7 @@
 
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "stablerl/core/model.hpp"
@@ -112,6 +113,19 @@ class Network final : public Model, public QueueingModel {
   template <class F>
   void for_each_slot_outcome(std::size_t a, Outcome& o, F&& emit) const;
   void tabulate_slot_outcomes();  // fills slot_* when they fit
+  // Slotted samples of (s, a) with up to kFastDraws servers and arriving classes: the same
+  // draws and next states as an Outcome through apply(), bit for bit, from tables built once
+  // (about a third of the time per sample on lu_kumar).
+  void sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, double* next) const;
+  static constexpr std::size_t kFastDraws = 64;
+  struct ServeDraw {
+    int k;           // the class a working server serves
+    double success;  // bernoulli_threshold(mu): its completion, exact as a double
+    int next;        // fixed_next_[k]: the class its job joins, -1 none, -2 drawn
+  };
+  std::vector<ServeDraw> serve_draws_;                 // per action, in server order
+  std::vector<std::size_t> serve_first_;               // actions + 1 offsets
+  std::vector<std::pair<int, double>> arrival_draws_;  // class with lambda > 0, threshold
 
   NetworkSpec spec_;
   std::string registry_name_;
