@@ -79,18 +79,18 @@ QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::stri
 }
 
 std::size_t QuadraticPolicy::act(State s) {
-  const Model& m = view_ ? static_cast<const Model&>(*view_) : model_;
-  const std::size_t d = m.dim();
+  const std::size_t d = model_.dim();
   seen_.clear();
-  std::size_t best = 0;
+  std::size_t best = view_ ? view_->effective(s, 0) : 0;  // where no value is below infinity
   double best_value = INFINITY;
-  for (std::size_t a = 0; a < m.num_actions(); ++a) {
-    // On the work-conserving view, actions carried out alike are one action: value it once.
+  for (std::size_t a = 0; a < model_.num_actions(); ++a) {
+    // On the work-conserving view, actions carried out alike are one action: value it once,
+    // by the model's transitions of the action carried out (what the view's would give).
     const std::size_t carried = view_ ? view_->effective(s, a) : a;
     if (std::find(seen_.begin(), seen_.end(), carried) != seen_.end()) continue;
     seen_.push_back(carried);
-    if (!m.transitions(s, a, scratch_)) {
-      throw Error("model", m.name(), "explicit transitions at every state the policy visits");
+    if (!model_.transitions(s, carried, scratch_)) {
+      throw Error("model", model_.name(), "explicit transitions at every state the policy visits");
     }
     double expected = 0;
     for (std::size_t i = 0; i < scratch_.size(); ++i) {
@@ -98,10 +98,10 @@ std::size_t QuadraticPolicy::act(State s) {
     }
     if (expected < best_value) {
       best_value = expected;
-      best = a;
+      best = carried;
     }
   }
-  return view_ ? view_->effective(s, best) : best;
+  return best;
 }
 
 Decision QuadraticPolicy::decide(State s, Rng&, Rng&) {

@@ -2,6 +2,7 @@
 
 #include "stablerl/planning/work_conserving.hpp"
 
+#include <algorithm>
 #include <array>
 #include <vector>
 
@@ -86,7 +87,55 @@ std::size_t work_conserving_action(const QueueingModel& q, std::size_t actions, 
 }
 
 WorkConservingModel::WorkConservingModel(const Model& base)
-    : base_(base), q_(require_queueing(base, "work_conserving")), actions_(base.num_actions()) {}
+    : base_(base),
+      q_(require_queueing(base, "work_conserving")),
+      actions_(base.num_actions()),
+      servers_(q_.num_servers()),
+      independent_(q_.independent_servers()) {
+  if (!independent_) return;
+  for (std::size_t a = 0; a < actions_; ++a) {
+    for (std::size_t srv = 0; srv < servers_; ++srv) served_.push_back(q_.served_class(a, srv));
+  }
+  // best_nonempty's pick is the first nonempty class in this order: c mu descending, the lower
+  // index first among ties (a stable sort of the class order).
+  by_cmu_.resize(servers_);
+  for (std::size_t srv = 0; srv < servers_; ++srv) {
+    std::vector<int>& order = by_cmu_[srv];
+    for (std::size_t k = 0; k < q_.num_classes(); ++k) {
+      if (q_.service_rate(srv, k) > 0) order.push_back(static_cast<int>(k));
+    }
+    const auto cmu = [&](int k) {
+      const auto kk = static_cast<std::size_t>(k);
+      return q_.holding_cost(kk) * q_.service_rate(srv, kk);
+    };
+    std::stable_sort(order.begin(), order.end(), [&](int x, int y) { return cmu(x) > cmu(y); });
+  }
+}
+
+std::size_t WorkConservingModel::effective(State s, std::size_t a) const {
+  if (!independent_) return work_conserving_action(q_, actions_, s, a);
+  const int* served = served_.data() + a * servers_;
+  std::array<int, kInlineServers> inline_choice{};
+  std::vector<int> heap;
+  int* choice = inline_choice.data();
+  if (servers_ > kInlineServers) {
+    heap.resize(servers_);
+    choice = heap.data();
+  }
+  bool changed = false;
+  for (std::size_t srv = 0; srv < servers_; ++srv) {
+    choice[srv] = served[srv];
+    if (served[srv] >= 0 && s[static_cast<std::size_t>(served[srv])] > 0) continue;
+    for (const int k : by_cmu_[srv]) {
+      if (s[static_cast<std::size_t>(k)] > 0) {
+        choice[srv] = k;
+        changed = true;
+        break;
+      }
+    }
+  }
+  return changed ? q_.action_for(std::span<const int>(choice, servers_)) : a;
+}
 
 void WorkConservingModel::sample(State s, std::size_t a, std::size_t n, Rng& rng,
                                  std::span<double> next, std::span<double> rewards) const {

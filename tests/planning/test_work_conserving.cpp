@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include "planning/wasted_capacity.hpp"
+#include "stablerl/models/network.hpp"
+#include "stablerl/models/network_spec.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
@@ -15,10 +17,10 @@ namespace {
 using test_support::wasted_capacity;
 
 // Every state of {0..m}^d and every action: the mapped action wastes the least any action
-// can, and an action that wastes nothing is its own image.
-void expect_work_conserving(const std::string& name, double m) {
-  auto model = builtin_models().create(name);
+// can, an action that wastes nothing is its own image, and the view's tables map it alike.
+void expect_work_conserving(const Model* model, const std::string& name, double m) {
   const QueueingModel& q = *model->queueing();
+  const WorkConservingModel view(*model);
   const std::size_t d = model->dim(), actions = model->num_actions();
   std::vector<double> x(d, 0.0);
   std::size_t changed = 0;
@@ -30,6 +32,7 @@ void expect_work_conserving(const std::string& name, double m) {
       ASSERT_LT(f, actions);
       EXPECT_EQ(wasted_capacity(q, x, f), least) << name << " action " << a;
       if (wasted_capacity(q, x, a) == 0) EXPECT_EQ(f, a) << name;
+      ASSERT_EQ(view.effective(x, a), f) << name << " action " << a;
       changed += f != a;
     }
     std::size_t k = 0;
@@ -39,6 +42,10 @@ void expect_work_conserving(const std::string& name, double m) {
   EXPECT_GT(changed, 0u) << name;
 }
 
+void expect_work_conserving(const std::string& name, double m) {
+  expect_work_conserving(builtin_models().create(name).get(), name, m);
+}
+
 TEST(WorkConserving, MappedActionsWasteNoCapacity) {
   expect_work_conserving("lu_kumar", 2);
   expect_work_conserving("criss_cross_bh", 2);
@@ -46,6 +53,30 @@ TEST(WorkConserving, MappedActionsWasteNoCapacity) {
   expect_work_conserving("dg_reentrant_6", 1);
   expect_work_conserving("two_queue", 3);
   expect_work_conserving("switch_2x2", 1);  // exclusive groups: whole actions
+  // Two servers with tied and untied c mu on shared classes: the tables' order breaks ties to
+  // the lower class index as best_nonempty does.
+  expect_work_conserving("criss_cross_ih", 3);
+  expect_work_conserving("rybko_stolyar", 2);
+  expect_work_conserving("reentrant_line", 1);
+  // c mu tied three ways at server 1 and two ways at server 2.
+  const NetworkSpec tied = parse_network_toml(R"(
+name = "tied"
+time = "slotted"
+[[class]]
+lambda = 0.1
+[[class]]
+lambda = 0.1
+[[class]]
+lambda = 0.1
+cost = 2
+[[server]]
+mu = [0.5, 0.5, 0.25]
+[[server]]
+mu = [0, 0.4, 0.2]
+)",
+                                              "tied");
+  const Network net(tied, "tied", ParamMap{});
+  expect_work_conserving(&net, "tied", 2);
 }
 
 TEST(WorkConserving, TheViewSamplesTheMappedAction) {

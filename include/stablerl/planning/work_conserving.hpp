@@ -7,6 +7,7 @@
 // actions become copies of working ones at every node of the tree, not only at the root.
 
 #include <memory>
+#include <vector>
 
 #include "stablerl/core/model.hpp"
 #include "stablerl/models/queueing.hpp"
@@ -53,15 +54,19 @@ class WorkConservingModel final : public Model {
   bool valid_state(State s) const override { return base_.valid_state(s); }
   std::optional<double> lyapunov(State s) const override { return base_.lyapunov(s); }
   double norm(State s) const override { return base_.norm(s); }
-  /// The action base carries out for `a` at s.
-  std::size_t effective(State s, std::size_t a) const {
-    return work_conserving_action(q_, actions_, s, a);
-  }
+  /// The action base carries out for `a` at s: work_conserving_action(q, actions, s, a), from
+  /// tables built once where the servers are independent (a planner asks for every action at
+  /// every state it visits, and the queueing model's virtual calls per server and class were
+  /// half of a policy search's time).
+  std::size_t effective(State s, std::size_t a) const;
 
  private:
   const Model& base_;
   const QueueingModel& q_;
-  std::size_t actions_;
+  std::size_t actions_, servers_;
+  bool independent_;
+  std::vector<int> served_;               // actions x servers: q.served_class
+  std::vector<std::vector<int>> by_cmu_;  // per server: its classes, largest c mu first
 };
 
 }  // namespace stablerl
