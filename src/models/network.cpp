@@ -115,6 +115,19 @@ Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_
       if (rest > 1e-15) events_.push_back({rate / b * rest, static_cast<int>(e), -1});
     }
     events_.push_back({1.0 - used, -1, -1});
+    for (const UniformEvent& e : events_) {
+      if (e.prob <= 0) continue;
+      live_prob_.push_back(e.prob);
+      if (e.event < 0) {
+        live_events_.push_back({-1, -1, -1});
+      } else if (e.event < static_cast<int>(k_)) {
+        live_events_.push_back({e.event, -1, -1});
+      } else {
+        const auto token = static_cast<std::size_t>(e.event) - k_;
+        live_events_.push_back(
+            {e.target, static_cast<int>(token % k_), static_cast<int>(token / k_)});
+      }
+    }
   } else {
     tabulate_slot_outcomes();
     for (std::size_t a = 0; a < actions_; ++a) {
@@ -472,6 +485,27 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
       for (std::size_t k = 0; k < k_; ++k) out.lost[k] += p * lost[k];
     }
   };
+  if (spec_.time == TimeModel::kUniformized && cap_ == 0) {
+    // apply()'s event without a buffer, from the decoded entries: the state, less the served
+    // job where the server works on its class and the class holds more jobs than the servers
+    // before it on the class serve, plus the job that joins.
+    const std::size_t n = live_events_.size();
+    out.prob.assign(live_prob_.begin(), live_prob_.end());
+    out.states.resize(n * k_);
+    const int* chosen = choices_.data() + a * spec_.num_servers();
+    const int* ahead = ahead_.data() + a * spec_.num_servers();
+    for (std::size_t i = 0; i < n; ++i) {
+      double* q = out.states.data() + i * k_;
+      std::copy(s.begin(), s.end(), q);
+      const LiveEvent& e = live_events_[i];
+      if (e.served >= 0) {
+        if (chosen[e.server] != e.served || !(q[e.served] > ahead[e.server])) continue;
+        q[e.served] -= 1;
+      }
+      if (e.joins >= 0) q[e.joins] += 1;
+    }
+    return true;
+  }
   if (spec_.time == TimeModel::kUniformized) {
     thread_local Outcome o;
     o.target.resize(1);

@@ -330,6 +330,36 @@ mu = [0, 0.3, 0.2]
   EXPECT_GT(checked, 100);
 }
 
+// Uniformized transitions without a buffer come from decoded entries; with a buffer no state
+// reaches (10^6) they go through apply(), event by event. The two must agree bit for bit on
+// every uniformized built-in, at states with empty and shared classes, for every action.
+TEST(Network, UniformizedTransitionsWithoutABufferAreThoseOfABufferNeverReached) {
+  int checked = 0;
+  for (const char* name :
+       {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison"}) {
+    auto open = builtin_models().create(name);
+    const auto& net = dynamic_cast<const Network&>(*open);
+    const Network capped(net.spec(), name, ParamMap{}, 1000000);
+    const std::size_t d = open->dim();
+    Rng rng(17);
+    for (int trial = 0; trial < 30; ++trial) {
+      std::vector<double> s(d);
+      for (double& x : s) x = static_cast<double>(rng.below(4));
+      for (std::size_t a = 0; a < open->num_actions(); ++a) {
+        Transitions fast, slow;
+        ASSERT_TRUE(open->transitions(s, a, fast));
+        ASSERT_TRUE(capped.transitions(s, a, slow));
+        ASSERT_EQ(fast.prob, slow.prob) << name;
+        ASSERT_EQ(fast.states, slow.states) << name << " action " << a;
+        ASSERT_EQ(fast.reward, slow.reward);
+        ASSERT_EQ(fast.lost, std::vector<double>(d, 0.0));
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 400);
+}
+
 TEST(Network, BadSpecsNameTheKey) {
   const std::string server = "[[server]]\nmu = [0.5]\n";
   EXPECT_NE(error_of("[[class]]\nlambda = -0.1\n" + server).find("lambda"), std::string::npos);

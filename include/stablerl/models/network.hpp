@@ -144,6 +144,14 @@ class Network final : public Model, public QueueingModel {
     int event, target;  // Outcome::event and target[0]
   };
   std::vector<UniformEvent> events_;  // uniformized: the explicit distribution's entries
+  // The entries of positive probability decoded for transitions() without a buffer: the class
+  // a job joins (an arrival, or the served job's next class; -1 none) and, for a service token,
+  // the class and server it is for (-1 otherwise).
+  struct LiveEvent {
+    int joins, served, server;
+  };
+  std::vector<double> live_prob_;
+  std::vector<LiveEvent> live_events_;
   // Slotted: each action's outcomes, those of action a at [slot_begin_[a], slot_begin_[a + 1])
   // (empty: too many to keep, enumerated per call).
   std::vector<std::size_t> slot_begin_;
