@@ -83,6 +83,7 @@ std::size_t QuadraticPolicy::act(State s) {
   seen_.clear();
   std::size_t best = view_ ? view_->effective(s, 0) : 0;  // where no value is below infinity
   double best_value = INFINITY;
+  const double h_at_s = h_(s);
   for (std::size_t a = 0; a < model_.num_actions(); ++a) {
     // On the work-conserving view, actions carried out alike are one action: value it once,
     // by the model's transitions of the action carried out (what the view's would give).
@@ -92,9 +93,13 @@ std::size_t QuadraticPolicy::act(State s) {
     if (!model_.transitions(s, carried, scratch_)) {
       throw Error("model", model_.name(), "explicit transitions at every state the policy visits");
     }
+    // Most entries of a uniformized network leave the state as it is (an idle service token,
+    // "nothing happens"): their h is h(s), computed once (the same value, bit for bit).
     double expected = 0;
     for (std::size_t i = 0; i < scratch_.size(); ++i) {
-      expected += scratch_.prob[i] * h_(State(scratch_.states.data() + i * d, d));
+      const double* next = scratch_.states.data() + i * d;
+      const bool stays = std::equal(next, next + d, s.begin());
+      expected += scratch_.prob[i] * (stays ? h_at_s : h_(State(next, d)));
     }
     if (expected < best_value) {
       best_value = expected;

@@ -91,7 +91,23 @@ WorkConservingModel::WorkConservingModel(const Model& base)
       q_(require_queueing(base, "work_conserving")),
       actions_(base.num_actions()),
       servers_(q_.num_servers()),
+      classes_(q_.num_classes()),
       independent_(q_.independent_servers()) {
+  if (classes_ < 32 && (std::size_t{1} << classes_) <= kMaxPatternEntries / actions_) {
+    // work_conserving_action reads s only as s_k > 0: its value at a 0/1 state of each
+    // pattern is its value at every state with that pattern.
+    const std::size_t patterns = std::size_t{1} << classes_;
+    by_pattern_.resize(patterns * actions_);
+    std::vector<double> x(classes_);
+    for (std::size_t p = 0; p < patterns; ++p) {
+      for (std::size_t k = 0; k < classes_; ++k) x[k] = static_cast<double>((p >> k) & 1);
+      for (std::size_t a = 0; a < actions_; ++a) {
+        by_pattern_[p * actions_ + a] =
+            static_cast<std::uint32_t>(work_conserving_action(q_, actions_, x, a));
+      }
+    }
+    return;
+  }
   if (!independent_) return;
   for (std::size_t a = 0; a < actions_; ++a) {
     for (std::size_t srv = 0; srv < servers_; ++srv) served_.push_back(q_.served_class(a, srv));
@@ -113,6 +129,13 @@ WorkConservingModel::WorkConservingModel(const Model& base)
 }
 
 std::size_t WorkConservingModel::effective(State s, std::size_t a) const {
+  if (!by_pattern_.empty()) {
+    std::size_t pattern = 0;
+    for (std::size_t k = 0; k < classes_; ++k) {
+      pattern |= static_cast<std::size_t>(s[k] > 0) << k;
+    }
+    return by_pattern_[pattern * actions_ + a];
+  }
   if (!independent_) return work_conserving_action(q_, actions_, s, a);
   const int* served = served_.data() + a * servers_;
   std::array<int, kInlineServers> inline_choice{};

@@ -1,6 +1,7 @@
 // Work-conserving views: no server wastes capacity, working actions pass unchanged, and the
 // planners built on the view act only with such actions.
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "planning/wasted_capacity.hpp"
@@ -77,6 +78,35 @@ mu = [0, 0.4, 0.2]
                                               "tied");
   const Network net(tied, "tied", ParamMap{});
   expect_work_conserving(&net, "tied", 2);
+}
+
+// Past kMaxPatternEntries (here 2^17 patterns of 17 classes at two servers) the view maps
+// actions from its per-server tables: the same actions as the reference at random states.
+TEST(WorkConserving, LargeViewsMapLikeTheReference) {
+  std::string toml = "name = \"wide\"\ntime = \"slotted\"\n";
+  std::string mu1 = "[", mu2 = "[";
+  for (int k = 0; k < 17; ++k) {
+    toml += fmt::format("[[class]]\nlambda = 0.01\ncost = {}\n", 1 + k % 3);
+    mu1 += fmt::format("{}{}", k ? ", " : "", k < 9 ? 0.1 * (1 + k % 4) : 0.0);
+    mu2 += fmt::format("{}{}", k ? ", " : "", k >= 6 ? 0.05 * (1 + k % 2) : 0.0);
+  }
+  toml += "[[server]]\nmu = " + mu1 + "]\n[[server]]\nmu = " + mu2 + "]\n";
+  const Network net(parse_network_toml(toml, "wide"), "wide", ParamMap{});
+  const WorkConservingModel view(net);
+  ASSERT_GT((std::size_t{1} << net.dim()) * net.num_actions(),
+            WorkConservingModel::kMaxPatternEntries);
+  Rng rng(8);
+  std::size_t changed = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    std::vector<double> x(net.dim());
+    for (double& v : x) v = rng.below(3) == 0 ? static_cast<double>(rng.below(3)) : 0.0;
+    for (std::size_t a = 0; a < net.num_actions(); ++a) {
+      const std::size_t f = work_conserving_action(net, net.num_actions(), x, a);
+      ASSERT_EQ(view.effective(x, a), f) << "trial " << trial << " action " << a;
+      changed += f != a;
+    }
+  }
+  EXPECT_GT(changed, 1000u);
 }
 
 TEST(WorkConserving, TheViewSamplesTheMappedAction) {

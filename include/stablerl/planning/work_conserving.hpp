@@ -6,6 +6,7 @@
 // each state an action is carried out as work_conserving_action(state, action), so idling
 // actions become copies of working ones at every node of the tree, not only at the root.
 
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -55,18 +56,23 @@ class WorkConservingModel final : public Model {
   std::optional<double> lyapunov(State s) const override { return base_.lyapunov(s); }
   double norm(State s) const override { return base_.norm(s); }
   /// The action base carries out for `a` at s: work_conserving_action(q, actions, s, a), from
-  /// tables built once where the servers are independent (a planner asks for every action at
-  /// every state it visits, and the queueing model's virtual calls per server and class were
-  /// half of a policy search's time).
+  /// tables built once (a planner asks for every action at every state it visits, and the
+  /// queueing model's virtual calls per server and class were half of a policy search's time).
+  /// The mapping depends on s only through which classes hold jobs, so with up to
+  /// kMaxPatternEntries (pattern, action) pairs it is one lookup.
   std::size_t effective(State s, std::size_t a) const;
+
+  /// Above this many (nonempty-class pattern, action) pairs the view maps actions per call.
+  static constexpr std::size_t kMaxPatternEntries = std::size_t{1} << 16;
 
  private:
   const Model& base_;
   const QueueingModel& q_;
-  std::size_t actions_, servers_;
+  std::size_t actions_, servers_, classes_;
   bool independent_;
-  std::vector<int> served_;               // actions x servers: q.served_class
-  std::vector<std::vector<int>> by_cmu_;  // per server: its classes, largest c mu first
+  std::vector<std::uint32_t> by_pattern_;  // [pattern x actions], bit k of pattern: s_k > 0
+  std::vector<int> served_;                // actions x servers: q.served_class
+  std::vector<std::vector<int>> by_cmu_;   // per server: its classes, largest c mu first
 };
 
 }  // namespace stablerl
