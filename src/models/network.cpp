@@ -462,6 +462,27 @@ void Network::tabulate_slot_outcomes() {
     }
     slot_begin_.push_back(slot_prob_.size());
   }
+  if (cap_ > 0 || spec_.num_servers() > kFastDraws) return;
+  for (std::size_t a = 0; a < actions_; ++a) {
+    for (std::size_t i = slot_begin_[a]; i < slot_begin_[a + 1]; ++i) {
+      const Outcome& e = slot_outcomes_[i];
+      slot_code_begin_.push_back(slot_code_.size());
+      slot_code_.push_back(static_cast<int>(
+          std::count_if(e.arrival.begin(), e.arrival.end(), [](char x) { return x != 0; })));
+      for (std::size_t k = 0; k < k_; ++k) {
+        if (e.arrival[k]) slot_code_.push_back(static_cast<int>(k));
+      }
+      const std::size_t count_at = slot_code_.size();
+      slot_code_.push_back(0);
+      for (std::size_t sv = 0; sv < spec_.num_servers(); ++sv) {
+        const int k = choice(a, sv);
+        if (k < 0 || !e.success[sv]) continue;
+        ++slot_code_[count_at];
+        slot_code_.push_back(k);
+        slot_code_.push_back(e.target[sv]);
+      }
+    }
+  }
 }
 
 bool Network::transitions(State s, std::size_t a, Transitions& out) const {
@@ -526,7 +547,35 @@ bool Network::transitions(State s, std::size_t a, Transitions& out) const {
     out.prob.assign(slot_prob_.begin() + static_cast<std::ptrdiff_t>(b),
                     slot_prob_.begin() + static_cast<std::ptrdiff_t>(b + n));
     out.states.resize(n * k_);
-    for (std::size_t i = 0; i < n; ++i) emit(i, slot_outcomes_[b + i], out.prob[i]);
+    if (slot_code_.empty()) {
+      for (std::size_t i = 0; i < n; ++i) emit(i, slot_outcomes_[b + i], out.prob[i]);
+      return true;
+    }
+    // apply()'s slot without a buffer, from each outcome's program.
+    const bool arrivals_first = spec_.slot_order == SlotOrder::kArrivalsFirst;
+    std::array<int, kFastDraws> routed;
+    for (std::size_t i = 0; i < n; ++i) {
+      double* q = out.states.data() + i * k_;
+      std::copy(s.begin(), s.end(), q);
+      const int* code = slot_code_.data() + slot_code_begin_[b + i];
+      const int arriving = *code++;
+      const int* arrivals = code;
+      code += arriving;
+      const int completing = *code++;
+      if (arrivals_first) {
+        for (int j = 0; j < arriving; ++j) q[arrivals[j]] += 1;
+      }
+      std::size_t moved = 0;
+      for (int j = 0; j < completing; ++j, code += 2) {
+        if (q[code[0]] <= 0) continue;
+        q[code[0]] -= 1;
+        if (code[1] >= 0) routed[moved++] = code[1];
+      }
+      if (!arrivals_first) {
+        for (int j = 0; j < arriving; ++j) q[arrivals[j]] += 1;
+      }
+      for (std::size_t j = 0; j < moved; ++j) q[routed[j]] += 1;
+    }
     return true;
   }
   thread_local Outcome o;

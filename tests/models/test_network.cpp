@@ -210,6 +210,26 @@ std::string error_of(const std::string& toml) {
   return "no error";
 }
 
+// A slotted network with drawn routes, two servers on one class and arrivals first.
+constexpr const char* kDrawnRoutes = R"(
+name = "drawn_routes"
+time = "slotted"
+slot_order = "arrivals-first"
+[[class]]
+lambda = 0.3
+route = [0, 0.5, 0.25]
+[[class]]
+lambda = 0.7
+[[class]]
+route = [0.4, 0, 0]
+[[server]]
+mu = [0.6, 0, 0.9]
+[[server]]
+mu = [0.5, 0.8, 0]
+[[server]]
+mu = [0, 0.3, 0.2]
+)";
+
 // A slot drawn the documented way, from the QueueingModel view alone: each working server's
 // completion (uniform() < mu) and, where its class has no single next class, its route by
 // inverse CDF; then each class with lambda > 0 its arrival; then arrivals (first or after
@@ -272,24 +292,7 @@ std::vector<double> reference_slot(const Network& net, State s, std::size_t a, d
 // reference, bit for bit and uniform for uniform: every slotted built-in, and a network with
 // drawn routes, two servers on one class, arrivals first and a buffer.
 TEST(Network, SlottedSamplesAreTheDocumentedSlotDrawnFromTheSameUniforms) {
-  const std::string custom = R"(
-name = "drawn_routes"
-time = "slotted"
-slot_order = "arrivals-first"
-[[class]]
-lambda = 0.3
-route = [0, 0.5, 0.25]
-[[class]]
-lambda = 0.7
-[[class]]
-route = [0.4, 0, 0]
-[[server]]
-mu = [0.6, 0, 0.9]
-[[server]]
-mu = [0.5, 0.8, 0]
-[[server]]
-mu = [0, 0.3, 0.2]
-)";
+  const std::string custom = kDrawnRoutes;
   std::vector<std::unique_ptr<Model>> models;
   for (const char* name :
        {"lu_kumar", "rybko_stolyar", "n_model", "reentrant_line", "switch_2x2", "tandem"}) {
@@ -330,14 +333,22 @@ mu = [0, 0.3, 0.2]
   EXPECT_GT(checked, 100);
 }
 
-// Uniformized transitions without a buffer come from decoded entries; with a buffer no state
-// reaches (10^6) they go through apply(), event by event. The two must agree bit for bit on
-// every uniformized built-in, at states with empty and shared classes, for every action.
-TEST(Network, UniformizedTransitionsWithoutABufferAreThoseOfABufferNeverReached) {
-  int checked = 0;
+// Transitions without a buffer come from decoded entries (uniformized) or per-outcome programs
+// (slotted); with a buffer no state reaches (10^6) they go through apply(), outcome by outcome.
+// The two must agree bit for bit on the built-ins and on a network with drawn routes, two
+// servers on a class and arrivals first, at states with empty classes, for every action.
+TEST(Network, TransitionsWithoutABufferAreThoseOfABufferNeverReached) {
+  std::vector<std::unique_ptr<Model>> models;
   for (const char* name :
-       {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison"}) {
-    auto open = builtin_models().create(name);
+       {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison", "lu_kumar",
+        "rybko_stolyar", "n_model", "reentrant_line", "switch_2x2", "tandem"}) {
+    models.push_back(builtin_models().create(name));
+  }
+  models.push_back(std::make_unique<Network>(parse_network_toml(kDrawnRoutes, "custom"),
+                                             "drawn_routes", ParamMap{}, 0));
+  int checked = 0;
+  for (const auto& open : models) {
+    const std::string name = open->name();
     const auto& net = dynamic_cast<const Network&>(*open);
     const Network capped(net.spec(), name, ParamMap{}, 1000000);
     const std::size_t d = open->dim();
@@ -350,6 +361,7 @@ TEST(Network, UniformizedTransitionsWithoutABufferAreThoseOfABufferNeverReached)
         ASSERT_TRUE(open->transitions(s, a, fast));
         ASSERT_TRUE(capped.transitions(s, a, slow));
         ASSERT_EQ(fast.prob, slow.prob) << name;
+        ASSERT_EQ(fast.size(), slow.size());
         ASSERT_EQ(fast.states, slow.states) << name << " action " << a;
         ASSERT_EQ(fast.reward, slow.reward);
         ASSERT_EQ(fast.lost, std::vector<double>(d, 0.0));
@@ -357,7 +369,7 @@ TEST(Network, UniformizedTransitionsWithoutABufferAreThoseOfABufferNeverReached)
       }
     }
   }
-  EXPECT_GT(checked, 400);
+  EXPECT_GT(checked, 1000);
 }
 
 TEST(Network, BadSpecsNameTheKey) {

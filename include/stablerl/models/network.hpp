@@ -157,6 +157,12 @@ class Network final : public Model, public QueueingModel {
   std::vector<std::size_t> slot_begin_;
   std::vector<double> slot_prob_;
   std::vector<Outcome> slot_outcomes_;
+  // Without a buffer, the same outcomes as short programs for transitions(): per outcome the
+  // number of arriving classes and the classes, then the number of completing servers and a
+  // (class served, class joined or -1) pair for each, in server order; outcome i's program
+  // starts at slot_code_[slot_code_begin_[i]]. Empty with a buffer or past kFastDraws servers.
+  std::vector<int> slot_code_;
+  std::vector<std::size_t> slot_code_begin_;
 };
 
 }  // namespace stablerl
