@@ -43,6 +43,7 @@ find_package(fmt CONFIG REQUIRED)
 find_package(TBB CONFIG REQUIRED)
 find_package(absl CONFIG REQUIRED)
 find_package(tomlplusplus CONFIG REQUIRED)
+# pcg-cpp: the reference that stablerl's own PCG64 is tested against (tests only).
 find_path(PCG_INCLUDE_DIR pcg_random.hpp REQUIRED)
 find_path(BOOST_MATH_INCLUDE_DIR boost/math/distributions/students_t.hpp REQUIRED)
 
@@ -78,7 +79,6 @@ stablerl_library(stablerl_core core
   ${PROJECT_BINARY_DIR}/generated/version.cpp)
 target_include_directories(stablerl_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_include_directories(stablerl_core SYSTEM PUBLIC $<BUILD_INTERFACE:${PCG_INCLUDE_DIR}>)
 target_link_libraries(stablerl_core PRIVATE fmt::fmt)
 
 file(GLOB STABLERL_NETWORK_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/networks/*.toml)

@@ -16,6 +16,7 @@ add_executable(stablerl_tests
 target_link_libraries(stablerl_tests PRIVATE stablerl_eval GTest::gtest GTest::gtest_main TBB::tbb)
 # src/ for the internal headers whose invariants the tests check (planning/box_mdp.hpp).
 target_include_directories(stablerl_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/src)
+target_include_directories(stablerl_tests SYSTEM PRIVATE ${PCG_INCLUDE_DIR})
 target_compile_definitions(stablerl_tests PRIVATE STABLERL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Suites named *Slow (long simulations) carry the label `slow`: `ctest -LE slow` is the quick
 # loop, `ctest` runs everything.

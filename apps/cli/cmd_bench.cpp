@@ -195,7 +195,8 @@ int execute(const BenchArgs& a) {
         row["H"].get<int>(), row["vanilla_samples"].get<double>(),
         row["grid_samples"].get<std::uint64_t>(), row["grid_distinct_states"].get<std::uint64_t>());
   }
-  text << "x pcg64: oracle time / time to draw the pcg64 uniforms its samples consume;\n"
+  text << "x pcg64: oracle time / time to draw the pcg64 uniforms its samples consume (four at a "
+          "time);\n"
           "x 1u/smp: oracle time / time to draw one uniform per sample;\n"
           "x model: oracle time / time to draw the same model samples alone (batches of C).\n";
 
