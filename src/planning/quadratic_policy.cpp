@@ -81,13 +81,20 @@ QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::stri
 std::size_t QuadraticPolicy::act(State s) {
   const std::size_t d = model_.dim();
   seen_.clear();
-  std::size_t best = view_ ? view_->effective(s, 0) : 0;  // where no value is below infinity
+  // The view's mapping of every action at s at once, where it has one.
+  const std::span<const std::uint32_t> row =
+      view_ ? view_->effective_actions(s) : std::span<const std::uint32_t>();
+  const auto carried_of = [&](std::size_t a) -> std::size_t {
+    if (!row.empty()) return row[a];
+    return view_ ? view_->effective(s, a) : a;
+  };
+  std::size_t best = carried_of(0);  // where no value is below infinity
   double best_value = INFINITY;
   const double h_at_s = h_(s);
   for (std::size_t a = 0; a < model_.num_actions(); ++a) {
     // On the work-conserving view, actions carried out alike are one action: value it once,
     // by the model's transitions of the action carried out (what the view's would give).
-    const std::size_t carried = view_ ? view_->effective(s, a) : a;
+    const std::size_t carried = carried_of(a);
     if (std::find(seen_.begin(), seen_.end(), carried) != seen_.end()) continue;
     seen_.push_back(carried);
     if (!model_.transitions(s, carried, scratch_)) {

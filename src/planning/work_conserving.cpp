@@ -128,14 +128,17 @@ WorkConservingModel::WorkConservingModel(const Model& base)
   }
 }
 
-std::size_t WorkConservingModel::effective(State s, std::size_t a) const {
-  if (!by_pattern_.empty()) {
-    std::size_t pattern = 0;
-    for (std::size_t k = 0; k < classes_; ++k) {
-      pattern |= static_cast<std::size_t>(s[k] > 0) << k;
-    }
-    return by_pattern_[pattern * actions_ + a];
+std::span<const std::uint32_t> WorkConservingModel::effective_actions(State s) const {
+  if (by_pattern_.empty()) return {};
+  std::size_t pattern = 0;
+  for (std::size_t k = 0; k < classes_; ++k) {
+    pattern |= static_cast<std::size_t>(s[k] > 0) << k;
   }
+  return std::span<const std::uint32_t>(by_pattern_).subspan(pattern * actions_, actions_);
+}
+
+std::size_t WorkConservingModel::effective(State s, std::size_t a) const {
+  if (!by_pattern_.empty()) return effective_actions(s)[a];
   if (!independent_) return work_conserving_action(q_, actions_, s, a);
   const int* served = served_.data() + a * servers_;
   std::array<int, kInlineServers> inline_choice{};

@@ -34,6 +34,9 @@ void expect_work_conserving(const Model* model, const std::string& name, double 
       EXPECT_EQ(wasted_capacity(q, x, f), least) << name << " action " << a;
       if (wasted_capacity(q, x, a) == 0) EXPECT_EQ(f, a) << name;
       ASSERT_EQ(view.effective(x, a), f) << name << " action " << a;
+      const auto row = view.effective_actions(x);
+      ASSERT_EQ(row.size(), actions) << name;
+      ASSERT_EQ(row[a], f) << name << " action " << a;
       changed += f != a;
     }
     std::size_t k = 0;
@@ -103,6 +106,7 @@ TEST(WorkConserving, LargeViewsMapLikeTheReference) {
     for (std::size_t a = 0; a < net.num_actions(); ++a) {
       const std::size_t f = work_conserving_action(net, net.num_actions(), x, a);
       ASSERT_EQ(view.effective(x, a), f) << "trial " << trial << " action " << a;
+      ASSERT_TRUE(view.effective_actions(x).empty());
       changed += f != a;
     }
   }

@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "stablerl/core/model.hpp"
@@ -61,6 +62,9 @@ class WorkConservingModel final : public Model {
   /// The mapping depends on s only through which classes hold jobs, so with up to
   /// kMaxPatternEntries (pattern, action) pairs it is one lookup.
   std::size_t effective(State s, std::size_t a) const;
+  /// effective(s, a) for every action a, where the view has its pattern table (a view of the
+  /// table's row for s); else empty, and effective() is asked per action.
+  std::span<const std::uint32_t> effective_actions(State s) const;
 
   /// Above this many (nonempty-class pattern, action) pairs the view maps actions per call.
   static constexpr std::size_t kMaxPatternEntries = std::size_t{1} << 16;
