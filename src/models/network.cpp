@@ -12,6 +12,7 @@
 namespace stablerl {
 
 using detail::one_if_less;
+using detail::one_unless_at_most;
 
 Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_params,
                  std::int64_t buffer)
@@ -300,23 +301,26 @@ void Network::sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, do
     // (first, or after service), service from the counts at that point, routed jobs joining
     // at the end in server order, each arrival or routed job only below the buffer.
     std::copy(s.begin(), s.end(), out);
+    // A job joins as x - (0 - f) for f in {0, 1}: x + 0 would turn a -0.0 count into +0.0,
+    // and x - (+0.0) leaves it as it is, as the branch did.
     const auto arrive = [&] {
       for (std::size_t j = 0; j < arrivals; ++j) {
         double& x = out[arrival_draws_[j].first];
-        x += arrived[j] * one_if_less(x, cap);
+        x -= 0.0 - arrived[j] * one_if_less(x, cap);
       }
     };
     if (arrivals_first) arrive();
     for (std::size_t j = 0; j < serving; ++j) {
+      // Served unless the class holds at most 0 jobs (a NaN count is served, as in apply()).
       double& x = out[serve[j].k];
-      done[j] *= one_if_less(0, x);
+      done[j] *= one_unless_at_most(x, 0);
       x -= done[j];
     }
     if (!arrivals_first) arrive();
     for (std::size_t j = 0; j < serving; ++j) {
       if (target[j] < 0) continue;  // fixed per action unless the route is drawn
       double& x = out[target[j]];
-      x += done[j] * one_if_less(x, cap);
+      x -= 0.0 - done[j] * one_if_less(x, cap);
     }
   }
 }

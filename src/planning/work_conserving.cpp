@@ -22,7 +22,7 @@ int best_nonempty(const QueueingModel& q, State s, std::size_t srv) {
   double best_value = 0;
   for (std::size_t k = 0; k < q.num_classes(); ++k) {
     const double mu = q.service_rate(srv, k);
-    if (mu <= 0 || s[k] <= 0) continue;
+    if (mu <= 0 || !(s[k] > 0)) continue;  // a NaN count holds no job, as in works()
     const double v = q.holding_cost(k) * mu;
     if (best < 0 || v > best_value) {
       best = static_cast<int>(k);
@@ -93,7 +93,12 @@ WorkConservingModel::WorkConservingModel(const Model& base)
       servers_(q_.num_servers()),
       classes_(q_.num_classes()),
       independent_(q_.independent_servers()) {
-  if (classes_ < 32 && (std::size_t{1} << classes_) <= kMaxPatternEntries / actions_) {
+  // Built from the reference, whose cost per call grows with the actions where the servers
+  // are not independent (it compares whole actions): that case is tabulated only while the
+  // work stays below about 2^22 such comparisons.
+  const bool fits = classes_ < 32 && (std::size_t{1} << classes_) <= kMaxPatternEntries / actions_;
+  if (fits && (independent_ ||
+               (std::size_t{1} << classes_) * actions_ <= (std::size_t{1} << 22) / actions_)) {
     // work_conserving_action reads s only as s_k > 0: its value at a 0/1 state of each
     // pattern is its value at every state with that pattern.
     const std::size_t patterns = std::size_t{1} << classes_;

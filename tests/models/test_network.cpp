@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/report.hpp"
@@ -309,9 +310,16 @@ TEST(Network, SlottedSamplesAreTheDocumentedSlotDrawnFromTheSameUniforms) {
                        : m.get() == models.back().get()           ? 1
                                                                   : INFINITY;
     const std::size_t dim = m->dim();
-    for (std::vector<double> s : {std::vector<double>(dim, 0.0), std::vector<double>(dim, 1.0),
-                                  std::vector<double>(dim, 2.0)}) {
-      s[0] = 0;  // one class empty beside the others
+    // Beside empty and nonempty classes, a -0.0 count (a valid state) and a NaN one, which
+    // the slot serves (its "holds at most 0 jobs" test is false) and never caps.
+    std::vector<std::vector<double>> states{std::vector<double>(dim, 0.0),
+                                            std::vector<double>(dim, 1.0),
+                                            std::vector<double>(dim, 2.0)};
+    states.push_back(std::vector<double>(dim, -0.0));
+    states.push_back(std::vector<double>(dim, 1.0));
+    states.back()[dim - 1] = NAN;
+    for (std::vector<double> s : states) {
+      if (s[0] == 1.0 || s[0] == 2.0) s[0] = 0;  // one class empty beside the others
       for (std::size_t a = 0; a < m->num_actions(); ++a) {
         Rng fast(3, a), slow(3, a);
         const std::size_t n = 40;
@@ -319,11 +327,11 @@ TEST(Network, SlottedSamplesAreTheDocumentedSlotDrawnFromTheSameUniforms) {
         m->sample(s, a, n, fast, next, rewards);
         for (std::size_t i = 0; i < n; ++i) {
           const std::vector<double> want = reference_slot(net, s, a, cap, slow);
-          for (std::size_t k = 0; k < dim; ++k) {
-            ASSERT_EQ(next[i * dim + k], want[k])
-                << m->name() << " action " << a << " sample " << i << " class " << k;
-          }
-          ASSERT_EQ(rewards[i], m->reward(s, a));
+          // Bit for bit: -0.0 against +0.0 and NaN against NaN count.
+          ASSERT_EQ(std::memcmp(next.data() + i * dim, want.data(), dim * sizeof(double)), 0)
+              << m->name() << " action " << a << " sample " << i;
+          const double r = m->reward(s, a);
+          ASSERT_EQ(std::memcmp(&rewards[i], &r, sizeof r), 0);
         }
         ASSERT_EQ(fast.next_u64(), slow.next_u64()) << m->name() << ": the same uniforms";
         ++checked;
@@ -346,6 +354,25 @@ TEST(Network, TransitionsWithoutABufferAreThoseOfABufferNeverReached) {
   }
   models.push_back(std::make_unique<Network>(parse_network_toml(kDrawnRoutes, "custom"),
                                              "drawn_routes", ParamMap{}, 0));
+  // Uniformized with drawn routes: a service token is one entry per next class, and one for
+  // the job leaving with the rest of the route's mass.
+  models.push_back(std::make_unique<Network>(parse_network_toml(R"(
+name = "uniformized_routes"
+time = "uniformized"
+[[class]]
+lambda = 0.3
+route = [0, 0.5, 0.25]
+[[class]]
+lambda = 0.2
+route = [0.4, 0, 0]
+[[class]]
+[[server]]
+mu = [0.6, 0, 0.9]
+[[server]]
+mu = [0.5, 0.8, 0]
+)",
+                                                                "custom"),
+                                             "uniformized_routes", ParamMap{}, 0));
   int checked = 0;
   for (const auto& open : models) {
     const std::string name = open->name();
@@ -356,14 +383,19 @@ TEST(Network, TransitionsWithoutABufferAreThoseOfABufferNeverReached) {
     for (int trial = 0; trial < 30; ++trial) {
       std::vector<double> s(d);
       for (double& x : s) x = static_cast<double>(rng.below(4));
+      if (trial == 0) std::fill(s.begin(), s.end(), -0.0);
+      if (trial == 1) s[0] = NAN;
       for (std::size_t a = 0; a < open->num_actions(); ++a) {
         Transitions fast, slow;
         ASSERT_TRUE(open->transitions(s, a, fast));
         ASSERT_TRUE(capped.transitions(s, a, slow));
         ASSERT_EQ(fast.prob, slow.prob) << name;
         ASSERT_EQ(fast.size(), slow.size());
-        ASSERT_EQ(fast.states, slow.states) << name << " action " << a;
-        ASSERT_EQ(fast.reward, slow.reward);
+        ASSERT_EQ(std::memcmp(fast.states.data(), slow.states.data(),
+                              fast.states.size() * sizeof(double)),
+                  0)
+            << name << " action " << a << " trial " << trial;
+        ASSERT_EQ(std::memcmp(&fast.reward, &slow.reward, sizeof fast.reward), 0);
         ASSERT_EQ(fast.lost, std::vector<double>(d, 0.0));
         ++checked;
       }

@@ -4,6 +4,8 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "planning/wasted_capacity.hpp"
 #include "stablerl/models/network.hpp"
 #include "stablerl/models/network_spec.hpp"
@@ -62,7 +64,8 @@ TEST(WorkConserving, MappedActionsWasteNoCapacity) {
   expect_work_conserving("criss_cross_ih", 3);
   expect_work_conserving("rybko_stolyar", 2);
   expect_work_conserving("reentrant_line", 1);
-  // c mu tied three ways at server 1 and two ways at server 2.
+  // c mu tied three ways at server 1 and two ways at server 2 (the view's table is built from
+  // the reference; LargeViewsMapLikeTheReference checks the per-server tables' tie order).
   const NetworkSpec tied = parse_network_toml(R"(
 name = "tied"
 time = "slotted"
@@ -81,6 +84,25 @@ mu = [0, 0.4, 0.2]
                                               "tied");
   const Network net(tied, "tied", ParamMap{});
   expect_work_conserving(&net, "tied", 2);
+}
+
+// A NaN count holds no job for the reference (neither to work on nor to switch to) and so for
+// the view's table, which reads a state only as which classes hold jobs.
+TEST(WorkConserving, ANaNCountHoldsNoJob) {
+  for (const char* name : {"lu_kumar", "criss_cross_bh", "switch_2x2"}) {
+    auto model = builtin_models().create(name);
+    const WorkConservingModel view(*model);
+    const std::size_t actions = model->num_actions();
+    for (std::size_t nan_at = 0; nan_at < model->dim(); ++nan_at) {
+      std::vector<double> x(model->dim(), 0.0), empty = x;
+      x[nan_at] = NAN;
+      for (std::size_t a = 0; a < actions; ++a) {
+        const std::size_t f = work_conserving_action(*model->queueing(), actions, x, a);
+        EXPECT_EQ(f, work_conserving_action(*model->queueing(), actions, empty, a)) << name;
+        ASSERT_EQ(view.effective(x, a), f) << name << " action " << a;
+      }
+    }
+  }
 }
 
 // Past kMaxPatternEntries (here 2^17 patterns of 17 classes at two servers) the view maps
