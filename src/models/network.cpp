@@ -297,9 +297,9 @@ void Network::sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, do
     for (std::size_t j = 0; j < arrivals; ++j) {
       arrived[j] = one_if_less(bits53(rng), arrival_draws_[j].second);
     }
-    // Then apply()'s slot without a branch on an outcome (x + 0 and x - 0 are x): arrivals
-    // (first, or after service), service from the counts at that point, routed jobs joining
-    // at the end in server order, each arrival or routed job only below the buffer.
+    // Then apply()'s slot without a branch on an outcome (x - 0 is x, -0.0 included):
+    // arrivals (first, or after service), service from the counts at that point, routed jobs
+    // joining at the end in server order, each arrival or routed job only below the buffer.
     std::copy(s.begin(), s.end(), out);
     // A job joins as x - (0 - f) for f in {0, 1}: x + 0 would turn a -0.0 count into +0.0,
     // and x - (+0.0) leaves it as it is, as the branch did.

@@ -115,7 +115,7 @@ class Network final : public Model, public QueueingModel {
   void tabulate_slot_outcomes();  // fills slot_* when they fit
   // Slotted samples of (s, a) with up to kFastDraws servers and arriving classes: the same
   // draws and next states as an Outcome through apply(), bit for bit, from tables built once
-  // (about a third of the time per sample on lu_kumar).
+  // (0.6 to 0.9x the time per sample on lu_kumar, by core).
   void sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, double* next) const;
   static constexpr std::size_t kFastDraws = 64;
   struct ServeDraw {
