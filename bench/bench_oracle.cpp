@@ -54,11 +54,13 @@ void BM_TwoQueueSamples(benchmark::State& state) {
 }
 BENCHMARK(BM_TwoQueueSamples)->Arg(4)->Arg(8)->Arg(64);
 
-// A slotted network's samples (lu_kumar at (5, 3, 5, 3)), cycling over its actions.
-void BM_LuKumarSamples(benchmark::State& state) {
-  auto model = builtin_models().create("lu_kumar");
-  const std::size_t batch = static_cast<std::size_t>(state.range(0));
-  std::vector<double> s{5, 3, 5, 3}, next(batch * 4), rewards(batch);
+// A network's samples from a state with every class at 3 (5, 3, 5, 3 on lu_kumar), cycling
+// over its actions: lu_kumar slotted, dg_reentrant_6 uniformized.
+void network_samples(benchmark::State& state, const char* name) {
+  auto model = builtin_models().create(name);
+  const std::size_t batch = static_cast<std::size_t>(state.range(0)), d = model->dim();
+  std::vector<double> s(d, 3.0), next(batch * d), rewards(batch);
+  if (d == 4) s = {5, 3, 5, 3};
   Rng rng(1);
   std::size_t a = 0;
   for (auto _ : state) {
@@ -68,7 +70,14 @@ void BM_LuKumarSamples(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(batch));
 }
+void BM_LuKumarSamples(benchmark::State& state) {
+  network_samples(state, "lu_kumar");
+}
 BENCHMARK(BM_LuKumarSamples)->Arg(20);
+void BM_DgReentrantSamples(benchmark::State& state) {
+  network_samples(state, "dg_reentrant_6");
+}
+BENCHMARK(BM_DgReentrantSamples)->Arg(20);
 
 // Calls the oracle from s once per iteration, a fresh planning stream each call.
 void run_oracle(benchmark::State& state, Oracle& oracle, std::vector<double> s = {5, 3}) {

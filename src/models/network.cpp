@@ -116,6 +116,27 @@ Network::Network(NetworkSpec spec, std::string registry_name, ParamMap registry_
       if (rest > 1e-15) events_.push_back({rate / b * rest, static_cast<int>(e), -1});
     }
     events_.push_back({1.0 - used, -1, -1});
+    const std::size_t kinds = event_cumulative_.size();
+    const int none = static_cast<int>(k_);
+    for (std::size_t a = 0; a < actions_; ++a) {
+      for (std::size_t e = 0; e < kinds; ++e) {
+        if (e < k_) {
+          event_moves_.push_back({none, -INFINITY, static_cast<int>(e), -1});
+          continue;
+        }
+        const std::size_t server = (e - k_) / k_, k = (e - k_) % k_;
+        const int route = fixed_next_[k] == -2 ? static_cast<int>(k) : -1;
+        if (choice(a, server) != static_cast<int>(k)) {
+          event_moves_.push_back({none, INFINITY, none, route});
+          continue;
+        }
+        const int next = fixed_next_[k] >= 0 ? fixed_next_[k] : none;
+        event_moves_.push_back({static_cast<int>(k),
+                                static_cast<double>(ahead_[a * spec_.num_servers() + server]), next,
+                                route});
+      }
+      event_moves_.push_back({none, INFINITY, none, -1});
+    }
     for (const UniformEvent& e : events_) {
       if (e.prob <= 0) continue;
       live_prob_.push_back(e.prob);
@@ -325,9 +346,49 @@ void Network::sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, do
   }
 }
 
+void Network::sample_uniformized(State s, std::size_t a, std::size_t n, Rng& rng,
+                                 double* next) const {
+  const double cap = cap_ > 0 ? static_cast<double>(cap_) : INFINITY;
+  const std::size_t kinds = event_cumulative_.size();
+  const EventMove* moves = event_moves_.data() + a * (kinds + 1);
+  const double* cum = event_cumulative_.data();
+  const int none = static_cast<int>(k_);
+  std::array<double, kFastDraws + 1> q;  // the classes, then a scratch slot
+  for (std::size_t i = 0; i < n; ++i) {
+    // upper_bound's index: the number of running sums at or below u, counted without a branch
+    // where they are few.
+    const double u = rng.uniform();
+    std::size_t e = 0;
+    if (kinds <= 32) {
+      for (std::size_t j = 0; j < kinds; ++j) e += static_cast<std::size_t>(cum[j] <= u);
+    } else {
+      e = static_cast<std::size_t>(std::upper_bound(cum, cum + kinds, u) - cum);
+    }
+    const EventMove& m = moves[e];
+    int joins = m.joins;
+    if (m.route >= 0) {
+      const int t = draw_route(static_cast<std::size_t>(m.route), rng);
+      if (m.leaves != none) joins = t >= 0 ? t : none;
+    }
+    std::copy(s.begin(), s.end(), q.begin());
+    q[k_] = 0;
+    // A job leaves if its class holds more than `above` (a NaN count does not, as in apply()),
+    // then joins below the buffer; x - (0 - f) keeps a -0.0 count's sign where f is 0.
+    const double moved = one_if_less(m.above, q[static_cast<std::size_t>(m.leaves)]);
+    q[static_cast<std::size_t>(m.leaves)] -= moved;
+    double& x = q[static_cast<std::size_t>(joins)];
+    x -= 0.0 - moved * one_if_less(x, cap);
+    std::copy(q.begin(), q.begin() + static_cast<std::ptrdiff_t>(k_), next + i * k_);
+  }
+}
+
 void Network::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
                      std::span<double> rewards) const {
   const double r = reward(s, a);
+  if (spec_.time == TimeModel::kUniformized && k_ <= kFastDraws) {
+    std::fill(rewards.begin(), rewards.begin() + static_cast<std::ptrdiff_t>(n), r);
+    return sample_uniformized(s, a, n, rng, next.data());
+  }
   if (spec_.time == TimeModel::kSlotted && spec_.num_servers() <= kFastDraws &&
       arrival_draws_.size() <= kFastDraws) {
     std::fill(rewards.begin(), rewards.begin() + static_cast<std::ptrdiff_t>(n), r);

@@ -231,6 +231,82 @@ mu = [0.5, 0.8, 0]
 mu = [0, 0.3, 0.2]
 )";
 
+// A uniformized network with drawn routes (one with mass left over: the job leaves) and two
+// servers on one class.
+constexpr const char* kUniformizedRoutes = R"(
+name = "uniformized_routes"
+time = "uniformized"
+[[class]]
+lambda = 0.3
+route = [0, 0.5, 0.25]
+[[class]]
+lambda = 0.2
+route = [0.4, 0, 0]
+[[class]]
+[[server]]
+mu = [0.6, 0, 0.9]
+[[server]]
+mu = [0.5, 0.8, 0]
+)";
+
+// Where a job of class k goes: its single next class, or none, without a draw; else by the
+// inverse CDF of its route (a uniform past the route's mass: it leaves).
+int reference_route(const Network& net, std::size_t k, Rng& rng) {
+  const std::size_t classes = net.num_classes();
+  int nonzero = 0, only = -1;
+  for (std::size_t j = 0; j < classes; ++j) {
+    if (net.routing(k, j) > 0) ++nonzero, only = static_cast<int>(j);
+  }
+  if (nonzero == 0 || (nonzero == 1 && net.routing(k, static_cast<std::size_t>(only)) == 1.0)) {
+    return only;
+  }
+  const double u = rng.uniform();
+  double acc = 0;
+  for (std::size_t j = 0; j < classes; ++j) {
+    acc += net.routing(k, j);
+    if (u < acc) return static_cast<int>(j);
+  }
+  return -1;
+}
+
+// One uniformized event drawn the documented way: the running sums of lambda_k / B, then of
+// mu[s][k] / B server by server; the first sum above a uniform names the event (none: nothing
+// happens); a service token draws its class's route, and moves a job only where its server
+// works on the class and the class holds more jobs than the servers before it on the class.
+std::vector<double> reference_event(const Network& net, State s, std::size_t a, double cap,
+                                    Rng& rng) {
+  const std::size_t classes = net.num_classes(), servers = net.num_servers();
+  const double b = net.spec().event_rate();
+  std::vector<double> sums;
+  double acc = 0;
+  for (std::size_t k = 0; k < classes; ++k) sums.push_back(acc += net.arrival_rate(k) / b);
+  for (std::size_t sv = 0; sv < servers; ++sv) {
+    for (std::size_t k = 0; k < classes; ++k) sums.push_back(acc += net.service_rate(sv, k) / b);
+  }
+  const double u = rng.uniform();
+  std::size_t e = 0;
+  while (e < sums.size() && !(u < sums[e])) ++e;
+  std::vector<double> q(s.begin(), s.end());
+  const auto add = [&](int k) {
+    if (k >= 0 && q[static_cast<std::size_t>(k)] < cap) q[static_cast<std::size_t>(k)] += 1;
+  };
+  if (e == sums.size()) return q;
+  if (e < classes) {
+    add(static_cast<int>(e));
+    return q;
+  }
+  const std::size_t server = (e - classes) / classes, k = (e - classes) % classes;
+  const int to = reference_route(net, k, rng);
+  double ahead = 0;
+  for (std::size_t sv = 0; sv < server; ++sv)
+    ahead += net.served_class(a, sv) == static_cast<int>(k);
+  if (net.served_class(a, server) == static_cast<int>(k) && q[k] > ahead) {
+    q[k] -= 1;
+    add(to);
+  }
+  return q;
+}
+
 // A slot drawn the documented way, from the QueueingModel view alone: each working server's
 // completion (uniform() < mu) and, where its class has no single next class, its route by
 // inverse CDF; then each class with lambda > 0 its arrival; then arrivals (first or after
@@ -246,22 +322,7 @@ std::vector<double> reference_slot(const Network& net, State s, std::size_t a, d
     const auto kk = static_cast<std::size_t>(k);
     served.push_back(k);
     success.push_back(rng.uniform() < net.service_rate(sv, kk));
-    int nonzero = 0, only = -1;
-    for (std::size_t j = 0; j < classes; ++j) {
-      if (net.routing(kk, j) > 0) ++nonzero, only = static_cast<int>(j);
-    }
-    if (nonzero == 0 || (nonzero == 1 && net.routing(kk, static_cast<std::size_t>(only)) == 1.0)) {
-      target.push_back(only);
-      continue;
-    }
-    const double u = rng.uniform();
-    double acc = 0;
-    int to = -1;
-    for (std::size_t j = 0; j < classes && to < 0; ++j) {
-      acc += net.routing(kk, j);
-      if (u < acc) to = static_cast<int>(j);
-    }
-    target.push_back(to);
+    target.push_back(reference_route(net, kk, rng));
   }
   std::vector<bool> arrives(classes, false);
   for (std::size_t k = 0; k < classes; ++k) {
@@ -341,6 +402,49 @@ TEST(Network, SlottedSamplesAreTheDocumentedSlotDrawnFromTheSameUniforms) {
   EXPECT_GT(checked, 100);
 }
 
+// The uniformized sampler (a table per action and event) against that reference, bit for bit
+// and uniform for uniform: the uniformized built-ins and a network with drawn routes and two
+// servers on one class, with and without a buffer, at empty, -0.0, NaN and busy states.
+TEST(Network, UniformizedSamplesAreTheDocumentedEventDrawnFromTheSameUniforms) {
+  std::vector<std::unique_ptr<Model>> models;
+  for (const char* name :
+       {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison"}) {
+    models.push_back(builtin_models().create(name));
+  }
+  const NetworkSpec routes = parse_network_toml(kUniformizedRoutes, "custom");
+  models.push_back(std::make_unique<Network>(routes, "uniformized_routes", ParamMap{}, 0));
+  models.push_back(std::make_unique<Network>(routes, "uniformized_routes", ParamMap{}, 1));
+  int checked = 0;
+  for (const auto& m : models) {
+    const auto& net = dynamic_cast<const Network&>(*m);
+    const double cap = m.get() == models.back().get() ? 1 : INFINITY;
+    const std::size_t dim = m->dim();
+    std::vector<std::vector<double>> states{std::vector<double>(dim, 0.0),
+                                            std::vector<double>(dim, 1.0),
+                                            std::vector<double>(dim, -0.0)};
+    states.push_back(std::vector<double>(dim, 1.0));
+    states.back()[0] = NAN;
+    states.push_back(std::vector<double>(dim, 1.0));
+    states.back()[dim - 1] = 0;
+    for (const std::vector<double>& s : states) {
+      for (std::size_t a = 0; a < m->num_actions(); ++a) {
+        Rng fast(5, a), slow(5, a);
+        const std::size_t n = 60;
+        std::vector<double> next(n * dim), rewards(n);
+        m->sample(s, a, n, fast, next, rewards);
+        for (std::size_t i = 0; i < n; ++i) {
+          const std::vector<double> want = reference_event(net, s, a, cap, slow);
+          ASSERT_EQ(std::memcmp(next.data() + i * dim, want.data(), dim * sizeof(double)), 0)
+              << m->name() << " action " << a << " sample " << i;
+        }
+        ASSERT_EQ(fast.next_u64(), slow.next_u64()) << m->name() << ": the same uniforms";
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 100);
+}
+
 // Transitions without a buffer come from decoded entries (uniformized) or per-outcome programs
 // (slotted); with a buffer no state reaches (10^6) they go through apply(), outcome by outcome.
 // The two must agree bit for bit on the built-ins and on a network with drawn routes, two
@@ -356,22 +460,7 @@ TEST(Network, TransitionsWithoutABufferAreThoseOfABufferNeverReached) {
                                              "drawn_routes", ParamMap{}, 0));
   // Uniformized with drawn routes: a service token is one entry per next class, and one for
   // the job leaving with the rest of the route's mass.
-  models.push_back(std::make_unique<Network>(parse_network_toml(R"(
-name = "uniformized_routes"
-time = "uniformized"
-[[class]]
-lambda = 0.3
-route = [0, 0.5, 0.25]
-[[class]]
-lambda = 0.2
-route = [0.4, 0, 0]
-[[class]]
-[[server]]
-mu = [0.6, 0, 0.9]
-[[server]]
-mu = [0.5, 0.8, 0]
-)",
-                                                                "custom"),
+  models.push_back(std::make_unique<Network>(parse_network_toml(kUniformizedRoutes, "custom"),
                                              "uniformized_routes", ParamMap{}, 0));
   int checked = 0;
   for (const auto& open : models) {

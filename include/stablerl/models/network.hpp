@@ -118,6 +118,20 @@ class Network final : public Model, public QueueingModel {
   // (0.6 to 0.9x the time per sample on lu_kumar, by core).
   void sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, double* next) const;
   static constexpr std::size_t kFastDraws = 64;
+  // Uniformized samples of (s, a) with up to kFastDraws classes: apply()'s event from a table
+  // per (action, event), bit for bit, without a branch on the event but the drawn route's.
+  void sample_uniformized(State s, std::size_t a, std::size_t n, Rng& rng, double* next) const;
+  // Event e under action a (e = the events' count: nothing happens): the class a job leaves
+  // (k_, a scratch slot, where none), the count it must exceed (ahead_; -inf for an arrival,
+  // +inf for a token its server does not work on), the class a job joins (k_ where none), and
+  // the class whose route is drawn (-1 where none; drawn for every token of such a class,
+  // worked on or not, as Outcome draws it).
+  struct EventMove {
+    int leaves;
+    double above;
+    int joins, route;
+  };
+  std::vector<EventMove> event_moves_;  // actions x (events + 1)
   struct ServeDraw {
     int k;           // the class a working server serves
     double success;  // bernoulli_threshold(mu): its completion, exact as a double
