@@ -32,6 +32,31 @@ int best_nonempty(const QueueingModel& q, State s, std::size_t srv) {
   return best;
 }
 
+// Independent servers: action a with every server that does not work at s (served(srv) is
+// none or an empty class) put on pick(srv) where that is a class; a itself when none changes.
+template <class Served, class Pick>
+std::size_t put_to_work(const QueueingModel& q, std::size_t servers, State s, std::size_t a,
+                        Served&& served, Pick&& pick) {
+  std::array<int, kInlineServers> inline_choice{};
+  std::vector<int> heap;
+  int* choice = inline_choice.data();
+  if (servers > kInlineServers) {
+    heap.resize(servers);
+    choice = heap.data();
+  }
+  bool changed = false;
+  for (std::size_t srv = 0; srv < servers; ++srv) {
+    choice[srv] = served(srv);
+    if (choice[srv] >= 0 && s[static_cast<std::size_t>(choice[srv])] > 0) continue;
+    const int k = pick(srv);
+    if (k >= 0) {
+      choice[srv] = k;
+      changed = true;
+    }
+  }
+  return changed ? q.action_for(std::span<const int>(choice, servers)) : a;
+}
+
 }  // namespace
 
 std::size_t wasted_servers(const QueueingModel& q, State s, std::size_t a) {
@@ -46,24 +71,9 @@ std::size_t work_conserving_action(const QueueingModel& q, std::size_t actions, 
                                    std::size_t a) {
   const std::size_t servers = q.num_servers();
   if (q.independent_servers()) {
-    std::array<int, kInlineServers> inline_choice{};
-    std::vector<int> heap;
-    int* choice = inline_choice.data();
-    if (servers > kInlineServers) {
-      heap.resize(servers);
-      choice = heap.data();
-    }
-    bool changed = false;
-    for (std::size_t srv = 0; srv < servers; ++srv) {
-      choice[srv] = q.served_class(a, srv);
-      if (works(q, s, a, srv)) continue;
-      const int k = best_nonempty(q, s, srv);
-      if (k >= 0) {
-        choice[srv] = k;
-        changed = true;
-      }
-    }
-    return changed ? q.action_for(std::span<const int>(choice, servers)) : a;
+    return put_to_work(
+        q, servers, s, a, [&](std::size_t srv) { return q.served_class(a, srv); },
+        [&](std::size_t srv) { return best_nonempty(q, s, srv); });
   }
   const std::size_t own = wasted_servers(q, s, a);
   if (own == 0) return a;
@@ -146,26 +156,14 @@ std::size_t WorkConservingModel::effective(State s, std::size_t a) const {
   if (!by_pattern_.empty()) return effective_actions(s)[a];
   if (!independent_) return work_conserving_action(q_, actions_, s, a);
   const int* served = served_.data() + a * servers_;
-  std::array<int, kInlineServers> inline_choice{};
-  std::vector<int> heap;
-  int* choice = inline_choice.data();
-  if (servers_ > kInlineServers) {
-    heap.resize(servers_);
-    choice = heap.data();
-  }
-  bool changed = false;
-  for (std::size_t srv = 0; srv < servers_; ++srv) {
-    choice[srv] = served[srv];
-    if (served[srv] >= 0 && s[static_cast<std::size_t>(served[srv])] > 0) continue;
-    for (const int k : by_cmu_[srv]) {
-      if (s[static_cast<std::size_t>(k)] > 0) {
-        choice[srv] = k;
-        changed = true;
-        break;
-      }
-    }
-  }
-  return changed ? q_.action_for(std::span<const int>(choice, servers_)) : a;
+  return put_to_work(
+      q_, servers_, s, a, [served](std::size_t srv) { return served[srv]; },
+      [&](std::size_t srv) {
+        for (const int k : by_cmu_[srv]) {
+          if (s[static_cast<std::size_t>(k)] > 0) return k;
+        }
+        return -1;
+      });
 }
 
 void WorkConservingModel::sample(State s, std::size_t a, std::size_t n, Rng& rng,
