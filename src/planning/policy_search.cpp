@@ -10,6 +10,7 @@
 #include <numbers>
 #include <numeric>
 
+#include "shadow_average.hpp"
 #include "stablerl/core/cholesky.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/interrupted.hpp"
@@ -21,31 +22,42 @@ namespace {
 struct Score {
   double reward = -INFINITY;
   double mean_l1 = 0;  // time-average ||s||_1 over the scored steps
+  double max_l1 = 0;   // the largest ||s||_1 of the path, warm-up included
 };
 
+// Simulates h (the outside h beyond its level, where given) for `steps` after a warm-up of a
+// tenth; the score is the plain average reward or, with `shadow`, the controlled one.
 Score simulate(const Model& model, const std::shared_ptr<const WorkConservingModel>& view,
-               const QuadraticValue& h, std::uint64_t steps, Rng rng, double limit,
-               const std::atomic<bool>* stop = nullptr) {
-  QuadraticPolicy policy(model, h, "quadratic", {}, view);
+               const QuadraticValue& h, const std::optional<OutsideValue>& outside,
+               std::uint64_t steps, Rng rng, double limit, const std::atomic<bool>* stop,
+               bool shadow) {
+  QuadraticPolicy policy(model, h, "quadratic", {}, view, outside);
   const std::size_t d = model.dim();
   std::vector<double> s = model.initial_state(), next(d);
   double reward = 0;
   const std::uint64_t warmup = steps / 10;
-  double sum = 0, l1 = 0;
+  double sum = 0, l1 = 0, peak = 0;
+  detail::ShadowAverage average(d, shadow ? steps : 0);
+  Transitions next_law;
   for (std::uint64_t t = 0; t < warmup + steps; ++t) {
     if ((t & 1023) == 0 && stop && stop->load(std::memory_order_relaxed)) throw Interrupted{};
     const std::size_t a = policy.act(s);
+    if (shadow && t >= warmup) {
+      (void)model.transitions(s, a, next_law);  // the policy has checked that they exist
+      average.add(s, next_law.reward, next_law);
+    }
     model.sample(s, a, 1, rng, next, std::span<double>(&reward, 1));
     s.swap(next);
     const double norm = l1_norm(s);
     if (!(norm <= limit)) return {};
+    peak = std::max(peak, norm);
     if (t >= warmup) {
       sum += reward;
       l1 += norm;
     }
   }
   const double n = static_cast<double>(steps);
-  return {sum / n, l1 / n};
+  return {shadow ? average.estimate() : sum / n, l1 / n, peak};
 }
 
 // Standard normal by Box-Muller from two uniforms of rng (1 - u keeps the log finite).
@@ -88,14 +100,16 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   }
   const std::uint64_t validation_steps = 4 * config.train_steps;
   PolicySearchResult result;
-  const Score base = simulate(model, view, start, validation_steps, Rng(config.seed, 0, 0, kSearch),
-                              INFINITY, config.stop);
+  const Score base =
+      simulate(model, view, start, std::nullopt, validation_steps, Rng(config.seed, 0, 0, kSearch),
+               INFINITY, config.stop, config.shadow);
   result.start_reward = base.reward;
   result.evaluations = 1;
   // A candidate whose queues pass 20 times the start's mean level (and at least 1000 jobs) is
   // not going to win; stopping it keeps an unstable candidate from costing a whole run.
   const double limit =
       std::max({1000.0, 20.0 * base.mean_l1, 2.0 * l1_norm(model.initial_state())});
+  if (config.fallback) result.outside = OutsideValue{start, base.max_l1};
 
   std::vector<double> mean = start_c, sd(start_c.size());
   double diag = 0;
@@ -137,22 +151,22 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
         members[i][k] = x;
       }
     }
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, pop, 1),
-                      [&](const tbb::blocked_range<std::size_t>& range) {
-                        for (std::size_t i = range.begin(); i != range.end(); ++i) {
-                          // A Gaussian grown past the double range would act on NaN
-                          // comparisons: such a candidate loses instead.
-                          if (!all_finite(members[i])) {
-                            scores[i] = -INFINITY;
-                            continue;
-                          }
-                          scores[i] = simulate(model, view,
-                                               QuadraticValue::from_coefficients(d, members[i]),
-                                               config.train_steps, Rng(config.seed, r, 0, kSearch),
-                                               limit, config.stop)
-                                          .reward;
-                        }
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<std::size_t>(0, pop, 1),
+        [&](const tbb::blocked_range<std::size_t>& range) {
+          for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            // A Gaussian grown past the double range would act on NaN
+            // comparisons: such a candidate loses instead.
+            if (!all_finite(members[i])) {
+              scores[i] = -INFINITY;
+              continue;
+            }
+            scores[i] = simulate(model, view, QuadraticValue::from_coefficients(d, members[i]),
+                                 result.outside, config.train_steps,
+                                 Rng(config.seed, r, 0, kSearch), limit, config.stop, config.shadow)
+                            .reward;
+          }
+        });
     result.evaluations += config.population;
     std::iota(order.begin(), order.end(), std::size_t{0});
     // Stable, so equal scores keep the drawing order: the same result on any thread count.
@@ -189,8 +203,8 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
     // A last round with no survivors leaves its best as drawn, possibly past the double range.
     if (!all_finite(*c)) continue;
     const QuadraticValue h = QuadraticValue::from_coefficients(d, *c);
-    const double v = simulate(model, view, h, validation_steps, Rng(config.seed, 0, 0, kSearch),
-                              limit, config.stop)
+    const double v = simulate(model, view, h, result.outside, validation_steps,
+                              Rng(config.seed, 0, 0, kSearch), limit, config.stop, config.shadow)
                          .reward;
     ++result.evaluations;
     if (v > result.final_reward) {

@@ -55,10 +55,12 @@ QuadraticValue QuadraticValue::diagonal(const std::vector<double>& w) {
 }
 
 QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::string name,
-                                 ParamMap params, std::shared_ptr<const WorkConservingModel> view)
+                                 ParamMap params, std::shared_ptr<const WorkConservingModel> view,
+                                 std::optional<OutsideValue> outside)
     : model_(model),
       view_(std::move(view)),
       h_(std::move(h)),
+      outside_(std::move(outside)),
       name_(std::move(name)),
       params_(std::move(params)) {
   if (!model_.has_transitions()) {
@@ -76,6 +78,19 @@ QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::stri
         fmt::format("{} for {} (state dimension {})",
                     QuadraticValue::num_coefficients(model_.dim()), model_.name(), model_.dim()));
   }
+  if (outside_) {
+    if (outside_->h.dim() != model_.dim() ||
+        outside_->h.quadratic.size() !=
+            QuadraticValue::num_coefficients(model_.dim()) - model_.dim()) {
+      throw Error(
+          "outside", std::to_string(outside_->h.coefficients().size()) + " values",
+          fmt::format("{} for {} (state dimension {})",
+                      QuadraticValue::num_coefficients(model_.dim()), model_.name(), model_.dim()));
+    }
+    if (!(outside_->level >= 0)) {
+      throw Error("outside_level", format_double(outside_->level), "a number >= 0");
+    }
+  }
 }
 
 std::size_t QuadraticPolicy::act(State s) {
@@ -90,7 +105,8 @@ std::size_t QuadraticPolicy::act(State s) {
   };
   std::size_t best = carried_of(0);  // where no value is below infinity
   double best_value = INFINITY;
-  const double h_at_s = h_(s);
+  const QuadraticValue& h = outside_ && l1_norm(s) > outside_->level ? outside_->h : h_;
+  const double h_at_s = h(s);
   for (std::size_t a = 0; a < model_.num_actions(); ++a) {
     // On the work-conserving view, actions carried out alike are one action: value it once,
     // by the model's transitions of the action carried out (what the view's would give).
@@ -106,7 +122,7 @@ std::size_t QuadraticPolicy::act(State s) {
     for (std::size_t i = 0; i < scratch_.size(); ++i) {
       const double* next = scratch_.states.data() + i * d;
       const bool stays = std::equal(next, next + d, s.begin());
-      expected += scratch_.prob[i] * (stays ? h_at_s : h_(State(next, d)));
+      expected += scratch_.prob[i] * (stays ? h_at_s : h(State(next, d)));
     }
     if (expected < best_value) {
       best_value = expected;
@@ -123,7 +139,7 @@ Decision QuadraticPolicy::decide(State s, Rng&, Rng&) {
 }
 
 std::unique_ptr<Policy> QuadraticPolicy::clone() const {
-  return std::make_unique<QuadraticPolicy>(model_, h_, name_, params_, view_);
+  return std::make_unique<QuadraticPolicy>(model_, h_, name_, params_, view_, outside_);
 }
 
 }  // namespace stablerl

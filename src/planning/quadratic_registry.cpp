@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "registry_parts.hpp"
 #include "stablerl/core/error.hpp"
@@ -38,13 +39,12 @@ ParamDef coefficients_param(const std::string& what) {
            "by row, h(s) = a.s + sum_{i <= j} B_ij s_i s_j (default: sum_k c_k s_k^2)");
 }
 
-// The h the spec gives (coefficients) or the default, checked against the model: the right
+// Coefficients given as `field` (text as written), checked against the model: the right
 // count, and not all zero (no action would be preferred) nor so large that h overflows.
-QuadraticValue given_or_default(const Model& m, const Params& p) {
-  if (!p.has("coefficients")) return cost_quadratic(m);
-  const std::vector<double>& c = p.list("coefficients");
+QuadraticValue checked_coefficients(const Model& m, const std::vector<double>& c,
+                                    const std::string& field, const std::string& text) {
   if (c.size() != QuadraticValue::num_coefficients(m.dim())) {
-    throw Error("coefficients", p.texts().at("coefficients"),
+    throw Error(field, text,
                 fmt::format("{} values for {} (state dimension {}): {} linear, then the {} of "
                             "B's upper triangle row by row; {} given",
                             QuadraticValue::num_coefficients(m.dim()), m.name(), m.dim(), m.dim(),
@@ -54,11 +54,31 @@ QuadraticValue given_or_default(const Model& m, const Params& p) {
   for (double v : c) largest = std::max(largest, std::fabs(v));
   // Up to 1e150: h stays finite for queues up to 1e75, and only ratios matter to the policy.
   if (!(largest > 0) || largest > 1e150) {
-    throw Error("coefficients", p.texts().at("coefficients"),
+    throw Error(field, text,
                 "coefficients of magnitude at most 1e150, not all zero (only their ratios "
                 "matter: scale them down)");
   }
   return QuadraticValue::from_coefficients(m.dim(), c);
+}
+
+// The h the spec gives (coefficients) or the default.
+QuadraticValue given_or_default(const Model& m, const Params& p) {
+  if (!p.has("coefficients")) return cost_quadratic(m);
+  return checked_coefficients(m, p.list("coefficients"), "coefficients",
+                              p.texts().at("coefficients"));
+}
+
+// The outside h and its level, where the spec gives them (both or neither).
+std::optional<OutsideValue> given_outside(const Model& m, const Params& p) {
+  if (p.has("outside") != p.has("outside_level")) {
+    const std::string given = p.has("outside") ? "outside" : "outside_level";
+    throw Error(given, p.texts().at(given),
+                "outside and outside_level together: the h used where ||s||_1 passes the level");
+  }
+  if (!p.has("outside")) return std::nullopt;
+  return OutsideValue{
+      checked_coefficients(m, p.list("outside"), "outside", p.texts().at("outside")),
+      p.real("outside_level")};
 }
 
 // Outcomes one decision evaluates: the explicit transitions of every action at the state with
@@ -92,6 +112,7 @@ constexpr double kSearchWorkLimit = 1e11;
 // the coefficients, one decision against the run's budget and the search against its limit.
 double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, bool search) {
   (void)given_or_default(m, p);
+  if (!search) (void)given_outside(m, p);
   const double per_decision = outcomes_per_decision(m);
   if (per_decision > c.budget) {
     throw Error("budget", format_double(c.budget),
@@ -120,7 +141,7 @@ std::unique_ptr<Policy> make_quadratic(const Model& m, const Params& p, const Po
   recorded["coefficients"] = format_double_list(h.coefficients());
   recorded["work_conserving"] = view ? "on" : "off";
   return std::make_unique<QuadraticPolicy>(m, std::move(h), "quadratic", std::move(recorded),
-                                           std::move(view));
+                                           std::move(view), given_outside(m, p));
 }
 
 std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, const Params& p,
@@ -131,6 +152,8 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   c.train_steps = p.count("train_steps");
   c.seed = p.count("train_seed");
   c.spread = p.real("spread");
+  c.shadow = p.flag("shadow");
+  c.fallback = p.flag("fallback");
   c.stop = context.stop;
   const QuadraticValue start = given_or_default(m, p);
   auto view = work_conserving_view(m, p);
@@ -143,8 +166,12 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   recorded["train_final_reward"] = format_double(r.final_reward);
   recorded["train_evaluations"] = std::to_string(r.evaluations);
   recorded["train_refits"] = std::to_string(r.refits);
+  if (r.outside) {
+    recorded["outside"] = format_double_list(r.outside->h.coefficients());
+    recorded["outside_level"] = format_double(r.outside->level);
+  }
   return std::make_unique<QuadraticPolicy>(m, std::move(r.value), name, std::move(recorded),
-                                           std::move(view));
+                                           std::move(view), std::move(r.outside));
 }
 
 }  // namespace
@@ -154,8 +181,18 @@ void add_quadratic_policies(PolicyRegistry& r) {
          "greedy in a quadratic h of the state: argmin_a E[h(s') | s, a] over the exact "
          "transitions (h = sum q_k^2 / 2 is MaxWeight's drift to first order, a linear h an index "
          "rule)",
-         ParamSchema{coefficients_param("quadratic"), work_conserving_param()}, "",
-         needs_transitions,
+         ParamSchema{coefficients_param("quadratic"),
+                     ParamDef("outside", ParamType::kDoubleList)
+                         .derived()
+                         .doc("quadratic: the coefficients of the h the policy is greedy in where "
+                              "||s||_1 passes outside_level (policy-search records its start "
+                              "there)"),
+                     ParamDef("outside_level", ParamType::kDouble)
+                         .derived()
+                         .range(0, 1e300)
+                         .doc("quadratic: the ||s||_1 beyond which the outside h acts"),
+                     work_conserving_param()},
+         "", needs_transitions,
          [](const Model& m, const Params& p, const PolicyContext& c) {
            return check_quadratic(m, p, c, false);
          },
@@ -180,6 +217,17 @@ void add_quadratic_policies(PolicyRegistry& r) {
       ParamDef("train_seed", ParamType::kUInt)
           .def(std::to_string(d.seed))
           .doc("policy-search: the streams of the search"),
+      ParamDef("shadow", ParamType::kBool)
+          .def(d.shadow)
+          .doc("policy-search: score candidates by their average cost with shadow functions "
+               "(monomials of the state up to degree 3) as control variates, 13 to 40 times less "
+               "noisy than the plain average on the benchmark networks; false: the plain "
+               "average"),
+      ParamDef("fallback", ParamType::kBool)
+          .def(d.fallback)
+          .doc("policy-search: act by the start's h where ||s||_1 passes the largest level of "
+               "the start's validation run (recorded as outside and outside_level), so the "
+               "trained policy is stable wherever the start is"),
       ParamDef("spread", ParamType::kDouble)
           .def(d.spread)
           .open_range(0, 100)

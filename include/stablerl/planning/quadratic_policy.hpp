@@ -26,8 +26,10 @@
 // before the run, like q-learning, and acts frozen; unlike a table it acts at every state.
 
 #include <atomic>
+#include <cmath>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -55,13 +57,20 @@ struct QuadraticValue {
   static QuadraticValue diagonal(const std::vector<double>& w);
 };
 
+/// A second h for the states far out: where ||s||_1 > level the policy is greedy in h instead.
+struct OutsideValue {
+  QuadraticValue h;
+  double level = INFINITY;
+};
+
 /// Acts by argmin_a E[h(s') | s, a] over the model's explicit transitions (ties: the lowest
-/// action). `model` (and `view`, when given: the policy acts through it) must outlive it and
-/// must have transitions.
+/// action), by the outside h where ||s||_1 passes its level. `model` (and `view`, when given:
+/// the policy acts through it) must outlive it and must have transitions.
 class QuadraticPolicy final : public Policy {
  public:
   QuadraticPolicy(const Model& model, QuadraticValue h, std::string name, ParamMap params,
-                  std::shared_ptr<const WorkConservingModel> view = nullptr);
+                  std::shared_ptr<const WorkConservingModel> view = nullptr,
+                  std::optional<OutsideValue> outside = std::nullopt);
   std::string name() const override { return name_; }
   ParamMap params() const override { return params_; }
   Decision decide(State s, Rng& plan_rng, Rng& action_rng) override;
@@ -69,11 +78,13 @@ class QuadraticPolicy final : public Policy {
   /// The action at s (what decide returns), for callers without streams.
   std::size_t act(State s);
   const QuadraticValue& value() const { return h_; }
+  const std::optional<OutsideValue>& outside() const { return outside_; }
 
  private:
   const Model& model_;
   std::shared_ptr<const WorkConservingModel> view_;
   QuadraticValue h_;
+  std::optional<OutsideValue> outside_;
   std::string name_;
   ParamMap params_;
   Transitions scratch_;
@@ -86,6 +97,17 @@ struct PolicySearchConfig {
   std::int64_t population = 50;
   std::uint64_t train_steps = 100000;  ///< steps per candidate, after a warm-up of a tenth
   std::uint64_t seed = 1;
+  /// Score each candidate by its average reward with shadow-function control variates
+  /// (src/planning/shadow_average.hpp: Henderson, Meyn and Tadic 2003) instead of the plain
+  /// path average: 13 to 40 times less noise on the benchmark networks, so the search can rank
+  /// candidates that differ by a fraction of a percent.
+  bool shadow = true;
+  /// Candidates (and the result) act by the start's h where ||s||_1 passes the largest level
+  /// of the start's validation run: a quadratic trained on the states a good policy visits
+  /// says nothing about the others, and on dg_reentrant_6 the trained h alone lets queues grow
+  /// from 300 jobs while the start drains them; with the start outside, the policy is stable
+  /// wherever the start is.
+  bool fallback = true;
   /// The Gaussian's initial standard deviation, relative to the start's scale S = max_k |B_kk|
   /// (for a linear start, max_k |a_k| / max(1, m), m the start's mean ||s||_1): spread x
   /// max(|coefficient|, S) for the quadratic part, spread x max(1, m) x S for the linear part.
@@ -98,6 +120,8 @@ struct PolicySearchConfig {
 /// What policy-search found.
 struct PolicySearchResult {
   QuadraticValue value;
+  /// The start beyond the level where config.fallback is set (nullopt otherwise).
+  std::optional<OutsideValue> outside;
   double start_reward = 0;  ///< the start's average reward per step on the validation stream
   double final_reward = 0;  ///< the result's, on the same stream
   std::int64_t evaluations = 0;
@@ -108,14 +132,13 @@ struct PolicySearchResult {
 
 /// Cross-entropy search over h from `start` on `model`, acting through `view` where given (as
 /// the trained policy will);
-/// each candidate's average reward over config.train_steps (after a warm-up of a tenth) is its
-/// score, candidates whose ||s||_1 passes a divergence limit (20 x the start's mean level, at
-/// least 1000 and twice the initial state's) or with a coefficient that is not finite score
-/// -infinity. The result is
-/// whichever of the start, the last Gaussian's mean and the last round's best scores higher on
-/// a validation stream of 4 x train_steps, so it is never worse than the start there.
-/// Deterministic for any thread count; throws stablerl::Error naming the setting for a bad
-/// config.
+/// each candidate's average reward over config.train_steps (after a warm-up of a tenth, with
+/// control variates where config.shadow is set) is its score, candidates whose ||s||_1 passes a
+/// divergence limit (20 x the start's mean level, at least 1000 and twice the initial state's) or
+/// with a coefficient that is not finite score -infinity. The result is whichever of the start, the
+/// last Gaussian's mean and the last round's best scores higher on a validation stream of 4 x
+/// train_steps, so it is never worse than the start there. Deterministic for any thread count;
+/// throws stablerl::Error naming the setting for a bad config.
 PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
                                     const PolicySearchConfig& config,
                                     std::shared_ptr<const WorkConservingModel> view = nullptr);

@@ -1,0 +1,152 @@
+#include "shadow_average.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "stablerl/core/cholesky.hpp"
+
+namespace stablerl::detail {
+namespace {
+
+std::size_t degree_for(std::size_t d) {
+  return d <= 6 ? 3 : d <= 12 ? 2 : 1;
+}
+
+std::size_t count_features(std::size_t d, std::size_t degree) {
+  if (degree == 1) return 2 * d;  // s_i and s_i^2
+  std::size_t m = d + d * (d + 1) / 2;
+  if (degree == 3) m += d * (d + 1) * (d + 2) / 6;
+  return m;
+}
+
+}  // namespace
+
+ShadowAverage::ShadowAverage(std::size_t d, std::uint64_t steps)
+    : d_(d), degree_(degree_for(d)), m_(count_features(d, degree_)), half_steps_(steps / 2) {
+  for (Half& h : half_) {
+    h.sum_z.assign(m_, 0.0);
+    h.fit_z.assign(m_, 0.0);
+    h.fit_zr.assign(m_, 0.0);
+    h.fit_zz.assign(m_ * (m_ + 1) / 2, 0.0);
+  }
+  phi_s_.resize(m_);
+  phi_next_.resize(m_);
+  z_.resize(m_);
+}
+
+void ShadowAverage::features(const double* s, double* out) const {
+  std::copy(s, s + d_, out);
+  double* k = out + d_;
+  if (degree_ == 1) {
+    for (std::size_t i = 0; i < d_; ++i) k[i] = s[i] * s[i];
+    return;
+  }
+  // Degree 2, the upper triangle row by row: row i is s_i x s[i..d).
+  double* p2 = k;
+  for (std::size_t i = 0; i < d_; ++i) {
+    for (std::size_t j = i; j < d_; ++j) *k++ = s[i] * s[j];
+  }
+  if (degree_ < 3) return;
+  // Degree 3, (i, j, l) with i <= j <= l: s_i x the degree-2 products from row i on, which
+  // are contiguous in that layout.
+  const double* end2 = k;
+  const double* row = p2;
+  for (std::size_t i = 0; i < d_; ++i) {
+    for (const double* q = row; q != end2; ++q) *k++ = s[i] * *q;
+    row += d_ - i;
+  }
+}
+
+void ShadowAverage::add(State s, double reward, const Transitions& next) {
+  // Z = sum_o p_o phi(x_o) - (sum_o p_o) phi(s) over the entries that move.
+  std::fill(z_.begin(), z_.end(), 0.0);
+  double moved = 0;
+  for (std::size_t o = 0; o < next.size(); ++o) {
+    const double* x = next.states.data() + o * d_;
+    if (std::equal(x, x + d_, s.begin())) continue;
+    features(x, phi_next_.data());
+    const double p = next.prob[o];
+    moved += p;
+    for (std::size_t k = 0; k < m_; ++k) z_[k] += p * phi_next_[k];
+  }
+  if (moved > 0) {
+    features(s.data(), phi_s_.data());
+    for (std::size_t k = 0; k < m_; ++k) z_[k] -= moved * phi_s_[k];
+  }
+  Half& h = half_[n_ < half_steps_ ? 0 : 1];
+  h.sum_r += reward;
+  for (std::size_t k = 0; k < m_; ++k) h.sum_z[k] += z_[k];
+  // beta is fitted on every kFitStride-th step: any fixed beta leaves the estimate unbiased, and
+  // the fit's error costs variance of second order while the covariance costs m^2 / 2 per step.
+  if (h.n++ % kFitStride == 0) {
+    ++h.n_fit;
+    h.fit_r += reward;
+    for (std::size_t k = 0, t = 0; k < m_; ++k) {
+      const double zk = z_[k];
+      h.fit_z[k] += zk;
+      h.fit_zr[k] += zk * reward;
+      for (std::size_t j = 0; j <= k; ++j) h.fit_zz[t + j] += zk * z_[j];
+      t += k + 1;
+    }
+  }
+  ++n_;
+}
+
+double ShadowAverage::plain_mean() const {
+  return n_ == 0 ? 0.0 : (half_[0].sum_r + half_[1].sum_r) / static_cast<double>(n_);
+}
+
+std::vector<double> ShadowAverage::fit(const Half& h) const {
+  if (h.n_fit <= 2 * m_) return {};
+  const double f = static_cast<double>(h.n_fit);
+  // beta = Cov(Z)^-1 Cov(Z, r) from the centred sums.
+  std::vector<double> a(m_ * m_, 0.0), b(m_);
+  for (std::size_t k = 0, t = 0; k < m_; ++k) {
+    b[k] = h.fit_zr[k] / f - (h.fit_z[k] / f) * (h.fit_r / f);
+    for (std::size_t j = 0; j <= k; ++j, ++t) {
+      a[k * m_ + j] = a[j * m_ + k] = h.fit_zz[t] / f - (h.fit_z[k] / f) * (h.fit_z[j] / f);
+    }
+  }
+  // Solved on the correlation scale (the cubic features are 10^4 times the linear ones) with a
+  // ridge of 1e-10, by Cholesky; a pivot at round-off level (a feature that never moved: a
+  // class no job reaches) leaves its direction out.
+  std::vector<double> scale(m_);
+  for (std::size_t k = 0; k < m_; ++k) {
+    const double v = a[k * m_ + k];
+    scale[k] = v > 0 && std::isfinite(v) ? 1 / std::sqrt(v) : 0.0;
+  }
+  for (std::size_t k = 0; k < m_; ++k) {
+    b[k] *= scale[k];
+    for (std::size_t j = 0; j < m_; ++j) a[k * m_ + j] *= scale[k] * scale[j];
+    a[k * m_ + k] += 1e-10;
+  }
+  std::vector<double> l;
+  cholesky_lower(a, m_, l);
+  std::vector<double> y(m_, 0.0), beta(m_, 0.0);
+  for (std::size_t k = 0; k < m_; ++k) {
+    double v = b[k];
+    for (std::size_t j = 0; j < k; ++j) v -= l[k * m_ + j] * y[j];
+    y[k] = l[k * m_ + k] > 0 ? v / l[k * m_ + k] : 0.0;
+  }
+  for (std::size_t k = m_; k-- > 0;) {
+    double v = y[k];
+    for (std::size_t j = k + 1; j < m_; ++j) v -= l[j * m_ + k] * beta[j];
+    beta[k] = l[k * m_ + k] > 0 ? v / l[k * m_ + k] : 0.0;
+  }
+  for (std::size_t k = 0; k < m_; ++k) beta[k] *= scale[k];
+  return beta;
+}
+
+double ShadowAverage::estimate() const {
+  const std::vector<double> beta[2] = {fit(half_[1]), fit(half_[0])};
+  if (beta[0].empty() || beta[1].empty()) return plain_mean();
+  double controlled = 0;
+  for (int i = 0; i < 2; ++i) {
+    controlled += half_[i].sum_r;
+    for (std::size_t k = 0; k < m_; ++k) controlled -= beta[i][k] * half_[i].sum_z[k];
+  }
+  controlled /= static_cast<double>(n_);
+  return std::isfinite(controlled) ? controlled : plain_mean();
+}
+
+}  // namespace stablerl::detail

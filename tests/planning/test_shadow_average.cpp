@@ -1,0 +1,158 @@
+// The average reward with shadow-function control variates (policy-search's score): exact
+// where the relative value function is in the features' span, unbiased against the exact
+// average of a policy elsewhere, and of far lower variance than the plain path average.
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "planning/shadow_average.hpp"
+#include "stablerl/core/rng.hpp"
+#include "stablerl/models/queueing.hpp"
+#include "stablerl/models/registry.hpp"
+#include "stablerl/planning/value_iteration.hpp"
+#include "stats.hpp"
+
+namespace stablerl {
+namespace {
+
+struct PathAverages {
+  double shadow = 0, plain = 0;
+};
+
+// `steps` steps of `policy` from the model's initial state after `warmup`, on stream `rng`.
+template <class Policy>
+PathAverages simulate(const Model& m, Policy policy, std::uint64_t warmup, std::uint64_t steps,
+                      Rng rng) {
+  std::vector<double> s = m.initial_state(), next(m.dim());
+  detail::ShadowAverage average(m.dim(), steps);
+  Transitions t;
+  double reward = 0;
+  for (std::uint64_t i = 0; i < warmup + steps; ++i) {
+    const std::size_t a = policy(State(s));
+    if (i >= warmup) {
+      EXPECT_TRUE(m.transitions(s, a, t));
+      average.add(s, m.reward(s, a), t);
+    }
+    m.sample(s, a, 1, rng, next, std::span<double>(&reward, 1));
+    s.swap(next);
+  }
+  EXPECT_EQ(average.steps(), steps);
+  return {average.estimate(), average.plain_mean()};
+}
+
+// One queue served at rate mu, Bernoulli arrivals: a birth-death chain whose relative value
+// function under a linear cost is exactly a quadratic (for up and down probabilities p and r in
+// the bulk and p0 at 0: h = a q^2 + b q with 2 a (p - r) = c and p0 (a + b) = the gain). The
+// controlled mean of any path is then the exact average, to round-off, while the plain mean of
+// the same path is off by its sampling error. The exact average comes from the chain's own
+// transitions by detailed balance.
+TEST(ShadowAverage, IsExactWhereTheRelativeValueIsInTheSpan) {
+  const auto m = builtin_models().create(
+      "single_server", {{"lambda", "0.4"}, {"mu", "0.7"}, {"cost", "2"}, {"reward", "linear"}});
+  ASSERT_EQ(m->dim(), 1u);
+  // pi_{q+1} / pi_q = P(q -> q + 1) / P(q + 1 -> q), from the model's explicit transitions.
+  const auto prob = [&](double from, double to) {
+    Transitions t;
+    const double s[] = {from};
+    EXPECT_TRUE(m->transitions(State(s, 1), 0, t));
+    double p = 0;
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      if (t.states[i] == to) p += t.prob[i];
+    }
+    return p;
+  };
+  double weight = 1, total = 0, cost = 0;
+  for (int q = 0; q < 400; ++q) {
+    total += weight;
+    cost += weight * 2 * q;
+    weight *= prob(q, q + 1) / prob(q + 1, q);
+  }
+  const double exact = -cost / total;
+  double worst_plain = 0;
+  for (std::uint64_t seed = 1; seed <= 5; ++seed) {
+    const PathAverages a = simulate(
+        *m, [](State) { return std::size_t{0}; }, 100, 4000, Rng(seed, 0, 0));
+    EXPECT_NEAR(a.shadow, exact, 1e-9 * std::fabs(exact)) << "seed " << seed;
+    worst_plain = std::max(worst_plain, std::fabs(a.plain - exact));
+  }
+  // The plain means of these short paths are visibly off, so the agreement above is no accident.
+  EXPECT_GT(worst_plain, 0.05 * std::fabs(exact));
+}
+
+// Two queues on one server under a static priority (to queue 2): the relative value is in the
+// span here too (at load 0.9 the controlled means of paths of 20,000 steps were -7.1 to 1e-9,
+// and the policy's average on the box {0..M}^2 -7.0967, -7.09999 and -7.1 at M = 60, 100 and
+// 150: the box was what was off), so every path's controlled mean is the exact average.
+TEST(ShadowAverage, IsExactForAStaticPriorityOnTwoQueues) {
+  const auto m = builtin_models().create(
+      "two_queue",
+      {{"lambda", "0.25,0.15"}, {"mu", "0.6,0.5"}, {"cost", "1,3"}, {"reward", "linear"}});
+  const auto policy = [](State s) { return s[1] > 0 ? std::size_t{1} : std::size_t{0}; };
+  const auto box = truncate(*m, 80);
+  AverageConfig config;
+  config.cap = 80;
+  const double exact = evaluate_average(*box, config, policy);
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+    const PathAverages a = simulate(*m, policy, 1000, 20000, Rng(seed, 0, 0));
+    EXPECT_NEAR(a.shadow, exact, 1e-6) << "seed " << seed;
+  }
+}
+
+// MaxWeight weighted by c mu on the same two queues: its relative value bends along the
+// switching line, outside the span, so the control variates only reduce the variance. Over 12
+// streams of 40,000 steps the controlled means agree with the policy's exact average on the
+// box {0..80}^2 within t standard errors, and their spread is a fraction of the plain means'.
+TEST(ShadowAverage, IsUnbiasedAndFarLessNoisyWhereItIsNotExact) {
+  const auto m = builtin_models().create(
+      "two_queue",
+      {{"lambda", "0.25,0.15"}, {"mu", "0.6,0.5"}, {"cost", "1,3"}, {"reward", "linear"}});
+  const auto policy = [](State s) {
+    return 0.6 * s[0] > 1.5 * s[1] ? std::size_t{0} : std::size_t{1};
+  };
+  const auto box = truncate(*m, 80);
+  AverageConfig config;
+  config.cap = 80;
+  const double exact = evaluate_average(*box, config, policy);
+  const std::size_t n = 12;
+  std::vector<double> shadow, plain;
+  for (std::uint64_t seed = 1; seed <= n; ++seed) {
+    const PathAverages a = simulate(*m, policy, 4000, 40000, Rng(seed, 0, 0));
+    shadow.push_back(a.shadow);
+    plain.push_back(a.plain);
+  }
+  const auto mean_sd = [](const std::vector<double>& x) {
+    double mu = 0, ss = 0;
+    for (double v : x) mu += v;
+    mu /= static_cast<double>(x.size());
+    for (double v : x) ss += (v - mu) * (v - mu);
+    return std::pair{mu, std::sqrt(ss / static_cast<double>(x.size() - 1))};
+  };
+  const auto [shadow_mean, shadow_sd] = mean_sd(shadow);
+  const auto [plain_mean, plain_sd] = mean_sd(plain);
+  const double t = testing::t_multiplier(n, 2);
+  EXPECT_NEAR(shadow_mean, exact, t * shadow_sd / std::sqrt(static_cast<double>(n)));
+  EXPECT_NEAR(plain_mean, exact, t * plain_sd / std::sqrt(static_cast<double>(n)));
+  EXPECT_GT(shadow_sd, 0) << "exact here too: the case no longer tests the unbiasedness";
+  EXPECT_LT(shadow_sd, plain_sd / 3) << "shadow sd " << shadow_sd << ", plain sd " << plain_sd;
+}
+
+// Too short a path for the fit (at most twice as many fitted steps as features) gives the
+// plain mean, and so does a path along which nothing moved.
+TEST(ShadowAverage, FallsBackToThePlainMeanWithoutAFit) {
+  const auto m = builtin_models().create("two_queue", {{"reward", "linear"}});
+  const PathAverages a = simulate(
+      *m, [](State) { return std::size_t{0}; }, 0, 50, Rng(1, 0, 0));
+  EXPECT_EQ(a.shadow, a.plain);
+  detail::ShadowAverage still(2, 1000);
+  Transitions t;
+  const double s[] = {3, 4};
+  t.states = {3, 4};
+  t.prob = {1.0};
+  for (int i = 0; i < 1000; ++i) still.add(State(s, 2), -7.0, t);
+  EXPECT_EQ(still.estimate(), -7.0);
+}
+
+}  // namespace
+}  // namespace stablerl
