@@ -43,8 +43,13 @@ Score simulate(const Model& model, const std::shared_ptr<const WorkConservingMod
     if ((t & 1023) == 0 && stop && stop->load(std::memory_order_relaxed)) throw Interrupted{};
     const std::size_t a = policy.act(s);
     if (shadow && t >= warmup) {
-      (void)model.transitions(s, a, next_law);  // the policy has checked that they exist
-      average.add(s, next_law.reward, next_law);
+      // The policy's own transitions of the action it chose, where it valued one.
+      const Transitions* law = &policy.chosen_transitions();
+      if (law->size() == 0) {
+        (void)model.transitions(s, a, next_law);  // the policy has checked that they exist
+        law = &next_law;
+      }
+      average.add(s, law->reward, *law);
     }
     model.sample(s, a, 1, rng, next, std::span<double>(&reward, 1));
     s.swap(next);

@@ -96,6 +96,7 @@ QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::stri
 std::size_t QuadraticPolicy::act(State s) {
   const std::size_t d = model_.dim();
   seen_.clear();
+  chosen_.clear();
   // The view's mapping of every action at s at once, where it has one.
   const std::span<const std::uint32_t> row =
       view_ ? view_->effective_actions(s) : std::span<const std::uint32_t>();
@@ -127,6 +128,7 @@ std::size_t QuadraticPolicy::act(State s) {
     if (expected < best_value) {
       best_value = expected;
       best = carried;
+      std::swap(scratch_, chosen_);  // kept for chosen_transitions()
     }
   }
   return best;

@@ -102,6 +102,45 @@ TEST(QuadraticPolicy, ALinearHIsTheCMuRuleAtEveryState) {
   EXPECT_EQ(served, 215u);
 }
 
+// With an outside h, the policy is the inside h's where ||s||_1 <= level and the outside h's
+// beyond, state by state on a box: here two index rules that disagree everywhere both queues
+// hold jobs (c-mu weights 1,3,2 inside, 3,1,1 outside).
+TEST(QuadraticPolicy, ActsByTheOutsideHBeyondItsLevel) {
+  const ParamMap params{{"lambda", "0.2,0.2,0.2"}, {"mu", "0.9,0.5,0.7"}, {"cost", "1,3,2"}};
+  auto m = builtin_models().create("single_server", params);
+  auto inside = policy_registry().create(*m, "quadratic(coefficients=1,3,2,0,0,0,0,0,0)");
+  auto outside = policy_registry().create(*m, "quadratic(coefficients=3,1,1,0,0,0,0,0,0)");
+  auto both = policy_registry().create(
+      *m, "quadratic(coefficients=1,3,2,0,0,0,0,0,0,outside=3,1,1,0,0,0,0,0,0,outside_level=6)");
+  Rng rng(1);
+  std::size_t beyond = 0, differ = 0;
+  for (int a = 0; a <= 6; ++a)
+    for (int b = 0; b <= 6; ++b)
+      for (int c = 0; c <= 6; ++c) {
+        const double s[] = {double(a), double(b), double(c)};
+        const State x(s, 3);
+        const bool far = a + b + c > 6;
+        const std::size_t expected = (far ? outside : inside)->decide(x, rng, rng).action;
+        EXPECT_EQ(both->decide(x, rng, rng).action, expected) << a << "," << b << "," << c;
+        beyond += far;
+        differ += inside->decide(x, rng, rng).action != outside->decide(x, rng, rng).action;
+      }
+  EXPECT_GT(beyond, 100u);
+  EXPECT_GT(differ, 100u);  // the two rules do disagree, so the check above can fail
+  // Either without the other is refused, naming the one given.
+  for (const std::string spec :
+       {"quadratic(outside=3,1,1,0,0,0,0,0,0)", "quadratic(outside_level=6)"}) {
+    try {
+      (void)policy_registry().create(*m, spec);
+      FAIL() << "accepted " << spec;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("outside and outside_level together"), std::string::npos)
+          << e.what();
+    }
+  }
+  EXPECT_THROW((void)policy_registry().create(*m, "quadratic(outside=1,2,outside_level=6)"), Error);
+}
+
 // Whatever h, on a network the policy acts through the work-conserving view: no server idles,
 // or serves an empty class, while a class it can serve holds jobs; checked at every state of a
 // box for coefficients of both signs (a negative linear part rewards idling without the view).
@@ -322,7 +361,8 @@ void expect_near_the_optimum(const std::string& model, const std::string& optimu
 // optimum), MaxWeight and the optimal policy of the truncated chain. Different policies still
 // queue differently on the same events, so with 4 replications a paired interval is about 3%
 // of the cost wide here; with 16 the test asks that the optimum's lead be below 2% (issue 9's
-// bound) with 95% confidence (measured: -0.30 +- 0.41 at an optimum of 47.0 on these streams).
+// bound) with 95% confidence (measured: -0.31 +- 0.57 at an optimum of 47.0 on these streams;
+// -0.30 +- 0.41 with the search's plain scores).
 TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNModel) {
   SKIP_UNDER_ASAN();
   expect_near_the_optimum("n_model_harrison", "value-iteration(average=true,cap=100)", 0.02);
@@ -331,11 +371,21 @@ TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNMo
 // Criss-cross in balanced heavy traffic: the optimum feeds station 2 only while its queue is
 // below a threshold that grows slowly with q_1, a curve that needs several coefficients of B to
 // move together. Within 1%, issue 9's bound for the criss-cross regimes: the trained policy is
-// at -0.002 +- 0.097 of the optimum's 15.14; the same search with a diagonal Gaussian at 0.128
-// +- 0.074 fails it (and the previous defaults, 8 rounds of 20, stopped 5% above).
+// at -0.046 +- 0.114 of the optimum's 15.14 (-0.002 +- 0.097 with plain scores); that search
+// with a diagonal Gaussian at 0.128 +- 0.074 fails it (and the defaults before it, 8 rounds of
+// 20, stopped 5% above).
 TEST(PolicySearchSlow, FindsTheSwitchingCurveOfTheHeavyCrissCross) {
   SKIP_UNDER_ASAN();
   expect_near_the_optimum("criss_cross_bh", "value-iteration(average=true,cap=60)", 0.01);
+}
+
+// Criss-cross in imbalanced heavy traffic: the optimum keeps feeding station 2 below a
+// threshold in q_2 that hardly moves with q_1, which a search scored by plain 100,000-event
+// averages missed (0.143 +- 0.105 above the optimum's 9.88 over these streams, 1.45%); scored
+// with control variates it is found (0.013 +- 0.064). Within 1%, issue 9's bound.
+TEST(PolicySearchSlow, ComesWithinOnePercentOfTheOptimumOnTheImbalancedHeavyCrissCross) {
+  SKIP_UNDER_ASAN();
+  expect_near_the_optimum("criss_cross_ih", "value-iteration(average=true,cap=60)", 0.01);
 }
 
 }  // namespace

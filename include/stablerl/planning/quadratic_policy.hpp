@@ -24,6 +24,14 @@
 // criss_cross_bh, paired with the optimum's policy over 16 runs, the diagonal search ends
 // 0.13 +- 0.07 jobs above the optimum's 15.14 and the full one at -0.002 +- 0.097). It trains
 // before the run, like q-learning, and acts frozen; unlike a table it acts at every state.
+//
+// Two things make the search see what it optimises. Each candidate's score is its average cost
+// with shadow functions as control variates (src/planning/shadow_average.hpp): the plain
+// average of 100,000 heavy-traffic events is noisier than the differences between good
+// candidates. And the trained h is trusted only where the search's paths went: beyond the
+// largest ||s||_1 of the start's validation run the policy acts by the start's h, which keeps it
+// stable wherever the start is (a quadratic fitted to the bulk of the states can be unstable far
+// out: on dg_reentrant_6 one lets 300 jobs of class 4 grow to ~1000 in 30,000 events).
 
 #include <atomic>
 #include <cmath>
@@ -77,6 +85,9 @@ class QuadraticPolicy final : public Policy {
   std::unique_ptr<Policy> clone() const override;
   /// The action at s (what decide returns), for callers without streams.
   std::size_t act(State s);
+  /// The explicit distribution of the next state under the action the last act() returned
+  /// (empty where no action valued below infinity).
+  const Transitions& chosen_transitions() const { return chosen_; }
   const QuadraticValue& value() const { return h_; }
   const std::optional<OutsideValue>& outside() const { return outside_; }
 
@@ -87,7 +98,7 @@ class QuadraticPolicy final : public Policy {
   std::optional<OutsideValue> outside_;
   std::string name_;
   ParamMap params_;
-  Transitions scratch_;
+  Transitions scratch_, chosen_;
   std::vector<std::size_t> seen_;
 };
 
