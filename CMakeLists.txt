@@ -76,6 +76,7 @@ configure_file(cmake/version.cpp.in ${PROJECT_BINARY_DIR}/generated/version.cpp 
 stablerl_library(stablerl_core core
   src/core/error.cpp src/core/params.cpp src/core/param_spec.cpp src/core/rng.cpp
   src/core/model.cpp src/core/theory.cpp src/core/atomic_file.cpp src/core/memory.cpp src/core/cholesky.cpp
+  src/core/shadow_average.cpp
   ${PROJECT_BINARY_DIR}/generated/version.cpp)
 target_include_directories(stablerl_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
@@ -105,8 +106,7 @@ stablerl_library(stablerl_planning planning
   src/planning/box_sweep.cpp src/planning/anderson.cpp src/planning/q_learning.cpp
   src/planning/tabular_registry.cpp src/planning/work_conserving.cpp src/planning/leaf_value.cpp
   src/planning/rollout_policy.cpp src/planning/rollout_registry.cpp
-  src/planning/quadratic_policy.cpp src/planning/policy_search.cpp src/planning/shadow_average.cpp
-  src/planning/quadratic_registry.cpp)
+  src/planning/quadratic_policy.cpp src/planning/policy_search.cpp src/planning/quadratic_registry.cpp)
 target_link_libraries(stablerl_planning PUBLIC stablerl_models PRIVATE fmt::fmt
                       absl::flat_hash_set TBB::tbb)
 

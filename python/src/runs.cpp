@@ -66,6 +66,9 @@ void bind_runs(pyb::module_& m) {
       .def_readonly("time_avg_l1", &Aggregate::time_avg_l1)
       .def_readonly("final_l1", &Aggregate::final_l1)
       .def_readonly("mean_reward", &Aggregate::mean_reward)
+      .def_readonly("mean_reward_controlled", &Aggregate::mean_reward_controlled,
+                    "The mean reward with control variates (nan unless simulate(..., "
+                    "control_variates=True)).")
       .def_readonly("max_l1", &Aggregate::max_l1)
       .def_readonly("frac_above", &Aggregate::frac_above)
       .def_readonly("samples_per_decision", &Aggregate::samples_per_decision)
@@ -176,7 +179,7 @@ void bind_runs(pyb::module_& m) {
       "simulate",
       [](const PolicyHandle& policy, std::uint64_t steps, std::uint64_t reps, std::uint64_t seed,
          int threads, std::uint64_t every, std::vector<double> levels, const pyb::object& init,
-         std::uint64_t warmup) {
+         std::uint64_t warmup, bool control_variates) {
         SimulationConfig c;
         c.steps = steps;
         c.reps = reps;
@@ -185,6 +188,7 @@ void bind_runs(pyb::module_& m) {
         c.every = every;
         c.warmup = warmup;
         c.levels = std::move(levels);
+        c.control_variates = control_variates;
         if (!init.is_none()) c.initial_state = to_state(init, *policy.model, "init");
         SimulationResult result;
         {
@@ -196,10 +200,11 @@ void bind_runs(pyb::module_& m) {
       pyb::arg("policy"), pyb::arg("steps") = 1000, pyb::arg("reps") = 4, pyb::arg("seed") = 1,
       pyb::arg("threads") = 0, pyb::arg("every") = 1,
       pyb::arg("levels") = std::vector<double>{10, 20, 50}, pyb::arg("init") = pyb::none(),
-      pyb::arg("warmup") = 0,
+      pyb::arg("warmup") = 0, pyb::arg("control_variates") = false,
       "Simulates the policy's model under it: R replications of T steps on streams keyed by "
       "(seed, r, t), identical for any thread count; the averages leave out the first `warmup` "
-      "steps.");
+      "steps; control_variates=True also estimates the mean reward with shadow-function "
+      "control variates (aggregate.mean_reward_controlled; models with explicit transitions).");
 
   m.def(
       "run",

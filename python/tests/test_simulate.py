@@ -1,3 +1,4 @@
+import math
 import json
 
 import numpy as np
@@ -40,3 +41,20 @@ def test_run_by_names_matches_the_command_and_records_a_summary():
         assert e.field == "budget"
     else:
         raise AssertionError("the cost guard did not refuse")
+
+
+def test_control_variates_give_the_exact_average_of_a_static_priority():
+    # Two queues, priority to queue 2: the relative value lies in the span of the control
+    # variates' features, so every replication's controlled mean is the exact average (the
+    # C++ test Simulate.ControlVariatesGiveTheExactAverageWhereTheRelativeValueIsInTheirSpan
+    # checks it against relative value iteration); the plain means scatter around it.
+    m = stablerl.make_model("two_queue", params={"lambda": [0.25, 0.15], "mu": [0.6, 0.5],
+                                                 "cost": [1, 3], "reward": "linear"})
+    p = stablerl.make_policy(m, "priority:2,1")
+    sim = stablerl.simulate(p, steps=20000, reps=4, warmup=1000, every=0, control_variates=True)
+    agg = sim.aggregate
+    assert agg.mean_reward_controlled.se < 1e-7
+    assert agg.mean_reward.se > 1e-3
+    assert abs(agg.mean_reward.mean - agg.mean_reward_controlled.mean) < 5 * agg.mean_reward.se
+    plain = stablerl.simulate(p, steps=2000, reps=2, every=0)
+    assert math.isnan(plain.aggregate.mean_reward_controlled.mean)

@@ -21,7 +21,7 @@ MeanSe mean_se(const std::vector<double>& xs) {
 
 Aggregate aggregate(const SimulationResult& result) {
   Aggregate agg;
-  std::vector<double> avg, fin, rew;
+  std::vector<double> avg, fin, rew, controlled;
   double samples = 0, states = 0;
   const std::size_t levels = result.reps.empty() ? 0 : result.reps.front().frac_above.size();
   std::vector<std::vector<double>> frac(levels);
@@ -32,6 +32,7 @@ Aggregate aggregate(const SimulationResult& result) {
     avg.push_back(r.time_avg_l1);
     fin.push_back(r.final_l1);
     rew.push_back(r.mean_reward);
+    if (!std::isnan(r.mean_reward_controlled)) controlled.push_back(r.mean_reward_controlled);
     agg.max_l1 = std::max(agg.max_l1, r.max_l1);
     for (std::size_t i = 0; i < levels; ++i) frac[i].push_back(r.frac_above[i]);
     samples += r.total_samples;
@@ -51,6 +52,7 @@ Aggregate aggregate(const SimulationResult& result) {
   agg.time_avg_l1 = mean_se(avg);
   agg.final_l1 = mean_se(fin);
   agg.mean_reward = mean_se(rew);
+  if (!controlled.empty()) agg.mean_reward_controlled = mean_se(controlled);
   for (auto& f : frac) agg.frac_above.push_back(mean_se(f));
   for (std::size_t i = 0; i < figures.size(); ++i)
     agg.policy_figures[i].second = mean_se(figures[i]);

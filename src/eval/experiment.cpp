@@ -52,6 +52,7 @@ std::string equivalent_command(const RunSpec& spec) {
   if (s.every != d.every) add("every", std::to_string(s.every));
   if (s.warmup != d.warmup) add("warmup", std::to_string(s.warmup));
   if (s.levels != d.levels) add("levels", format_double_list(s.levels));
+  if (s.control_variates) add("control_variates", "true");
   if (spec.budget != defaults.budget) add("budget", format_double(spec.budget));
   if (spec.delta) add("delta", format_double(*spec.delta));
   std::string out;

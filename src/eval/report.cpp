@@ -141,6 +141,7 @@ nlohmann::json summary_json(const RunResult& run) {
                      {"every", cfg.every},
                      {"warmup", cfg.warmup},
                      {"levels", cfg.levels},
+                     {"control_variates", cfg.control_variates},
                      {"initial_state",
                       cfg.initial_state.empty() ? run.model->initial_state() : cfg.initial_state}};
   j["theory"] = theory_json(run.theory);
@@ -150,6 +151,7 @@ nlohmann::json summary_json(const RunResult& run) {
   res["time_avg_l1"] = to_json(agg.time_avg_l1);
   res["final_l1"] = to_json(agg.final_l1);
   res["mean_reward"] = to_json(agg.mean_reward);
+  if (cfg.control_variates) res["mean_reward_controlled"] = to_json(agg.mean_reward_controlled);
   res["max_l1"] = agg.max_l1;
   nlohmann::json above = nlohmann::json::array();
   for (std::size_t i = 0; i < agg.frac_above.size(); ++i) {
@@ -186,6 +188,8 @@ nlohmann::json summary_json(const RunResult& run) {
          {"decisions_per_second",
           r.wall_seconds > 0 ? static_cast<double>(r.steps_done) / r.wall_seconds : 0.0}});
     auto& last = reps.back();
+    if (cfg.control_variates)
+      last["mean_reward_controlled"] = number_or_null(r.mean_reward_controlled);
     for (const auto& [name, x] : r.policy_report.figures) last[name] = number_or_null(x);
     for (const auto& [name, steps] : r.policy_report.events) {
       // The first 200 event times (for the adaptive planner delta is below 1e-60 by then).
@@ -252,6 +256,10 @@ std::string human_summary(const RunResult& run) {
   }
   s += fmt::format("reward   mean per step {:.5g} +- {:.2g} (se)\n", agg.mean_reward.mean,
                    agg.mean_reward.se);
+  if (cfg.control_variates) {
+    s += fmt::format("         with control variates {:.5g} +- {:.2g} (se)\n",
+                     agg.mean_reward_controlled.mean, agg.mean_reward_controlled.se);
+  }
   s += fmt::format("cost     {:.4g} samples per decision, {:.4g} decisions/s ({:.3g} s wall)\n",
                    agg.samples_per_decision, agg.decisions_per_second, run.simulation.wall_seconds);
   if (agg.states_per_decision > 0) {

@@ -38,6 +38,11 @@ const ParamSchema& run_schema() {
           .def(std::vector<double>{10, 20, 50})
           .at_least(0)
           .doc("report P(||q||_1 > b) for these b"),
+      ParamDef("control_variates", ParamType::kBool)
+          .def(false)
+          .doc("also report the mean reward with shadow-function control variates (monomials "
+               "of the state up to degree 3, fewer above 6 coordinates; exact where the "
+               "relative value is in their span); models with explicit transitions"),
       ParamDef("budget", ParamType::kDouble)
           .def(1e8)
           .at_least(1)
@@ -63,6 +68,7 @@ void apply_run_params(RunSpec& spec, const ParamMap& params, const FieldNamer& n
   spec.simulation.every = p.count("every");
   spec.simulation.warmup = p.count("warmup");
   spec.simulation.levels = p.list("levels");
+  spec.simulation.control_variates = p.flag("control_variates");
   spec.budget = p.real("budget");
   if (p.has("delta")) spec.delta = p.real("delta");
   if (p.has("memory")) spec.memory = p.real("memory");

@@ -12,6 +12,7 @@
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/interrupted.hpp"
 #include "stablerl/core/memory.hpp"
+#include "stablerl/core/shadow_average.hpp"
 
 namespace stablerl {
 
@@ -26,6 +27,12 @@ void SimulationConfig::validate(const Model& model) const {
   }
   if (threads < 0) throw Error("threads", std::to_string(threads), "0 (all cores) or >= 1");
   for (double b : levels) require_in("levels", b, 0.0, INFINITY, false, true);
+  if (control_variates && (!model.has_transitions() || !model.deterministic_reward())) {
+    throw Error("control_variates", "true",
+                fmt::format("false for {}: the control variates need the model's explicit "
+                            "transitions and a deterministic reward",
+                            model.name()));
+  }
   if (!initial_state.empty() && !model.valid_state(initial_state)) {
     throw Error("init", format_double_list(initial_state),
                 fmt::format("a state of model {} ({} coordinates)", model.name(), model.dim()));
@@ -72,6 +79,8 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
     out.lyapunov.reserve(cfg.steps);
   }
 
+  ShadowAverage controlled(d, cfg.control_variates ? cfg.steps - cfg.warmup : 0);
+  Transitions next_law;
   auto start = Clock::now();
   std::uint64_t t = 0;
   for (; t < cfg.steps; ++t) {
@@ -93,6 +102,9 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
       sum_l1 += l1;
       sum_reward += reward;
       for (std::size_t i = 0; i < cfg.levels.size(); ++i) above[i] += l1 > cfg.levels[i];
+      if (cfg.control_variates && model.transitions(s, dec.action, next_law)) {
+        controlled.add(s, reward, next_law);
+      }
     }
     out.total_samples += static_cast<double>(dec.samples);
     out.total_states += static_cast<double>(dec.states);
@@ -118,6 +130,7 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
   const double n = t > cfg.warmup ? static_cast<double>(t - cfg.warmup) : 1.0;
   out.time_avg_l1 = sum_l1 / n;
   out.mean_reward = sum_reward / n;
+  if (cfg.control_variates) out.mean_reward_controlled = controlled.estimate();
   for (std::size_t i = 0; i < above.size(); ++i)
     out.frac_above[i] = static_cast<double>(above[i]) / n;
   out.final_state = s;

@@ -10,10 +10,10 @@
 #include <numbers>
 #include <numeric>
 
-#include "shadow_average.hpp"
 #include "stablerl/core/cholesky.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/interrupted.hpp"
+#include "stablerl/core/shadow_average.hpp"
 #include "stablerl/planning/quadratic_policy.hpp"
 
 namespace stablerl {
@@ -37,7 +37,7 @@ Score simulate(const Model& model, const std::shared_ptr<const WorkConservingMod
   double reward = 0;
   const std::uint64_t warmup = steps / 10;
   double sum = 0, l1 = 0, peak = 0;
-  detail::ShadowAverage average(d, shadow ? steps : 0);
+  ShadowAverage average(d, shadow ? steps : 0);
   Transitions next_law;
   for (std::uint64_t t = 0; t < warmup + steps; ++t) {
     if ((t & 1023) == 0 && stop && stop->load(std::memory_order_relaxed)) throw Interrupted{};
@@ -114,7 +114,8 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   // not going to win; stopping it keeps an unstable candidate from costing a whole run.
   const double limit =
       std::max({1000.0, 20.0 * base.mean_l1, 2.0 * l1_norm(model.initial_state())});
-  if (config.fallback) result.outside = OutsideValue{start, base.max_l1};
+  // (A start whose own run reached no level, a NaN path, gets no fallback.)
+  if (config.fallback && base.max_l1 > 0) result.outside = OutsideValue{start, base.max_l1};
 
   std::vector<double> mean = start_c, sd(start_c.size());
   double diag = 0;

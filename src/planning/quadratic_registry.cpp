@@ -219,10 +219,11 @@ void add_quadratic_policies(PolicyRegistry& r) {
           .doc("policy-search: the streams of the search"),
       ParamDef("shadow", ParamType::kBool)
           .def(d.shadow)
-          .doc("policy-search: score candidates by their average cost with shadow functions "
-               "(monomials of the state up to degree 3) as control variates, 13 to 40 times less "
-               "noisy than the plain average on the benchmark networks; false: the plain "
-               "average"),
+          .doc("policy-search: score candidates (and the validation runs, so the train_*_reward "
+               "figures) by their average cost with shadow functions as control variates "
+               "(monomials of the state up to degree 3, 2 from 7 coordinates, squares from 13); "
+               "the paired differences of candidates were 13 and 38 times less noisy on "
+               "dg_reentrant_6 and criss_cross_ih; false: the plain average"),
       ParamDef("fallback", ParamType::kBool)
           .def(d.fallback)
           .doc("policy-search: act by the start's h where ||s||_1 passes the largest level of "

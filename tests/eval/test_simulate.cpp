@@ -1,11 +1,14 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/simulate.hpp"
+#include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
+#include "stablerl/planning/value_iteration.hpp"
 #include "stats.hpp"
 
 namespace stablerl {
@@ -159,6 +162,47 @@ TEST(Simulate, WarmupStepsLeaveTheAveragesButNotTheTrajectory) {
     FAIL() << "a warm-up as long as the run was accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("warmup"), std::string::npos) << e.what();
+  }
+}
+
+// With control_variates, each replication also carries the controlled mean reward: for a
+// static priority on two queues, whose relative value lies in the features' span, it is the
+// policy's exact average (relative value iteration on a box large enough that truncation moves
+// it by less than 1e-9) while the plain means scatter around it; a model without explicit
+// transitions is refused naming the setting.
+TEST(Simulate, ControlVariatesGiveTheExactAverageWhereTheRelativeValueIsInTheirSpan) {
+  auto m = builtin_models().create(
+      "two_queue",
+      {{"lambda", "0.25,0.15"}, {"mu", "0.6,0.5"}, {"cost", "1,3"}, {"reward", "linear"}});
+  auto p = builtin_policies().create(*m, "priority:2,1");
+  const auto box = truncate(*m, 80);
+  AverageConfig exact_config;
+  exact_config.cap = 80;
+  const double exact = evaluate_average(
+      *box, exact_config, [](State s) { return s[1] > 0 ? std::size_t{1} : std::size_t{0}; });
+  SimulationConfig c = config(2);
+  c.steps = 20000;
+  c.warmup = 1000;
+  c.reps = 4;
+  c.every = 0;
+  c.control_variates = true;
+  const SimulationResult res = simulate(*m, *p, c);
+  double plain_off = 0;
+  for (const ReplicationResult& r : res.reps) {
+    EXPECT_NEAR(r.mean_reward_controlled, exact, 1e-6);
+    plain_off = std::max(plain_off, std::fabs(r.mean_reward - exact));
+  }
+  EXPECT_GT(plain_off, 1e-3);  // the plain means are not exact, so the check above can fail
+  c.control_variates = false;
+  EXPECT_TRUE(std::isnan(simulate(*m, *p, c).reps[0].mean_reward_controlled));
+  auto workload = builtin_models().create("workload");
+  auto serve = builtin_policies().create(*workload, "random");
+  c.control_variates = true;
+  try {
+    simulate(*workload, *serve, c);
+    FAIL() << "control variates accepted on a model without explicit transitions";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "control_variates");
   }
 }
 

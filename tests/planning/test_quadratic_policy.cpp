@@ -170,6 +170,83 @@ TEST(QuadraticPolicy, NeverWastesAServerOnANetwork) {
   }
 }
 
+// The control variates of the search read the policy's transitions of the action it chose:
+// they must be model.transitions(s, act(s)) at every state, also where an action valued after
+// the best one is worse (its transitions must not replace the chosen ones).
+TEST(QuadraticPolicy, KeepsTheTransitionsOfTheChosenAction) {
+  for (const std::string name : {"criss_cross_bh", "n_model_harrison"}) {
+    auto m = builtin_models().create(name);
+    auto view = std::make_shared<const WorkConservingModel>(*m);
+    const std::size_t d = m->dim();
+    std::vector<double> c(QuadraticValue::num_coefficients(d));
+    for (std::size_t i = 0; i < c.size(); ++i) c[i] = 1.0 + 0.3 * double(i % 4);
+    QuadraticPolicy p(*m, QuadraticValue::from_coefficients(d, c), "quadratic", {}, view);
+    std::vector<double> s(d, 0.0);
+    Transitions expected;
+    std::size_t not_last = 0;
+    for (;;) {
+      const std::size_t a = p.act(s);
+      ASSERT_TRUE(m->transitions(s, a, expected));
+      EXPECT_EQ(p.chosen_transitions().prob, expected.prob) << name;
+      EXPECT_EQ(p.chosen_transitions().states, expected.states) << name;
+      EXPECT_EQ(p.chosen_transitions().reward, expected.reward) << name;
+      not_last += a != view->effective(s, m->num_actions() - 1);
+      std::size_t k = 0;
+      while (k < d && s[k] == 4) s[k++] = 0;
+      if (k == d) break;
+      s[k] += 1;
+    }
+    EXPECT_GT(not_last, 0u) << name << ": the best was always the last action valued";
+  }
+}
+
+// With fallback (the default) the search's result acts by its start beyond the start's peak,
+// a level the start's validation run reached; without it, by the trained h everywhere. The
+// recorded outside and outside_level, given back to `quadratic`, reproduce the planner's
+// actions, inside and beyond the level.
+TEST(PolicySearch, FallsBackToItsStartBeyondItsPeakAndRecordsIt) {
+  auto m = builtin_models().create("criss_cross_bh");
+  auto view = std::make_shared<const WorkConservingModel>(*m);
+  PolicySearchConfig config;
+  config.rounds = 2;
+  config.population = 6;
+  config.train_steps = 3000;
+  const QuadraticValue start = QuadraticValue::diagonal({1, 1, 1});
+  const PolicySearchResult with = search_quadratic(*m, start, config, view);
+  ASSERT_TRUE(with.outside.has_value());
+  EXPECT_EQ(with.outside->h.coefficients(), start.coefficients());
+  EXPECT_GT(with.outside->level, 0);
+  EXPECT_TRUE(std::isfinite(with.outside->level));
+  config.fallback = false;
+  EXPECT_FALSE(search_quadratic(*m, start, config, view).outside.has_value());
+
+  auto planner = policy_registry().create(*m, "planner(rounds=2,population=6,train_steps=3000)");
+  const ParamMap rec = planner->params();
+  ASSERT_TRUE(rec.count("outside") && rec.count("outside_level"));
+  const double level = std::stod(rec.at("outside_level"));
+  auto again = policy_registry().create(
+      *m, "quadratic(coefficients=[" + rec.at("trained_coefficients") + "],outside=[" +
+              rec.at("outside") + "],outside_level=" + rec.at("outside_level") + ")");
+  auto trained_only = policy_registry().create(
+      *m, "quadratic(coefficients=[" + rec.at("trained_coefficients") + "])");
+  Rng rng(1);
+  std::size_t beyond = 0, differ_beyond = 0;
+  for (int a = 0; a <= 30; a += 3)
+    for (int b = 0; b <= 30; b += 3)
+      for (int c = 0; c <= 30; c += 3) {
+        const double s[] = {double(a), double(b), double(c)};
+        const State x(s, 3);
+        const std::size_t mine = planner->decide(x, rng, rng).action;
+        EXPECT_EQ(again->decide(x, rng, rng).action, mine) << a << "," << b << "," << c;
+        if (a + b + c > level) {
+          ++beyond;
+          differ_beyond += trained_only->decide(x, rng, rng).action != mine;
+        }
+      }
+  EXPECT_GT(beyond, 100u) << "level " << level;
+  EXPECT_GT(differ_beyond, 0u) << "the fallback changed no action beyond the level";
+}
+
 // Candidates run as parallel tasks on streams keyed by (seed, round, candidate): the search
 // finds the same coefficients on 1 and on 2 threads, bit for bit.
 TEST(PolicySearch, IsTheSameOnAnyThreadCount) {

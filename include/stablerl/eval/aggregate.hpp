@@ -2,6 +2,7 @@
 // Figures of a run over its replications: means with standard errors of the per-replication
 // summaries, costs per decision, and the averages of what the policy reported.
 
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <utility>
@@ -23,6 +24,8 @@ struct Aggregate {
   MeanSe time_avg_l1;              ///< time-average of ||q||_1
   MeanSe final_l1;                 ///< ||s_T||_1
   MeanSe mean_reward;
+  /// mean_reward_controlled over the replications (NaN mean where the run had none).
+  MeanSe mean_reward_controlled{NAN, NAN};
   double max_l1 = 0;               ///< over every step of every replication
   std::vector<MeanSe> frac_above;  ///< per level
   double samples_per_decision = 0;

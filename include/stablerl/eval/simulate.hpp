@@ -5,6 +5,7 @@
 // number of threads or on scheduling.
 
 #include <atomic>
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <string>
@@ -28,6 +29,9 @@ struct SimulationConfig {
   std::vector<double> levels{10, 20, 50};  ///< report the fraction of steps with ||q||_1 > b
   std::vector<double> initial_state;       ///< empty: the model's
   bool record_norms = true;  ///< keep ||s_t|| and L(s_t) of every step for diagnostics
+  /// Also estimate the mean reward with shadow-function control variates
+  /// (stablerl/core/shadow_average.hpp); needs a model with explicit transitions.
+  bool control_variates = false;
   /// Throws stablerl::Error naming the first bad field.
   void validate(const Model& model) const;
 };
@@ -39,10 +43,12 @@ double simulation_bytes(const SimulationConfig& config, std::size_t dim, std::si
 /// One replication: online summaries over all its steps and the kept trajectory rows.
 struct ReplicationResult {
   std::uint64_t steps_done = 0;
-  double time_avg_l1 = 0;          ///< (1/(T - W)) sum_{W<=t<T} ||s_t||_1, W the warm-up
-  double max_l1 = 0;               ///< max_{t<T} ||s_t||_1
-  double final_l1 = 0;             ///< ||s_T||_1
-  double mean_reward = 0;          ///< (1/(T - W)) sum_{W<=t<T} R(s_t, a_t)
+  double time_avg_l1 = 0;  ///< (1/(T - W)) sum_{W<=t<T} ||s_t||_1, W the warm-up
+  double max_l1 = 0;       ///< max_{t<T} ||s_t||_1
+  double final_l1 = 0;     ///< ||s_T||_1
+  double mean_reward = 0;  ///< (1/(T - W)) sum_{W<=t<T} R(s_t, a_t)
+  /// The same average with control variates (NaN unless SimulationConfig::control_variates).
+  double mean_reward_controlled = NAN;
   std::vector<double> frac_above;  ///< per level b: fraction of W <= t < T with ||s_t||_1 > b
   double total_samples = 0;        ///< generative-model samples over the run
   double total_states = 0;         ///< distinct states the planner evaluated, summed over steps

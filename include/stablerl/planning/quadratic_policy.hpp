@@ -26,7 +26,7 @@
 // before the run, like q-learning, and acts frozen; unlike a table it acts at every state.
 //
 // Two things make the search see what it optimises. Each candidate's score is its average cost
-// with shadow functions as control variates (src/planning/shadow_average.hpp): the plain
+// with shadow functions as control variates (stablerl/core/shadow_average.hpp): the plain
 // average of 100,000 heavy-traffic events is noisier than the differences between good
 // candidates. And the trained h is trusted only where the search's paths went: beyond the
 // largest ||s||_1 of the start's validation run the policy acts by the start's h, which keeps it
@@ -109,9 +109,10 @@ struct PolicySearchConfig {
   std::uint64_t train_steps = 100000;  ///< steps per candidate, after a warm-up of a tenth
   std::uint64_t seed = 1;
   /// Score each candidate by its average reward with shadow-function control variates
-  /// (src/planning/shadow_average.hpp: Henderson, Meyn and Tadic 2003) instead of the plain
-  /// path average: 13 to 40 times less noise on the benchmark networks, so the search can rank
-  /// candidates that differ by a fraction of a percent.
+  /// (stablerl/core/shadow_average.hpp: Henderson, Meyn and Tadic 2003) instead of the plain
+  /// path average (the validation runs too): 13 and 38 times less noise in the paired
+  /// differences on dg_reentrant_6 and criss_cross_ih, so the search can rank candidates that
+  /// differ by a fraction of a percent.
   bool shadow = true;
   /// Candidates (and the result) act by the start's h where ||s||_1 passes the largest level
   /// of the start's validation run: a quadratic trained on the states a good policy visits

@@ -1,11 +1,11 @@
-#include "shadow_average.hpp"
+#include "stablerl/core/shadow_average.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 #include "stablerl/core/cholesky.hpp"
 
-namespace stablerl::detail {
+namespace stablerl {
 namespace {
 
 std::size_t degree_for(std::size_t d) {
@@ -108,12 +108,15 @@ std::vector<double> ShadowAverage::fit(const Half& h) const {
     }
   }
   // Solved on the correlation scale (the cubic features are 10^4 times the linear ones) with a
-  // ridge of 1e-10, by Cholesky; a pivot at round-off level (a feature that never moved: a
-  // class no job reaches) leaves its direction out.
+  // ridge of 1e-10 that damps near-collinear directions, by Cholesky. A Z_k whose centred
+  // variance is at round-off level against its second moment did not vary (a class no job
+  // reaches, or one that never empties: its drift is constant) and gets weight 0; scaled up,
+  // its rounding noise would weigh it arbitrarily.
   std::vector<double> scale(m_);
   for (std::size_t k = 0; k < m_; ++k) {
     const double v = a[k * m_ + k];
-    scale[k] = v > 0 && std::isfinite(v) ? 1 / std::sqrt(v) : 0.0;
+    const double second = h.fit_zz[k * (k + 1) / 2 + k] / f;
+    scale[k] = v > 1e-9 * second && std::isfinite(v) ? 1 / std::sqrt(v) : 0.0;
   }
   for (std::size_t k = 0; k < m_; ++k) {
     b[k] *= scale[k];
@@ -149,4 +152,4 @@ double ShadowAverage::estimate() const {
   return std::isfinite(controlled) ? controlled : plain_mean();
 }
 
-}  // namespace stablerl::detail
+}  // namespace stablerl

@@ -5,10 +5,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
-#include "planning/shadow_average.hpp"
 #include "stablerl/core/rng.hpp"
+#include "stablerl/core/shadow_average.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/value_iteration.hpp"
@@ -26,7 +27,7 @@ template <class Policy>
 PathAverages simulate(const Model& m, Policy policy, std::uint64_t warmup, std::uint64_t steps,
                       Rng rng) {
   std::vector<double> s = m.initial_state(), next(m.dim());
-  detail::ShadowAverage average(m.dim(), steps);
+  ShadowAverage average(m.dim(), steps);
   Transitions t;
   double reward = 0;
   for (std::uint64_t i = 0; i < warmup + steps; ++i) {
@@ -139,19 +140,32 @@ TEST(ShadowAverage, IsUnbiasedAndFarLessNoisyWhereItIsNotExact) {
 }
 
 // Too short a path for the fit (at most twice as many fitted steps as features) gives the
-// plain mean, and so does a path along which nothing moved.
+// plain mean.
 TEST(ShadowAverage, FallsBackToThePlainMeanWithoutAFit) {
   const auto m = builtin_models().create("two_queue", {{"reward", "linear"}});
   const PathAverages a = simulate(
       *m, [](State) { return std::size_t{0}; }, 0, 50, Rng(1, 0, 0));
   EXPECT_EQ(a.shadow, a.plain);
-  detail::ShadowAverage still(2, 1000);
-  Transitions t;
-  const double s[] = {3, 4};
-  t.states = {3, 4};
-  t.prob = {1.0};
-  for (int i = 0; i < 1000; ++i) still.add(State(s, 2), -7.0, t);
-  EXPECT_EQ(still.estimate(), -7.0);
+}
+
+// A queue that never empties along the path has a constant drift, so its Z_1 never varies: in
+// floating point its centred variance is rounding noise (about 4e-16 against a second moment of
+// 0.09), which, scaled up, gave that direction weights from -6542 to -350 and estimates from
+// -419 to +3.6 (a positive average reward on a chain with only costs) over four seeds. With the
+// direction left out, the estimate no longer depends on that noise: the four seeds agree.
+TEST(ShadowAverage, LeavesOutADirectionThatNeverVaried) {
+  const auto m = builtin_models().create(
+      "single_server",
+      {{"lambda", "0.3"}, {"mu", "0.6"}, {"cost", "2"}, {"reward", "linear"}, {"init", "3000"}});
+  std::vector<double> estimates;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const PathAverages a = simulate(
+        *m, [](State) { return std::size_t{0}; }, 0, 8000, Rng(seed, 0, 0));
+    EXPECT_LT(a.plain, -1000);  // far from empty all along
+    EXPECT_LE(a.shadow, 0);
+    estimates.push_back(a.shadow);
+  }
+  for (double e : estimates) EXPECT_NEAR(e, estimates[0], 1e-3 * std::fabs(estimates[0]));
 }
 
 }  // namespace

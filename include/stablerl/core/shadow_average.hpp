@@ -9,8 +9,8 @@
 // value is in the span of phi (a birth-death queue: a quadratic), it is exact. phi are the
 // monomials of the state up to degree 3 (the relative values of queueing networks grow
 // quadratically, and bend between the regions where a policy acts differently), fewer in high
-// dimension; beta is the least-squares fit on the path itself, which biases the estimate by
-// O(1 / T) only.
+// dimension; beta is a least-squares fit on the path, cross-fitted (below), which biases the
+// estimate by O(1 / T) only.
 
 #include <cstddef>
 #include <cstdint>
@@ -18,7 +18,7 @@
 
 #include "stablerl/core/model.hpp"
 
-namespace stablerl::detail {
+namespace stablerl {
 
 /// Accumulates (r_t, Z_t) step by step; estimate() is the controlled mean. beta is cross-fitted
 /// over the two halves of the path (each half's Z weighted by the beta fitted on the other): a
@@ -34,9 +34,9 @@ class ShadowAverage {
   /// One step from s: its reward and the explicit distribution of the next state (entries equal
   /// to s add nothing to Z and are skipped).
   void add(State s, double reward, const Transitions& next);
-  /// The mean reward with the cross-fitted control variates (the plain mean until each half's
-  /// fit has more than twice as many steps as features; a direction in which Z never varied
-  /// gets weight 0).
+  /// The mean reward with the cross-fitted control variates: the plain mean until each half's
+  /// fit has more than twice as many steps as features (so also where fewer than steps / 2
+  /// were added: the second half is empty); a Z_k that never varied gets weight 0.
   double estimate() const;
   /// The plain mean of the rewards.
   double plain_mean() const;
@@ -61,4 +61,4 @@ class ShadowAverage {
   std::vector<double> phi_s_, phi_next_, z_;
 };
 
-}  // namespace stablerl::detail
+}  // namespace stablerl
