@@ -94,6 +94,9 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   if (config.train_steps < 10) {
     throw Error("train_steps", std::to_string(config.train_steps), "at least 10");
   }
+  if (!(config.fallback_scale > 0) || !std::isfinite(config.fallback_scale)) {
+    throw Error("fallback_scale", format_double(config.fallback_scale), "a finite number > 0");
+  }
   if (!(config.spread > 0) || !std::isfinite(config.spread)) {
     throw Error("spread", format_double(config.spread), "a finite number > 0");
   }
@@ -115,7 +118,9 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   const double limit =
       std::max({1000.0, 20.0 * base.mean_l1, 2.0 * l1_norm(model.initial_state())});
   // (A start whose own run reached no level, a NaN path, gets no fallback.)
-  if (config.fallback && base.max_l1 > 0) result.outside = OutsideValue{start, base.max_l1};
+  if (config.fallback && base.max_l1 > 0) {
+    result.outside = OutsideValue{start, config.fallback_scale * base.max_l1};
+  }
 
   std::vector<double> mean = start_c, sd(start_c.size());
   double diag = 0;

@@ -154,6 +154,7 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   c.spread = p.real("spread");
   c.shadow = p.flag("shadow");
   c.fallback = p.flag("fallback");
+  c.fallback_scale = p.real("fallback_scale");
   c.stop = context.stop;
   const QuadraticValue start = given_or_default(m, p);
   auto view = work_conserving_view(m, p);
@@ -229,6 +230,11 @@ void add_quadratic_policies(PolicyRegistry& r) {
           .doc("policy-search: act by the start's h where ||s||_1 passes the largest level of "
                "the start's validation run (recorded as outside and outside_level), so the "
                "trained policy is stable wherever the start is"),
+      ParamDef("fallback_scale", ParamType::kDouble)
+          .def(d.fallback_scale)
+          .open_range(0, 1e6)
+          .doc("policy-search: the fallback's level as a multiple of the start's validation "
+               "peak"),
       ParamDef("spread", ParamType::kDouble)
           .def(d.spread)
           .open_range(0, 100)

@@ -375,6 +375,16 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   bad = {};
   bad.spread = 0;
   EXPECT_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad), Error);
+  bad = {};
+  bad.fallback_scale = 0;
+  try {
+    (void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad);
+    FAIL() << "a fallback level of 0 x the start's peak was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "fallback_scale");
+  }
+  EXPECT_EQ(resolve_field(*m, "planner(fallback_scale=0)"), "fallback_scale");
+  EXPECT_EQ(resolve_field(*m, "planner(fallback_scale=nan)"), "fallback_scale");
 }
 
 // The default planner against the exact optimum of the truncated chain (its policy simulated

@@ -120,6 +120,8 @@ struct PolicySearchConfig {
   /// from 300 jobs while the start drains them; with the start outside, the policy is stable
   /// wherever the start is.
   bool fallback = true;
+  /// The fallback's level, as a multiple of the start's validation peak (> 0).
+  double fallback_scale = 1.0;
   /// The Gaussian's initial standard deviation, relative to the start's scale S = max_k |B_kk|
   /// (for a linear start, max_k |a_k| / max(1, m), m the start's mean ||s||_1): spread x
   /// max(|coefficient|, S) for the quadratic part, spread x max(1, m) x S for the linear part.
