@@ -54,6 +54,21 @@ QuadraticValue QuadraticValue::diagonal(const std::vector<double>& w) {
   return h;
 }
 
+namespace {
+
+// Throws naming `field` unless h has the model's dimension and a full upper triangle.
+void check_shape(const QuadraticValue& h, const Model& model, const char* field) {
+  if (h.dim() != model.dim() ||
+      h.quadratic.size() != QuadraticValue::num_coefficients(h.dim()) - h.dim()) {
+    throw Error(
+        field, std::to_string(h.coefficients().size()) + " values",
+        fmt::format("{} for {} (state dimension {})", QuadraticValue::num_coefficients(model.dim()),
+                    model.name(), model.dim()));
+  }
+}
+
+}  // namespace
+
 QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::string name,
                                  ParamMap params, std::shared_ptr<const WorkConservingModel> view,
                                  std::optional<OutsideValue> outside)
@@ -71,22 +86,9 @@ QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::stri
   if (view_ && (view_->dim() != model_.dim() || view_->num_actions() != model_.num_actions())) {
     throw Error("view", view_->name(), "a work-conserving view of " + model_.name());
   }
-  if (h_.dim() != model_.dim() ||
-      h_.quadratic.size() != QuadraticValue::num_coefficients(h_.dim()) - h_.dim()) {
-    throw Error(
-        "coefficients", std::to_string(h_.coefficients().size()) + " values",
-        fmt::format("{} for {} (state dimension {})",
-                    QuadraticValue::num_coefficients(model_.dim()), model_.name(), model_.dim()));
-  }
+  check_shape(h_, model_, "coefficients");
   if (outside_) {
-    if (outside_->h.dim() != model_.dim() ||
-        outside_->h.quadratic.size() !=
-            QuadraticValue::num_coefficients(model_.dim()) - model_.dim()) {
-      throw Error(
-          "outside", std::to_string(outside_->h.coefficients().size()) + " values",
-          fmt::format("{} for {} (state dimension {})",
-                      QuadraticValue::num_coefficients(model_.dim()), model_.name(), model_.dim()));
-    }
+    check_shape(outside_->h, model_, "outside");
     if (!(outside_->level >= 0)) {
       throw Error("outside_level", format_double(outside_->level), "a number >= 0");
     }
