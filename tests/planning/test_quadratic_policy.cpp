@@ -200,6 +200,15 @@ TEST(QuadraticPolicy, KeepsTheTransitionsOfTheChosenAction) {
   }
 }
 
+// A search small enough for the fast tests: 2 rounds of 6 candidates, 3,000 steps each.
+PolicySearchConfig small_search() {
+  PolicySearchConfig c;
+  c.rounds = 2;
+  c.population = 6;
+  c.train_steps = 3000;
+  return c;
+}
+
 // With fallback (the default) the search's result acts by its start beyond the start's peak,
 // a level the start's validation run reached; without it, by the trained h everywhere. The
 // recorded outside and outside_level, given back to `quadratic`, reproduce the planner's
@@ -207,10 +216,7 @@ TEST(QuadraticPolicy, KeepsTheTransitionsOfTheChosenAction) {
 TEST(PolicySearch, FallsBackToItsStartBeyondItsPeakAndRecordsIt) {
   auto m = builtin_models().create("criss_cross_bh");
   auto view = std::make_shared<const WorkConservingModel>(*m);
-  PolicySearchConfig config;
-  config.rounds = 2;
-  config.population = 6;
-  config.train_steps = 3000;
+  PolicySearchConfig config = small_search();
   const QuadraticValue start = QuadraticValue::diagonal({1, 1, 1});
   const PolicySearchResult with = search_quadratic(*m, start, config, view);
   ASSERT_TRUE(with.outside.has_value());
@@ -252,10 +258,7 @@ TEST(PolicySearch, FallsBackToItsStartBeyondItsPeakAndRecordsIt) {
 TEST(PolicySearch, IsTheSameOnAnyThreadCount) {
   auto m = builtin_models().create("n_model_harrison");
   auto view = std::make_shared<const WorkConservingModel>(*m);
-  PolicySearchConfig config;
-  config.rounds = 2;
-  config.population = 6;
-  config.train_steps = 3000;
+  PolicySearchConfig config = small_search();
   PolicySearchResult r[2];
   for (int t = 0; t < 2; ++t) {
     tbb::task_arena arena(t + 1);
