@@ -62,16 +62,32 @@ Timing rng_uniforms(std::uint64_t count, std::uint64_t seed) {
   return t;
 }
 
+namespace {
+
+// One batch of model samples, by the model's own draws or one uniform each.
+void draw_batch(const Model& model, State s, std::size_t a, std::size_t batch, Rng& rng,
+                std::vector<double>& next, std::vector<double>& rewards, bool one_uniform,
+                Transitions& scratch) {
+  if (one_uniform) {
+    model.sample_one_uniform(s, a, batch, rng, next, rewards, scratch);
+  } else {
+    model.sample(s, a, batch, rng, next, rewards);
+  }
+}
+
+}  // namespace
+
 Timing model_samples(const Model& model, State s, std::uint64_t count, std::size_t batch,
-                     std::uint64_t seed) {
+                     std::uint64_t seed, bool one_uniform) {
   Rng rng(seed);
   std::vector<double> next(batch * model.dim()), rewards(batch);
+  Transitions scratch;
   Timing t;
   double acc = 0;
   std::size_t a = 0;
   const double t0 = thread_seconds();
   for (std::uint64_t done = 0; done < count; done += batch) {
-    model.sample(s, a, batch, rng, next, rewards);
+    draw_batch(model, s, a, batch, rng, next, rewards, one_uniform, scratch);
     acc += next[0] + rewards[0];
     a = (a + 1) % model.num_actions();
   }
@@ -81,13 +97,15 @@ Timing model_samples(const Model& model, State s, std::uint64_t count, std::size
   return t;
 }
 
-double uniforms_per_sample(const Model& model, State s, std::size_t batch, std::uint64_t samples) {
+double uniforms_per_sample(const Model& model, State s, std::size_t batch, std::uint64_t samples,
+                           bool one_uniform) {
   Rng used(99), copy(99);
   std::vector<double> next(batch * model.dim()), rewards(batch);
+  Transitions scratch;
   std::size_t a = 0;
   std::uint64_t drawn = 0;
   for (; drawn < samples; drawn += batch) {
-    model.sample(s, a, batch, used, next, rewards);
+    draw_batch(model, s, a, batch, used, next, rewards, one_uniform, scratch);
     a = (a + 1) % model.num_actions();
   }
   const std::uint64_t marker = used.next_u64();
@@ -105,13 +123,20 @@ namespace {
 
 // The configs are filled member by member, so that members added later keep their defaults.
 SparseSamplingConfig vanilla_config(std::int64_t width, std::int64_t depth, double gamma,
-                                    bool counts = false) {
+                                    VanillaDraw draw = VanillaDraw::kSamples) {
   SparseSamplingConfig cfg;
   cfg.width = width;
   cfg.depth = depth;
   cfg.gamma = gamma;
-  cfg.counts = counts;
+  cfg.counts = draw == VanillaDraw::kCounts;
+  cfg.one_uniform = draw == VanillaDraw::kOneUniform;
   return cfg;
+}
+
+// The row's record of how the oracle drew.
+void record_draw(nlohmann::json& row, VanillaDraw draw) {
+  row["counts"] = draw == VanillaDraw::kCounts;
+  row["one_uniform"] = draw == VanillaDraw::kOneUniform;
 }
 
 GridOracleConfig grid_config(std::int64_t width, std::int64_t depth, double gamma, double eps) {
@@ -184,11 +209,13 @@ const nlohmann::json& kernel_named(const nlohmann::json& r, const std::string& n
 // same round) and any `extra` kernels, interleaved.
 template <class After>
 nlohmann::json oracle_point(Oracle& oracle, const Model& model, State s, std::size_t batch,
-                            const RoundPlan& plan, After&& after, std::vector<Kernel> extra = {}) {
+                            const RoundPlan& plan, After&& after, std::vector<Kernel> extra = {},
+                            bool one_uniform = false) {
   // A warm-up call that sizes the rounds (and touches the oracle's buffers before any clock).
   const Timing warm = oracle_calls(oracle, s, 1, after);
   const std::uint64_t calls = runs_per_round(warm.seconds, plan);
-  const double ups = uniforms_per_sample(model, s, batch);
+  // The floors draw as the oracle draws: by the model's samples or one uniform each.
+  const double ups = uniforms_per_sample(model, s, batch, 4096, one_uniform);
   std::uint64_t samples = warm.samples * calls;
   const auto c = static_cast<double>(calls);
   std::vector<Kernel> k;
@@ -202,7 +229,8 @@ nlohmann::json oracle_point(Oracle& oracle, const Model& model, State s, std::si
                      static_cast<std::uint64_t>(std::llround(static_cast<double>(samples) * ups)));
                }});
   k.push_back({"one_uniform_per_sample", c, [&] { return rng_uniforms(samples); }});
-  k.push_back({"model_samples", c, [&] { return model_samples(model, s, samples, batch); }});
+  k.push_back({"model_samples", c,
+               [&] { return model_samples(model, s, samples, batch, 1, one_uniform); }});
   for (auto& e : extra) k.push_back(std::move(e));
   nlohmann::json r = interleaved(k, plan.rounds);
   const auto& o = kernel_named(r, "oracle");
@@ -358,26 +386,29 @@ nlohmann::json model_samples_report(const Model& model, State s, RoundPlan plan)
 
 nlohmann::json oracle_report(const Model& model, State s,
                              const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                             double gamma, RoundPlan plan, bool counts) {
+                             double gamma, RoundPlan plan, VanillaDraw draw) {
   nlohmann::json rows = nlohmann::json::array();
   for (auto [c, h] : sizes) {
-    SparseSamplingOracle oracle(model, vanilla_config(c, h, gamma, counts));
-    nlohmann::json row = oracle_point(oracle, model, s, static_cast<std::size_t>(c), plan, [] {});
+    SparseSamplingOracle oracle(model, vanilla_config(c, h, gamma, draw));
+    nlohmann::json row = oracle_point(
+        oracle, model, s, static_cast<std::size_t>(c), plan, [] {}, {},
+        draw == VanillaDraw::kOneUniform);
     row["model"] = model.name();
     row["root"] = std::vector<double>(s.begin(), s.end());
     row["C"] = c;
     row["H"] = h;
     row["gamma"] = gamma;
     row["samples_per_call_exact"] = oracle.samples_per_call();
-    row["counts"] = counts;
+    record_draw(row, draw);
     rows.push_back(row);
   }
   return rows;
 }
 
 nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t width,
-                                std::int64_t depth, double gamma, RoundPlan plan, bool counts) {
-  SparseSamplingOracle oracle(two_queue, vanilla_config(width, depth, gamma, counts));
+                                std::int64_t depth, double gamma, RoundPlan plan,
+                                VanillaDraw draw) {
+  SparseSamplingOracle oracle(two_queue, vanilla_config(width, depth, gamma, draw));
   PeerSparseSampling peer(static_cast<int>(width), static_cast<int>(depth), gamma, 1);
   const std::vector<double> root(s.begin(), s.end());
   auto peer_calls = [&](std::uint64_t calls) {
@@ -396,7 +427,8 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
   extra.push_back(
       {"reference", static_cast<double>(calls), [peer_calls, calls] { return peer_calls(calls); }});
   nlohmann::json row = oracle_point(
-      oracle, two_queue, s, static_cast<std::size_t>(width), plan, [] {}, std::move(extra));
+      oracle, two_queue, s, static_cast<std::size_t>(width), plan, [] {}, std::move(extra),
+      draw == VanillaDraw::kOneUniform);
   nlohmann::json ref = kernel_named(row["all_kernels"], "reference");
   std::vector<double> speedup;
   for (double r : ref["ratio_rounds"]) speedup.push_back(r > 0 ? 1 / r : 0.0);
@@ -406,7 +438,7 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
   row["H"] = depth;
   row["gamma"] = gamma;
   row["samples_per_call_exact"] = oracle.samples_per_call();
-  row["counts"] = counts;
+  record_draw(row, draw);
   row["reference"] = {
       {"implementation",
        "bench/bench_kernels.cpp PeerSparseSampling: std::mt19937, std::bernoulli_distribution, "
@@ -538,7 +570,8 @@ nlohmann::json parallel_report(const Model& model, State s, const ParallelPoint&
   auto make = [&](bool parallel) -> std::unique_ptr<Oracle> {
     if (point.oracle == "vanilla") {
       SparseSamplingConfig cfg =
-          vanilla_config(point.width, point.depth, point.gamma, point.counts);
+          vanilla_config(point.width, point.depth, point.gamma,
+                         point.counts ? VanillaDraw::kCounts : VanillaDraw::kSamples);
       cfg.parallel = parallel;
       return std::make_unique<SparseSamplingOracle>(model, cfg);
     }

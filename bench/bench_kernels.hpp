@@ -41,14 +41,15 @@ struct Timing {
 
 /// Draws `count` 53-bit uniforms from pcg64 (stablerl::Rng), four at a time (RngBlock<4>).
 Timing rng_uniforms(std::uint64_t count, std::uint64_t seed = 1);
-/// Draws `count` next states of (s, a) in batches of `batch`, cycling over the actions.
+/// Draws `count` next states of (s, a) in batches of `batch`, cycling over the actions, by
+/// Model::sample or, with `one_uniform`, Model::sample_one_uniform.
 Timing model_samples(const Model& model, State s, std::uint64_t count, std::size_t batch,
-                     std::uint64_t seed = 1);
+                     std::uint64_t seed = 1, bool one_uniform = false);
 /// The pcg64 outputs one model sample of (s, a) consumes, averaged over `samples` samples drawn
 /// as model_samples draws them: counted by finding the generator's next output in a second copy
 /// of the stream (a measurement, not the model's documentation).
 double uniforms_per_sample(const Model& model, State s, std::size_t batch,
-                           std::uint64_t samples = 4096);
+                           std::uint64_t samples = 4096, bool one_uniform = false);
 /// Calls the vanilla oracle at s until `min_seconds` have passed (at least once).
 Timing vanilla_oracle(const Model& model, State s, std::int64_t width, std::int64_t depth,
                       double gamma, double min_seconds, std::uint64_t seed = 1);
@@ -117,18 +118,23 @@ struct RoundPlan {
 /// Model samples alone (batches of 4 from s), with the pcg64 and one-uniform-per-sample floors.
 nlohmann::json model_samples_report(const Model& model, State s, RoundPlan plan);
 
-/// The vanilla oracle at each (C, H) with its three floors, on `model` from s; `counts`: with
-/// outcome counts (SparseSamplingConfig::counts).
+/// How the vanilla oracle draws a (node, action)'s C children: the model's own samples, one
+/// uniform each (SparseSamplingConfig::one_uniform) or outcome counts (::counts).
+enum class VanillaDraw { kSamples, kOneUniform, kCounts };
+
+/// The vanilla oracle at each (C, H) with its three floors, on `model` from s, drawing by
+/// `draw`.
 nlohmann::json oracle_report(const Model& model, State s,
                              const std::vector<std::pair<std::int64_t, std::int64_t>>& sizes,
-                             double gamma, RoundPlan plan, bool counts = false);
+                             double gamma, RoundPlan plan,
+                             VanillaDraw draw = VanillaDraw::kSamples);
 
 /// stablerl's vanilla oracle on two_queue (defaults) against PeerSparseSampling at (C, H), from
 /// s, in the same rounds, with the three floors; "speedup" is the reference's time per call
-/// over stablerl's; `counts`: stablerl's with outcome counts.
+/// over stablerl's; `draw`: how stablerl's draws.
 nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t width,
                                 std::int64_t depth, double gamma, RoundPlan plan,
-                                bool counts = false);
+                                VanillaDraw draw = VanillaDraw::kSamples);
 
 /// The grid oracle at each (C, H) with its three floors and its memory: the grid states stored
 /// (the most after any call), those times grid_state_bytes, GridOracle::memory_bound, and the

@@ -54,6 +54,21 @@ void BM_TwoQueueSamples(benchmark::State& state) {
 }
 BENCHMARK(BM_TwoQueueSamples)->Arg(4)->Arg(8)->Arg(64);
 
+// The same samples with one uniform each (Model::sample_one_uniform).
+void BM_TwoQueueOneUniform(benchmark::State& state) {
+  auto model = builtin_models().create("two_queue");
+  const std::size_t batch = static_cast<std::size_t>(state.range(0));
+  std::vector<double> s{5, 3}, next(batch * 2), rewards(batch);
+  Transitions scratch;
+  Rng rng(1);
+  for (auto _ : state) {
+    model->sample_one_uniform(s, 0, batch, rng, next, rewards, scratch);
+    benchmark::DoNotOptimize(next.data());
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(batch));
+}
+BENCHMARK(BM_TwoQueueOneUniform)->Arg(8)->Arg(64);
+
 // A network's samples from a state with every class at 3 (5, 3, 5, 3 on lu_kumar), cycling
 // over its actions: lu_kumar slotted, dg_reentrant_6 uniformized.
 void network_samples(benchmark::State& state, const char* name) {
@@ -120,6 +135,19 @@ void BM_VanillaOracleCounts(benchmark::State& state) {
   run_oracle(state, oracle);
 }
 BENCHMARK(BM_VanillaOracleCounts)->Args({8, 6})->Args({50, 4})->Unit(benchmark::kMillisecond);
+
+// One uniform per sample (one_uniform = true): two_queue's own draws take three.
+void BM_VanillaOracleOneUniform(benchmark::State& state) {
+  auto model = builtin_models().create("two_queue");
+  SparseSamplingConfig cfg;
+  cfg.width = state.range(0);
+  cfg.depth = state.range(1);
+  cfg.gamma = 0.9;
+  cfg.one_uniform = true;
+  SparseSamplingOracle oracle(*model, cfg);
+  run_oracle(state, oracle);
+}
+BENCHMARK(BM_VanillaOracleOneUniform)->Args({8, 6})->Args({50, 4})->Unit(benchmark::kMillisecond);
 
 // The parallel root at (C, H) on two_queue in an arena of range(2) threads; wall time (the
 // process's CPU time is the sum over threads, which Google Benchmark does not measure here).

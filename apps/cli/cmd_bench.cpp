@@ -97,7 +97,8 @@ int execute(const BenchArgs& a) {
   // action) leave nothing to save, at C = 50 the counts draw 7 binomials (a tree over 8 outcomes)
   // instead of 150 Bernoulli uniforms (the sample path at C = 50 timed beside it).
   j["oracle_counts"] = bench::oracle_report(*model, root, {{50, 4}}, gamma, plan);
-  for (auto& row : bench::oracle_report(*model, root, {{8, 6}, {50, 4}}, gamma, plan, true)) {
+  for (auto& row : bench::oracle_report(*model, root, {{8, 6}, {50, 4}}, gamma, plan,
+                                        bench::VanillaDraw::kCounts)) {
     j["oracle_counts"].push_back(row);
   }
   text << "\nwith outcome counts (option counts: C draws over the explicit transitions), after "
@@ -106,6 +107,26 @@ int execute(const BenchArgs& a) {
   for (const auto& row : j["oracle_counts"]) {
     text << oracle_line(row) << (row["counts"].get<bool>() ? "  yes" : "  no") << "\n";
   }
+
+  // One uniform per sample (option one_uniform): the peer-style reference again at (8, 6), in
+  // the same rounds as this oracle, and C = 50.
+  j["reference_one_uniform"] =
+      bench::reference_report(*model, root, 8, 6, gamma, plan, bench::VanillaDraw::kOneUniform);
+  j["oracle_one_uniform"] = nlohmann::json::array({j["reference_one_uniform"]});
+  for (auto& row : bench::oracle_report(*model, root, {{50, 4}}, gamma, plan,
+                                        bench::VanillaDraw::kOneUniform)) {
+    j["oracle_one_uniform"].push_back(row);
+  }
+  text << "\nwith one uniform per sample (option one_uniform: the inverse CDF of the explicit "
+          "transitions):\n"
+       << oracle_header() << "\n";
+  for (const auto& row : j["oracle_one_uniform"]) text << oracle_line(row) << "\n";
+  const auto& ref1 = j["reference_one_uniform"]["reference"];
+  text << fmt::format(
+      "  against the peer-style reference in the same rounds at C = 8, H = 6: {:.4g} ms/call, "
+      "{:.1f}x faster (rounds: {:.1f} to {:.1f})\n",
+      ref1["ms_per_call"].get<double>(), ref1["speedup_median"].get<double>(),
+      ref1["speedup_min"].get<double>(), ref1["speedup_max"].get<double>());
 
   j["grid"] = bench::grid_report(*model, root, {{50, 30}, {200, 40}}, gamma, 1.0, plan);
   auto lu_kumar = builtin_models().create("lu_kumar");

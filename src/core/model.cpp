@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/inverse_cdf.hpp"
 
 namespace stablerl {
 
@@ -29,6 +30,51 @@ void Model::max_rewards(std::span<const double> states, std::size_t n,
 
 bool Model::transitions(State, std::size_t, Transitions&) const {
   return false;
+}
+
+void Model::require_one_uniform(const std::string& field) const {
+  if (has_transitions() && deterministic_reward()) return;
+  throw Error(field, "true",
+              "a model with explicit transitions and a deterministic reward (" + name() + " has " +
+                  (has_transitions() ? "a random reward" : "no explicit transitions") + ")");
+}
+
+void Model::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
+                               std::span<double> next, std::span<double> rewards,
+                               Transitions& scratch) const {
+  require_one_uniform();
+  if (!transitions(s, a, scratch)) {
+    throw Error("transitions", name(), "explicit transitions for every state and action");
+  }
+  const std::size_t m = scratch.size(), d = dim();
+  if (scratch.states.size() != m * d) {
+    throw Error("transitions",
+                name() + " " + std::to_string(scratch.states.size()) + " next-state values",
+                std::to_string(m * d) + " (" + std::to_string(m) + " outcomes of " +
+                    std::to_string(d) + " coordinates)");
+  }
+  // The running sums in place of the probabilities, and the last outcome with mass.
+  std::size_t last = 0;
+  double acc = 0;
+  for (std::size_t j = 0; j < m; ++j) {
+    const double p = scratch.prob[j];
+    if (!(p >= 0 && p <= 1)) {
+      throw Error("transitions", name() + " probability " + format_double(p),
+                  "probabilities in [0, 1]");
+    }
+    if (p > 0) last = j + 1;
+    scratch.prob[j] = acc += p;
+  }
+  if (!(std::fabs(acc - 1.0) <= 1e-9)) {
+    throw Error("transitions", name() + " probabilities summing to " + format_double(acc),
+                "a sum of 1 (within 1e-9)");
+  }
+  const double* cum = scratch.prob.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t j = inverse_cdf_pick(rng.uniform(), cum, last - 1);
+    std::copy_n(scratch.states.data() + j * d, d, next.data() + i * d);
+    rewards[i] = scratch.reward;
+  }
 }
 
 std::optional<StepBounds> Model::step_bounds() const {

@@ -10,6 +10,7 @@
 
 #include "branch_free.hpp"
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/inverse_cdf.hpp"
 
 namespace stablerl {
 
@@ -18,6 +19,10 @@ namespace {
 bool is_count(double x) {
   return std::isfinite(x) && x >= 0 && x == std::floor(x);
 }
+
+// sample_one_uniform's guide tables: cells of 2^-10, and the mark of a cell holding a sum.
+constexpr int kGuideBits = 10;
+constexpr std::uint8_t kStraddles = 255;
 
 }  // namespace
 
@@ -77,6 +82,38 @@ SingleServer::SingleServer(SingleServerParams p, std::string registry_name)
         }
         outcome_completes_[a].push_back(e.completes ? 1.0 : 0.0);
       });
+    }
+    if (k_ <= 4) {
+      // sample_one_uniform's tables: the running sums accumulated as the default
+      // Model::sample_one_uniform accumulates them (so both pick the same outcome for every
+      // uniform), padded to 2^(K+1) - 1 sums with 2 and 2^(K+1) outcomes.
+      const std::size_t most = std::size_t{2} << k_;
+      padded_.resize(k_);
+      for (std::size_t a = 0; a < k_; ++a) {
+        PaddedOutcomes& t = padded_[a];
+        t.sums.assign(most - 1, 2.0);
+        t.arrivals.assign(most * k_, 0.0);
+        t.completes.assign(most, 0.0);
+        double acc = 0;
+        const std::size_t n = outcome_prob_[a].size();
+        for (std::size_t j = 0; j < n; ++j) {
+          acc += outcome_prob_[a][j];
+          if (j + 1 < n) t.sums[j] = acc;
+          t.completes[j] = outcome_completes_[a][j];
+          std::copy_n(outcome_arrivals_[a].data() + j * k_, k_, t.arrivals.data() + j * k_);
+        }
+        // A cell [c, c + 1) 2^-kGuideBits names an outcome where the pick is the same at its
+        // first and last uniform (the pick does not decrease in u).
+        const auto pick = [&](double u) { return inverse_cdf_pick(u, t.sums.data(), n - 1); };
+        t.guide.resize(std::size_t{1} << kGuideBits);
+        const double cell = std::ldexp(1.0, -kGuideBits);
+        for (std::size_t c = 0; c < t.guide.size(); ++c) {
+          const double first = static_cast<double>(c) * cell;
+          const double last = static_cast<double>(c + 1) * cell - 0x1.0p-53;
+          const std::size_t j = pick(first);
+          t.guide[c] = j == pick(last) ? static_cast<std::uint8_t>(j) : kStraddles;
+        }
+      }
     }
   }
   if (!p_.init.empty()) {
@@ -191,7 +228,101 @@ void rewards_fixed(const double* states, std::size_t n, const double* cost, bool
   }
 }
 
+// sample_fixed's next states from one uniform per sample: the outcome picked by inverse CDF
+// over the action's running sums, its arrivals and completion looked up instead of drawn; the
+// same double operations as sample_fixed, so a next state is that outcome's transitions()
+// state (integers, exact in a double). The pick reads a guide table indexed by the output's
+// top kGuideBits bits, which names the outcome wherever that cell of [0, 1) lies within one
+// outcome's interval; in the few cells that straddle a running sum (at most one per sum) it
+// counts the sums, padded with 2 (above every uniform) to the 2^(K+1) - 1 of the most outcomes
+// K queues have, by a branch-free binary search (the sums do not decrease). Either way the
+// index is the number of sums at or below u, Model::sample_one_uniform's pick.
+template <std::size_t K, bool ServiceFirst>
+void sample_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double* next,
+                      double cap, const double* sums, const std::uint8_t* guide,
+                      const double* arrivals, const double* completions) {
+  constexpr std::size_t kMost = std::size_t{2} << K;
+  std::array<double, K> q, served, room;
+  for (std::size_t k = 0; k < K; ++k) {
+    q[k] = s[k];
+    served[k] = static_cast<double>(k == a);
+    room[k] = static_cast<double>(q[k] < cap);
+  }
+  const double busy = static_cast<double>(q[a] > 0);
+  const auto write = [&](std::uint64_t bits, double* out) {
+    std::size_t j = guide[bits >> (64 - kGuideBits)];
+    if (j == kStraddles) [[unlikely]] {
+      const double u = static_cast<double>(bits >> 11) * 0x1.0p-53;
+      j = 0;
+      for (std::size_t step = kMost / 2; step > 0; step /= 2) {
+        j += step * static_cast<std::size_t>(u >= sums[j + step - 1]);
+      }
+    }
+    const double completes = completions[j];
+    const double* arrives = arrivals + j * K;
+    for (std::size_t k = 0; k < K; ++k) {
+      if constexpr (ServiceFirst) {
+        const double x = q[k] - completes * busy * served[k];
+        out[k] = x + arrives[k] * one_if_less(x, cap);
+      } else {
+        const double x = q[k] + arrives[k] * room[k];
+        out[k] = x - completes * served[k] * one_if_less(0, x);
+      }
+    }
+  };
+  // Four outputs at a time (independent multiplies), the same bits as one by one.
+  RngBlock<4> g(rng);
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const std::array<std::uint64_t, 4> bits = g.next();
+    for (std::size_t m = 0; m < 4; ++m) write(bits[m], next + (i + m) * K);
+  }
+  g.store(rng);
+  for (; i < n; ++i) write(rng.next_u64(), next + i * K);
+}
+
+template <std::size_t K>
+void sample_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double* next,
+                      double cap, bool service_first, const double* sums, const std::uint8_t* guide,
+                      const double* arrivals, const double* completions) {
+  if (service_first) {
+    sample_one_fixed<K, true>(s, a, n, rng, next, cap, sums, guide, arrivals, completions);
+  } else {
+    sample_one_fixed<K, false>(s, a, n, rng, next, cap, sums, guide, arrivals, completions);
+  }
+}
+
 }  // namespace
+
+void SingleServer::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
+                                      std::span<double> next, std::span<double> rewards,
+                                      Transitions& scratch) const {
+  if (padded_.empty()) {
+    Model::sample_one_uniform(s, a, n, rng, next, rewards, scratch);
+    return;
+  }
+  const double r = reward(s, a);
+  std::fill(rewards.begin(), rewards.begin() + static_cast<std::ptrdiff_t>(n), r);
+  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
+  const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
+  const PaddedOutcomes& t = padded_[a];
+  const double *sums = t.sums.data(), *arrivals = t.arrivals.data(), *done = t.completes.data();
+  const std::uint8_t* guide = t.guide.data();
+  switch (k_) {
+    case 1:
+      return sample_one_fixed<1>(s.data(), a, n, rng, next.data(), cap, service_first, sums, guide,
+                                 arrivals, done);
+    case 2:
+      return sample_one_fixed<2>(s.data(), a, n, rng, next.data(), cap, service_first, sums, guide,
+                                 arrivals, done);
+    case 3:
+      return sample_one_fixed<3>(s.data(), a, n, rng, next.data(), cap, service_first, sums, guide,
+                                 arrivals, done);
+    default:
+      return sample_one_fixed<4>(s.data(), a, n, rng, next.data(), cap, service_first, sums, guide,
+                                 arrivals, done);
+  }
+}
 
 void SingleServer::max_rewards(std::span<const double> states, std::size_t n,
                                std::span<double> out) const {

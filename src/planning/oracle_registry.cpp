@@ -33,6 +33,15 @@ ParamDef counts_param() {
           "action), slower where it does not)");
 }
 
+ParamDef one_uniform_param() {
+  return ParamDef("one_uniform", ParamType::kBool)
+      .def(false)
+      .doc(
+          "draw each sample with one uniform through the inverse CDF of the model's explicit "
+          "transitions (same distribution, another use of the stream; one generator output per "
+          "sample where two_queue's own draws take three); not with counts");
+}
+
 // The leaf and crn parameters every oracle takes, after its own.
 ParamSchema with_leaf(ParamSchema own) {
   own.add(crn_param());
@@ -77,13 +86,14 @@ void register_builtin_oracles(OracleRegistry& registry) {
        "Sparse Sampling Monte Carlo oracle (Section 3.1): C samples per action at every node "
        "to depth H, no stored tree",
        with_leaf({width_param(), depth_param(), gamma_param(), draw_leaves_param(), counts_param(),
-                  parallel_param()}),
+                  one_uniform_param(), parallel_param()}),
        [](const Model& model, const Params& p) -> std::unique_ptr<Oracle> {
          SparseSamplingConfig c{p.integer("C"), p.integer("H"), p.real("gamma"),
                                 p.flag("draw_leaves")};
          c.leaf = make_leaf(model, p, c.gamma);
          c.crn = p.flag("crn");
          c.counts = p.flag("counts");
+         c.one_uniform = p.flag("one_uniform");
          c.parallel = p.flag("parallel");
          auto o = std::make_unique<SparseSamplingOracle>(model, c);
          o->set_recorded_params(leaf_texts(p));

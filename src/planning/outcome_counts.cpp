@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/inverse_cdf.hpp"
 #include "stablerl/core/params.hpp"
 
 namespace stablerl::detail {
@@ -17,11 +18,7 @@ OutcomeCounts::OutcomeCounts(const Model& model, std::size_t width)
 }
 
 void OutcomeCounts::require(const Model& model) {
-  if (model.has_transitions() && model.deterministic_reward()) return;
-  throw Error("counts", "true",
-              "a model with explicit transitions and a deterministic reward (" + model.name() +
-                  " has " +
-                  (model.has_transitions() ? "a random reward" : "no explicit transitions") + ")");
+  model.require_one_uniform("counts");  // the same requirement: explicit, deterministic reward
 }
 
 void OutcomeCounts::draw(State from, std::size_t a, Rng& rng, Transitions& out,
@@ -105,24 +102,12 @@ void OutcomeCounts::draw_each(const Transitions& t, std::size_t last, Rng& rng,
   double acc = 0;
   for (std::size_t j = 0; j < cumulative_.size(); ++j) cumulative_[j] = acc += t.prob[j];
   // The outcome of a uniform is the number of running sums at or below it (at most last - 1),
-  // counted without a branch: an unpredictable branch per draw cost more than the draw, and
-  // so did a Walker alias table (its two dependent loads), measured on two_queue. (A fixed
-  // count of 8 or 16 sums, padded, was no faster on two_queue's 8 outcomes.)
+  // counted without a branch (inverse_cdf_pick): a Walker alias table (its two dependent
+  // loads) cost more than the count, measured on two_queue, and a fixed count of 8 or 16 sums,
+  // padded, was no faster on two_queue's 8 outcomes.
   const double* cum = cumulative_.data();
   const std::size_t bounds = last - 1;
-  if (bounds <= 16) {
-    for (std::size_t i = 0; i < width_; ++i) {
-      const double u = rng.uniform();
-      std::size_t j = 0;
-      for (std::size_t k = 0; k < bounds; ++k) j += static_cast<std::size_t>(u >= cum[k]);
-      ++hits[j];
-    }
-  } else {
-    for (std::size_t i = 0; i < width_; ++i) {
-      const double u = rng.uniform();
-      ++hits[static_cast<std::size_t>(std::upper_bound(cum, cum + bounds, u) - cum)];
-    }
-  }
+  for (std::size_t i = 0; i < width_; ++i) ++hits[inverse_cdf_pick(rng.uniform(), cum, bounds)];
 }
 
 }  // namespace stablerl::detail

@@ -30,6 +30,13 @@ SparseSamplingOracle::SparseSamplingOracle(const Model& model, SparseSamplingCon
   depth_ = static_cast<std::size_t>(config_.depth);
   skip_leaves_ = model.deterministic_reward() && !config_.draw_leaves && !config_.leaf;
   if (config_.counts) detail::OutcomeCounts::require(model);
+  if (config_.one_uniform) {
+    if (config_.counts) {
+      throw Error("one_uniform", "true",
+                  "false with counts=true (outcome counts already draw per outcome)");
+    }
+    model.require_one_uniform();
+  }
   main_ = make_walker();
   result_.q.assign(actions_, 0.0);
 }
@@ -105,8 +112,12 @@ void SparseSamplingOracle::parallel_root(State s, Rng& rng) {
         }
       }
     } else {
-      model_.sample(s, a, width_, stream, std::span<double>(next, width_ * dim_),
-                    std::span<double>(rewards, width_));
+      const std::span<double> out(next, width_ * dim_), out_rewards(rewards, width_);
+      if (config_.one_uniform) {
+        model_.sample_one_uniform(s, a, width_, stream, out, out_rewards, root.scratch);
+      } else {
+        model_.sample(s, a, width_, stream, out, out_rewards);
+      }
     }
     root.samples += width_;
   }
@@ -190,11 +201,16 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
       q[a] = reward_sum * inv_c + gamma * value_sum * inv_c;
       continue;
     }
-    if (crn) {
-      Rng stream = *node_stream;  // the same stream for every action
-      model_.sample(s, a, width_, stream, next, rewards);
+    // The model's own draws, or one uniform per sample; called here, not through a helper,
+    // whose spans passed on the stack cost a store-forwarding stall per call (10% of a call at
+    // (C, H) = (8, 6) on two_queue, measured).
+    std::optional<Rng> copy;
+    if (crn) copy = *node_stream;  // the same stream for every action
+    Rng& use = crn ? *copy : *w.rng;
+    if (config_.one_uniform) {
+      model_.sample_one_uniform(s, a, width_, use, next, rewards, w.scratch);
     } else {
-      model_.sample(s, a, width_, *w.rng, next, rewards);
+      model_.sample(s, a, width_, use, next, rewards);
     }
     w.samples += width_;
     double reward_sum = 0;
@@ -288,6 +304,7 @@ ParamMap SparseSamplingOracle::params() const {
              {"skips_leaves", skip_leaves_ ? "true" : "false"},
              {"crn", config_.crn ? "true" : "false"},
              {"counts", config_.counts ? "true" : "false"},
+             {"one_uniform", config_.one_uniform ? "true" : "false"},
              {"parallel", config_.parallel ? "true" : "false"}};
   return with_leaf_params(std::move(m), main_->leaf.get());
 }

@@ -121,6 +121,11 @@ TEST(BenchKernels, CountsTheUniformsASampleConsumes) {
   // One service draw and one arrival draw per queue, whatever the state.
   EXPECT_EQ(bench::uniforms_per_sample(*model, std::vector<double>{5, 3}, 4), 3.0);
   EXPECT_EQ(bench::uniforms_per_sample(*model, std::vector<double>{0, 0}, 8), 3.0);
+  // One output per sample drawn by sample_one_uniform, in blocks of four or not.
+  for (std::size_t batch : {4, 5, 8}) {
+    EXPECT_EQ(bench::uniforms_per_sample(*model, std::vector<double>{5, 3}, batch, 4096, true), 1.0)
+        << batch;
+  }
 }
 
 TEST(BenchKernels, GridStateBytesIsTheOraclesFormula) {
@@ -190,6 +195,20 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
     EXPECT_EQ(row["C"], std::get<0>(counted[i]));
     EXPECT_EQ(row["H"], std::get<1>(counted[i]));
     EXPECT_EQ(row["counts"], std::get<2>(counted[i]));
+    expect_floors(row);
+    EXPECT_EQ(row["samples_per_call"].get<double>(), row["samples_per_call_exact"].get<double>());
+  }
+  // One uniform per sample at (8, 6), beside the reference, and at (50, 4); its floors count
+  // the one output per sample it draws.
+  ASSERT_EQ(j["oracle_one_uniform"].size(), 2u);
+  EXPECT_EQ(j["oracle_one_uniform"][0], j["reference_one_uniform"]);
+  EXPECT_GT(j["reference_one_uniform"]["reference"]["speedup_median"].get<double>(), 0);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const auto& row = j["oracle_one_uniform"][i];
+    EXPECT_EQ(row["C"], i == 0 ? 8 : 50);
+    EXPECT_EQ(row["one_uniform"], true);
+    EXPECT_EQ(row["counts"], false);
+    EXPECT_EQ(row["uniforms_per_sample"], 1.0);
     expect_floors(row);
     EXPECT_EQ(row["samples_per_call"].get<double>(), row["samples_per_call_exact"].get<double>());
   }

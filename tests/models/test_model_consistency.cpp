@@ -6,8 +6,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
 #include <map>
 
+#include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
 
 namespace stablerl {
@@ -54,16 +56,18 @@ std::vector<double> walk_states(const Model& m) {
   return states;
 }
 
-TEST_P(ModelConsistency, SamplesMatchTheExplicitDistribution) {
-  auto m = builtin_models().create(GetParam().model, GetParam().params);
-  if (!m->has_transitions()) GTEST_SKIP() << "no explicit transitions";
-  const std::size_t d = m->dim(), n = 20000;
-  std::vector<double> states = walk_states(*m), next(n * d), rewards(n);
+// n draws of `sampler` from each state along a short path and each action match
+// transitions() outcome by outcome.
+void expect_the_explicit_distribution(
+    const Model& m, const std::function<void(State, std::size_t, std::size_t, Rng&,
+                                             std::span<double>, std::span<double>)>& sampler) {
+  const std::size_t d = m.dim(), n = 20000;
+  std::vector<double> states = walk_states(m), next(n * d), rewards(n);
   Transitions tr;
   for (std::size_t i = 0; i < states.size() / d; ++i) {
     State s(states.data() + i * d, d);
-    for (std::size_t a = 0; a < m->num_actions(); ++a) {
-      ASSERT_TRUE(m->transitions(s, a, tr));
+    for (std::size_t a = 0; a < m.num_actions(); ++a) {
+      ASSERT_TRUE(m.transitions(s, a, tr));
       std::map<std::vector<double>, double> p;
       double total = 0;
       for (std::size_t j = 0; j < tr.size(); ++j) {
@@ -73,11 +77,11 @@ TEST_P(ModelConsistency, SamplesMatchTheExplicitDistribution) {
       }
       EXPECT_NEAR(total, 1.0, 1e-12);
       Rng rng(5, i, a);
-      m->sample(s, a, n, rng, next, rewards);
+      sampler(s, a, n, rng, next, rewards);
       std::map<std::vector<double>, int> counts;
       for (std::size_t k = 0; k < n; ++k) {
         std::vector<double> x(next.begin() + k * d, next.begin() + (k + 1) * d);
-        ASSERT_TRUE(m->valid_state(x));
+        ASSERT_TRUE(m.valid_state(x));
         ASSERT_TRUE(p.count(x)) << "sampled a state the distribution gives probability 0";
         EXPECT_DOUBLE_EQ(rewards[k], tr.reward);
         ++counts[x];
@@ -90,6 +94,29 @@ TEST_P(ModelConsistency, SamplesMatchTheExplicitDistribution) {
       }
     }
   }
+}
+
+TEST_P(ModelConsistency, SamplesMatchTheExplicitDistribution) {
+  auto m = builtin_models().create(GetParam().model, GetParam().params);
+  if (!m->has_transitions()) GTEST_SKIP() << "no explicit transitions";
+  expect_the_explicit_distribution(
+      *m, [&](State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
+              std::span<double> rewards) { m->sample(s, a, n, rng, next, rewards); });
+}
+
+// The planners' one-uniform draws (Model::sample_one_uniform, a model's own tables or the
+// default over transitions()) have the same law.
+TEST_P(ModelConsistency, OneUniformSamplesMatchTheExplicitDistribution) {
+  auto m = builtin_models().create(GetParam().model, GetParam().params);
+  if (!m->has_transitions() || !m->deterministic_reward()) {
+    EXPECT_THROW(m->require_one_uniform(), Error);
+    GTEST_SKIP() << "no explicit transitions or a random reward";
+  }
+  Transitions scratch;
+  expect_the_explicit_distribution(*m, [&](State s, std::size_t a, std::size_t n, Rng& rng,
+                                           std::span<double> next, std::span<double> rewards) {
+    m->sample_one_uniform(s, a, n, rng, next, rewards, scratch);
+  });
 }
 
 TEST_P(ModelConsistency, StatesValidRewardsBoundedSeedsReproducible) {

@@ -165,6 +165,49 @@ TEST(SingleServer, SamplesAreBitIdenticalToTheGeneralSlotForEveryQueueCount) {
   }
 }
 
+// The tabulated one-uniform draws (a guide table, padded sums) are the default's inverse CDF
+// over transitions(), bit for bit and uniform for uniform: queue counts 1 to 6 (beyond four the
+// default itself), both slot orders, with and without a buffer, a queue with mu = 1 (fewer
+// outcomes than the tables hold), batches that are not multiples of the four-output blocks.
+TEST(SingleServer, OneUniformSamplesAreTheDefaultInverseCdfBitForBit) {
+  for (std::size_t queues = 1; queues <= 6; ++queues) {
+    for (SlotOrder order : {SlotOrder::kServiceFirst, SlotOrder::kArrivalsFirst}) {
+      for (std::int64_t buffer : {std::int64_t{0}, std::int64_t{2}}) {
+        SingleServerParams p;
+        p.lambda.clear();
+        p.mu.clear();
+        for (std::size_t k = 0; k < queues; ++k) {
+          p.lambda.push_back(0.15 + 0.1 * static_cast<double>(k % 3));
+          p.mu.push_back(k == 0 ? 1.0 : 0.5 + 0.1 * static_cast<double>(k % 4));
+        }
+        p.slot_order = order;
+        p.buffer = buffer;
+        SingleServer m(p);
+        Rng states(queues * 10 + static_cast<std::size_t>(buffer));
+        Transitions scratch_fast, scratch_default;
+        std::size_t differs = 0;
+        for (int trial = 0; trial < 20; ++trial) {
+          std::vector<double> s(queues);
+          for (double& x : s) x = static_cast<double>(states.below(buffer > 0 ? 3 : 5));
+          for (std::size_t a = 0; a < queues; ++a) {
+            const std::size_t n = 1 + static_cast<std::size_t>(trial) * 7 % 23;
+            Rng fast(trial + 1), slow(trial + 1);
+            std::vector<double> next(n * queues), expected(n * queues), rewards(n), r2(n);
+            m.sample_one_uniform(s, a, n, fast, next, rewards, scratch_fast);
+            m.Model::sample_one_uniform(s, a, n, slow, expected, r2, scratch_default);
+            ASSERT_EQ(std::memcmp(next.data(), expected.data(), next.size() * sizeof(double)), 0)
+                << queues << " queues, a = " << a << ", trial " << trial;
+            for (double r : rewards) ASSERT_EQ(r, m.reward(s, a));
+            ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "one uniform per sample";
+            for (std::size_t i = 0; i < n * queues; ++i) differs += next[i] != s[i % queues];
+          }
+        }
+        EXPECT_GT(differs, 0u) << "the draws move the queues";
+      }
+    }
+  }
+}
+
 TEST(SingleServer, BatchedMaxRewardsAreMaxRewardBitForBit) {
   for (RewardKind kind : {RewardKind::kBounded, RewardKind::kLinear}) {
     for (std::size_t queues = 1; queues <= 6; ++queues) {

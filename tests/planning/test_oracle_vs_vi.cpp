@@ -31,6 +31,7 @@ ErrorStats oracle_error(const Model& m, const ValueIterationSolution& ref, std::
   SparseSamplingConfig cfg{c, h, kGamma, false};
   cfg.parallel = (variant & 1) != 0;
   cfg.counts = (variant & 2) != 0;
+  cfg.one_uniform = (variant & 4) != 0;
   SparseSamplingOracle oracle(m, cfg);
   ErrorStats st;
   int cells = 0;
@@ -63,8 +64,8 @@ ErrorStats oracle_error(const Model& m, const ValueIterationSolution& ref, std::
 }
 
 // Bit 0 of the parameter: the parallel root (subtrees as tasks on keyed streams) instead of the
-// sequential walk; bit 1: outcome counts instead of model samples. Each must meet the same
-// truth.
+// sequential walk; bit 1: outcome counts instead of model samples; bit 2: one uniform per
+// sample. Each must meet the same truth.
 class OracleVsValueIteration : public ::testing::TestWithParam<int> {
  protected:
   void SetUp() override {
@@ -111,10 +112,11 @@ TEST_P(OracleVsValueIteration, MatchesTheExactFiniteHorizonValuesAndSharpensWith
   EXPECT_LE(oracle_error(*model_, two, 3, 2, 0.0, GetParam()).max_excess, 0.0);
 }
 
-INSTANTIATE_TEST_SUITE_P(Vanilla, OracleVsValueIteration, ::testing::Values(0, 1, 2, 3),
+INSTANTIATE_TEST_SUITE_P(Vanilla, OracleVsValueIteration, ::testing::Values(0, 1, 2, 3, 4, 5),
                          [](const auto& info) {
                            return std::string(info.param & 1 ? "Parallel" : "Sequential") +
-                                  (info.param & 2 ? "Counts" : "");
+                                  (info.param & 2 ? "Counts" : "") +
+                                  (info.param & 4 ? "OneUniform" : "");
                          });
 
 TEST(GreedyPlanner, AgreesWithValueIterationWhereTheGapIsClear) {

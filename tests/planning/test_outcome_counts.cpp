@@ -93,5 +93,63 @@ TEST(OutcomeCounts, RefusesTransitionsItCannotDrawFrom) {
   EXPECT_TRUE(has(got, "counts") && has(got, "4097")) << got;
 }
 
+// Model::sample_one_uniform reads transitions() as untrusted too: a law it cannot draw from is
+// refused, naming what is wrong, before a sample is written.
+TEST(ModelSampleOneUniform, RefusesTransitionsItCannotDrawFrom) {
+  const auto refusal = [](const Listed::Fill& fill) {
+    Listed m(fill);
+    Transitions scratch;
+    std::vector<double> next(4, -1.0), rewards(4, -1.0);
+    Rng rng(1);
+    const std::vector<double> s{0};
+    try {
+      m.sample_one_uniform(s, 0, 4, rng, next, rewards, scratch);
+    } catch (const Error& e) {
+      EXPECT_EQ(next, std::vector<double>(4, -1.0)) << "nothing written before the refusal";
+      return e.field() + ": " + e.what();
+    }
+    return std::string();
+  };
+  const auto has = [](const std::string& got, const std::string& part) {
+    return got.find(part) != std::string::npos;
+  };
+  EXPECT_EQ(refusal(outcomes({0.25, 0.75}, 2)), "");
+  for (const std::vector<double>& p : {std::vector<double>{0.6, 0.6}, {0.2, 0.3}, {}}) {
+    const std::string got = refusal(outcomes(p, p.size()));
+    EXPECT_TRUE(has(got, "transitions") && has(got, "a sum of 1")) << got;
+  }
+  for (double bad : {-0.5, std::nan(""), HUGE_VAL}) {
+    const std::string got = refusal(outcomes({bad, 1.0}, 2));
+    EXPECT_TRUE(has(got, "probabilities in [0, 1]")) << got;
+  }
+  std::string got = refusal(outcomes({0.5, 0.5}, 1));
+  EXPECT_TRUE(has(got, "1 next-state values") && has(got, "2 (2 outcomes of 1 coordinates)"))
+      << got;
+  got = refusal([](Transitions&) { return false; });
+  EXPECT_TRUE(has(got, "explicit transitions for every state and action")) << got;
+}
+
+// The default draws each outcome with its probability, a zero-mass outcome never (inside and
+// at the end), and the last outcome with mass for a uniform above the last running sum.
+TEST(ModelSampleOneUniform, DrawsEachOutcomeWithItsProbability) {
+  Listed m([](Transitions& t) {
+    t.prob = {0.2, 0.0, 0.5, 0.3, 0.0};
+    t.states = {0, 1, 2, 3, 4};
+    return true;
+  });
+  const std::size_t n = 200000;
+  std::vector<double> next(n), rewards(n);
+  Transitions scratch;
+  Rng rng(7);
+  const std::vector<double> s{0};
+  m.sample_one_uniform(s, 0, n, rng, next, rewards, scratch);
+  std::vector<double> freq(5, 0.0);
+  for (double x : next) freq[static_cast<std::size_t>(x)] += 1.0 / n;
+  const std::vector<double> p{0.2, 0.0, 0.5, 0.3, 0.0};
+  for (std::size_t j = 0; j < 5; ++j) {
+    EXPECT_NEAR(freq[j], p[j], 5 * std::sqrt(p[j] * (1 - p[j]) / n) + 1e-12) << "outcome " << j;
+  }
+}
+
 }  // namespace
 }  // namespace stablerl::detail

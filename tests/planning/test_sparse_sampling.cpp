@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "exact_dp.hpp"
 #include "stablerl/core/error.hpp"
@@ -153,30 +154,24 @@ TEST(SparseSampling, BadParametersNameTheirField) {
   EXPECT_EQ(field_of({3, 3, std::nan(""), false}), "gamma");
 }
 
-// Outcome counts draw the same multinomial as C model samples and expand every draw of an
-// outcome as a child of its own. On two_queue and three networks, alone, with common random
-// numbers, the parallel root, a rollout leaf, crn with either, and the leaf level drawn, the Q
-// estimates of every action agree with the sample path's under the same settings in mean
-// (two-sample t-test with df n - 1, conservative for Welch's) and in variance (the log ratio of
-// the sample variances against its standard error from each sample's fourth moment), with a
-// Bonferroni correction over every cell, and every call draws as many samples and expands as
-// many nodes. C = 4 draws the counts one uniform per sample, C = 16 mostly through the tree of
-// binomials.
-TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
+struct LawVariant {
+  const char* name;
+  bool crn, parallel, leaf, draw_leaves;
+};
+
+// The oracle with `other` set on its config against the sample path under the same settings:
+// on two_queue and three networks, for each variant, the Q estimates of every action agree in
+// mean (two-sample t-test with df n - 1, conservative for Welch's) and in variance (the log
+// ratio of the sample variances against its standard error from each sample's fourth moment),
+// with a Bonferroni correction over every cell, and every call draws as many samples and
+// expands as many nodes.
+void expect_the_law_of_model_samples(const std::function<void(SparseSamplingConfig&)>& other,
+                                     const std::vector<LawVariant>& variants) {
   const std::vector<std::pair<std::string, std::vector<double>>> cases = {
       {"two_queue", {2, 1}},
       {"lu_kumar", {3, 1, 2, 4}},
       {"criss_cross_ih", {4, 2, 3}},
       {"n_model_harrison", {6, 3}}};
-  struct Variant {
-    const char* name;
-    bool crn, parallel, leaf, draw_leaves;
-  };
-  const std::vector<Variant> variants = {
-      {"counts", false, false, false, false},     {"crn", true, false, false, false},
-      {"parallel", false, true, false, false},    {"rollout leaf", false, false, true, false},
-      {"crn parallel", true, true, false, false}, {"crn rollout leaf", true, false, true, false},
-      {"drawn leaves", false, false, false, true}};
   const std::vector<std::int64_t> widths = {4, 16};
   const std::size_t seeds = 100;
   std::size_t cells = 0;
@@ -203,7 +198,7 @@ TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
   for (const auto& [name, root] : cases) {
     auto m = builtin_models().create(name);
     const std::size_t actions = m->num_actions();
-    for (const Variant& v : variants) {
+    for (const LawVariant& v : variants) {
       for (const std::int64_t width : widths) {
         SparseSamplingConfig cfg;
         cfg.width = width;
@@ -216,15 +211,15 @@ TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
               std::make_shared<RolloutLeaf>(*m, make_base_policy(*m, "maxweight"), 5, 1, cfg.gamma);
         }
         SparseSamplingOracle sampled(*m, cfg);
-        cfg.counts = true;
-        SparseSamplingOracle counted(*m, cfg);
+        other(cfg);
+        SparseSamplingOracle drawn(*m, cfg);
         std::vector<std::vector<double>> qs(actions), qc(actions);
         for (std::size_t seed = 0; seed < seeds; ++seed) {
           Rng r1(seed, 1, 0, Task::kPlanning), r2(seed, 2, 0, Task::kPlanning);
           const OracleEstimate& a = sampled.estimate(root, r1);
           for (std::size_t i = 0; i < actions; ++i) qs[i].push_back(a.q[i]);
           const std::uint64_t samples = a.samples, nodes = a.nodes;
-          const OracleEstimate& b = counted.estimate(root, r2);
+          const OracleEstimate& b = drawn.estimate(root, r2);
           for (std::size_t i = 0; i < actions; ++i) qc[i].push_back(b.q[i]);
           ASSERT_EQ(b.samples, samples) << name << " " << v.name;
           ASSERT_EQ(b.nodes, nodes) << name << " " << v.name;
@@ -235,18 +230,42 @@ TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
                                    " C = " + std::to_string(width) + " " + m->action_name(i);
           EXPECT_LE(std::fabs(ms.mean - mc.mean),
                     t * std::sqrt((ms.var + mc.var) / static_cast<double>(seeds)) + 1e-12)
-              << cell << ": samples " << ms.mean << ", counts " << mc.mean;
+              << cell << ": samples " << ms.mean << ", other " << mc.mean;
           if (ms.var > 0 && mc.var > 0) {
             ++varied;
             EXPECT_LE(std::fabs(std::log(ms.var / mc.var)),
                       t * std::hypot(ms.log_var_se, mc.log_var_se))
-                << cell << ": variance samples " << ms.var << ", counts " << mc.var;
+                << cell << ": variance samples " << ms.var << ", other " << mc.var;
           }
         }
       }
     }
   }
   EXPECT_GT(varied, cells * variants.size()) << "the estimates vary: the test compares laws";
+}
+
+// Outcome counts draw the same multinomial as C model samples and expand every draw of an
+// outcome as a child of its own: alone, with common random numbers, the parallel root, a
+// rollout leaf, crn with either, and the leaf level drawn. C = 4 draws the counts one uniform
+// per sample, C = 16 mostly through the tree of binomials.
+TEST(SparseSampling, OutcomeCountsAgreeWithModelSamplesInDistribution) {
+  expect_the_law_of_model_samples([](SparseSamplingConfig& c) { c.counts = true; },
+                                  {{"counts", false, false, false, false},
+                                   {"crn", true, false, false, false},
+                                   {"parallel", false, true, false, false},
+                                   {"rollout leaf", false, false, true, false},
+                                   {"crn parallel", true, true, false, false},
+                                   {"crn rollout leaf", true, false, true, false},
+                                   {"drawn leaves", false, false, false, true}});
+}
+
+// One uniform per sample (Model::sample_one_uniform: two_queue's tabulated outcomes, the
+// networks' transitions) draws the law of the model's own samples: alone, and with common
+// random numbers on the parallel root.
+TEST(SparseSampling, OneUniformPerSampleAgreesWithModelSamplesInDistribution) {
+  expect_the_law_of_model_samples(
+      [](SparseSamplingConfig& c) { c.one_uniform = true; },
+      {{"one uniform", false, false, false, false}, {"crn parallel", true, true, false, false}});
 }
 
 TEST(SparseSampling, OutcomeCountsNeedExplicitTransitions) {
@@ -260,6 +279,28 @@ TEST(SparseSampling, OutcomeCountsNeedExplicitTransitions) {
     EXPECT_EQ(e.field(), "counts");
     EXPECT_NE(std::string(e.what()).find("explicit transitions"), std::string::npos) << e.what();
   }
+}
+
+TEST(SparseSampling, OneUniformNeedsExplicitTransitionsAndNotCounts) {
+  const auto refusal = [](const char* model, bool counts) {
+    auto m = builtin_models().create(model);
+    SparseSamplingConfig cfg;
+    cfg.one_uniform = true;
+    cfg.counts = counts;
+    try {
+      SparseSamplingOracle oracle(*m, cfg);
+    } catch (const Error& e) {
+      return e.field() + ": " + e.what();
+    }
+    return std::string();
+  };
+  EXPECT_EQ(refusal("two_queue", false), "");
+  const std::string none = refusal("workload", false);
+  EXPECT_NE(none.find("one_uniform: "), std::string::npos) << none;
+  EXPECT_NE(none.find("no explicit transitions"), std::string::npos) << none;
+  const std::string both = refusal("two_queue", true);
+  EXPECT_NE(both.find("one_uniform: "), std::string::npos) << both;
+  EXPECT_NE(both.find("counts=true"), std::string::npos) << both;
 }
 
 }  // namespace

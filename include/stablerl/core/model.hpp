@@ -99,6 +99,20 @@ class Model {
   virtual bool transitions(State s, std::size_t a, Transitions& out) const;
   /// Whether transitions() is available.
   virtual bool has_transitions() const { return false; }
+  /// Draws n next states of (s, a) into next and rewards as sample() does, from the law of
+  /// transitions() with one uniform each through its inverse CDF (inverse_cdf_pick): the same
+  /// distribution as sample() up to the rounding of the outcome probabilities, another use of
+  /// the stream, and one generator output per sample where sample() may draw several (three
+  /// on two_queue). `scratch` holds the transitions in between (its contents afterwards are
+  /// unspecified). Requires explicit transitions and a deterministic reward (throws otherwise,
+  /// naming one_uniform). The default calls transitions() once; models with tabulated outcomes
+  /// override it with the same draws, bit for bit.
+  virtual void sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
+                                  std::span<double> next, std::span<double> rewards,
+                                  Transitions& scratch) const;
+  /// Throws stablerl::Error naming `field` unless the model has explicit transitions and a
+  /// deterministic reward, which sample_one_uniform and outcome counts require.
+  void require_one_uniform(const std::string& field = "one_uniform") const;
   /// Where, on integer states, the moves s' - s and their probabilities depend on s only near
   /// the boundary: a width w >= 1 such that two states whose coordinates agree wherever either
   /// lies below w or within w of the buffer cap have the same move distribution for every

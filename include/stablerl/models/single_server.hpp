@@ -60,6 +60,10 @@ class SingleServer final : public Model, public QueueingModel {
   void max_rewards(std::span<const double> states, std::size_t n,
                    std::span<double> out) const override;
   bool transitions(State s, std::size_t a, Transitions& out) const override;
+  /// Model::sample_one_uniform's draws, bit for bit, from per-action tables of the outcomes'
+  /// running sums and moves (up to four queues; more take the default).
+  void sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
+                          std::span<double> rewards, Transitions& scratch) const override;
   bool has_transitions() const override { return k_ <= kMaxExplicitQueues; }
   /// One arrival per queue and one service per slot.
   int boundary_width() const override { return 1; }
@@ -109,6 +113,15 @@ class SingleServer final : public Model, public QueueingModel {
   // action the probabilities, the arrivals as 0/1 per queue (outcome-major) and the completions
   // as 0/1.
   std::vector<std::vector<double>> outcome_prob_, outcome_arrivals_, outcome_completes_;
+  // Per action, for sample_one_uniform on up to four queues: the running sums of outcome_prob_
+  // padded to 2^(K+1) - 1 with 2, and the arrivals and completions padded to 2^(K+1) outcomes.
+  struct PaddedOutcomes {
+    std::vector<double> sums, arrivals, completes;
+    // The outcome of every generator output whose top 10 bits are c, or 255 where that cell
+    // of [0, 1) holds a running sum.
+    std::vector<std::uint8_t> guide;
+  };
+  std::vector<PaddedOutcomes> padded_;  // empty: the default sample_one_uniform
   // Calls f(outcome) for each outcome of positive probability under action a, in table order.
   template <class F>
   void for_each_slot_outcome(std::size_t a, F&& f) const;

@@ -46,6 +46,12 @@ struct SparseSamplingConfig {
   /// at C = 50, 1.25x slower at C = 8), most of all one level above the leaves, where a child's
   /// value is max_a R and an outcome drawn k times is evaluated once.
   bool counts = false;
+  /// One uniform per sample: draw each sample by Model::sample_one_uniform, the inverse CDF of
+  /// the model's explicit transitions (a model with transitions and a deterministic reward),
+  /// instead of the model's own draws. The same law, another use of the stream, and one
+  /// generator output per sample where two_queue's own draws take three. Not with counts,
+  /// which already draws per outcome.
+  bool one_uniform = false;
   /// Throws stablerl::Error naming C, H or gamma when out of range.
   void validate() const;
 };
@@ -53,8 +59,8 @@ struct SparseSamplingConfig {
 /// The vanilla sparse-sampling oracle bound to one model; owns its scratch, not thread-safe.
 class SparseSamplingOracle final : public Oracle {
  public:
-  /// Throws stablerl::Error naming the field of a bad config, or counts for a model without
-  /// explicit transitions and a deterministic reward.
+  /// Throws stablerl::Error naming the field of a bad config, or counts (one_uniform) for a
+  /// model without explicit transitions and a deterministic reward.
   SparseSamplingOracle(const Model& model, SparseSamplingConfig config);
   ~SparseSamplingOracle() override;
 
@@ -95,6 +101,7 @@ class SparseSamplingOracle final : public Oracle {
     std::vector<Transitions> outcomes;
     std::vector<std::vector<std::uint32_t>> hits;
     std::vector<double> values;  // max_a R of the outcomes one level above the leaves
+    Transitions scratch;         // one_uniform: sample_one_uniform's scratch
     Rng* rng = nullptr;
     std::uint64_t samples = 0, nodes = 0;
   };
