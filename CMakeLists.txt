@@ -125,7 +125,7 @@ set_target_properties(stablerl_all PROPERTIES EXPORT_NAME stablerl)
 target_link_libraries(stablerl_all INTERFACE stablerl_eval)
 
 # Timing kernels shared by `stablerl bench` and bench/ (not part of the installed library).
-add_library(stablerl_bench_kernels STATIC bench/bench_kernels.cpp)
+add_library(stablerl_bench_kernels STATIC bench/bench_kernels.cpp bench/careful_kernel.cpp)
 stablerl_warnings(stablerl_bench_kernels)
 target_include_directories(stablerl_bench_kernels PUBLIC ${PROJECT_SOURCE_DIR}/bench)
 target_link_libraries(stablerl_bench_kernels PUBLIC stablerl_eval PRIVATE fmt::fmt TBB::tbb)

@@ -1,5 +1,7 @@
 #include "bench_kernels.hpp"
 
+#include "careful_kernel.hpp"
+
 #include <sys/resource.h>
 #include <tbb/task_arena.h>
 
@@ -426,6 +428,28 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
   std::vector<Kernel> extra;
   extra.push_back(
       {"reference", static_cast<double>(calls), [peer_calls, calls] { return peer_calls(calls); }});
+  // The careful kernel, the same calls as the oracle's (call i on the stream (1, 0, i)); sized
+  // after the oracle's warm-up inside oracle_point, so timed here for as many calls as fit the
+  // reference's share of the round.
+  CarefulSparseSampling careful(static_cast<int>(width), static_cast<int>(depth), gamma);
+  const std::array<int, 2> careful_root{static_cast<int>(s[0]), static_cast<int>(s[1])};
+  auto careful_calls = [&careful, careful_root](std::uint64_t n) {
+    Timing t;
+    const std::uint64_t before = careful.samples();
+    const double t0 = thread_seconds();
+    for (std::uint64_t i = 0; i < n; ++i) {
+      Rng rng(1, 0, i, Task::kPlanning);
+      t.sink += careful.q(careful_root, rng)[0];
+    }
+    t.seconds = thread_seconds() - t0;
+    t.units = n;
+    t.samples = careful.samples() - before;
+    return t;
+  };
+  const Timing careful_warm = careful_calls(1);
+  const std::uint64_t careful_n = runs_per_round(careful_warm.seconds, plan);
+  extra.push_back({"careful", static_cast<double>(careful_n),
+                   [careful_calls, careful_n] { return careful_calls(careful_n); }});
   nlohmann::json row = oracle_point(
       oracle, two_queue, s, static_cast<std::size_t>(width), plan, [] {}, std::move(extra),
       draw == VanillaDraw::kOneUniform);
@@ -439,6 +463,23 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
   row["gamma"] = gamma;
   row["samples_per_call_exact"] = oracle.samples_per_call();
   record_draw(row, draw);
+  nlohmann::json fine = kernel_named(row["all_kernels"], "careful");
+  std::vector<double> against_careful;
+  for (double r : fine["ratio_rounds"]) against_careful.push_back(r);
+  row["careful"] = {
+      {"implementation",
+       "bench/careful_kernel.cpp CarefulSparseSampling: the same draws and sums as stablerl's "
+       "oracle with the model's own samples, for two_queue alone (integer state, no virtual "
+       "call); its Q values are stablerl's bit for bit"},
+      {"calls_per_round", careful_n},
+      {"ms_per_call", 1e3 * fine["seconds_per_call_median"].get<double>()},
+      {"seconds_per_call_median", fine["seconds_per_call_median"]},
+      {"seconds_per_call_min", fine["seconds_per_call_min"]},
+      {"oracle_over_careful_median", median(against_careful)},
+      {"oracle_over_careful_min",
+       *std::min_element(against_careful.begin(), against_careful.end())},
+      {"oracle_over_careful_max",
+       *std::max_element(against_careful.begin(), against_careful.end())}};
   row["reference"] = {
       {"implementation",
        "bench/bench_kernels.cpp PeerSparseSampling: std::mt19937, std::bernoulli_distribution, "

@@ -131,7 +131,9 @@ nlohmann::json oracle_report(const Model& model, State s,
 
 /// stablerl's vanilla oracle on two_queue (defaults) against PeerSparseSampling at (C, H), from
 /// s, in the same rounds, with the three floors; "speedup" is the reference's time per call
-/// over stablerl's; `draw`: how stablerl's draws.
+/// over stablerl's; `draw`: how stablerl's draws. "careful" times CarefulSparseSampling
+/// (careful_kernel.hpp) in the same rounds: "oracle_over_careful" is stablerl's time per call
+/// over the careful kernel's (above 1: stablerl is slower).
 nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t width,
                                 std::int64_t depth, double gamma, RoundPlan plan,
                                 VanillaDraw draw = VanillaDraw::kSamples);

@@ -11,6 +11,7 @@
 #include <tbb/task_arena.h>
 
 #include "bench_kernels.hpp"
+#include "careful_kernel.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
@@ -182,6 +183,20 @@ void BM_PeerReference(benchmark::State& state) {
       static_cast<double>(peer.samples()) / static_cast<double>(call);
 }
 BENCHMARK(BM_PeerReference)->Args({8, 6})->Unit(benchmark::kMillisecond);
+
+// The careful hand-written kernel (careful_kernel.hpp): stablerl's draws and sums for two_queue
+// alone, the same Q values bit for bit.
+void BM_CarefulKernel(benchmark::State& state) {
+  bench::CarefulSparseSampling careful(static_cast<int>(state.range(0)),
+                                       static_cast<int>(state.range(1)), 0.9);
+  std::uint64_t call = 0;
+  for (auto _ : state) {
+    Rng rng(1, 0, call++, Task::kPlanning);
+    benchmark::DoNotOptimize(careful.q({5, 3}, rng));
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(careful.samples()));
+}
+BENCHMARK(BM_CarefulKernel)->Args({8, 6})->Unit(benchmark::kMillisecond);
 
 void BM_GridOracle(benchmark::State& state) {
   auto model = builtin_models().create("two_queue");

@@ -40,6 +40,16 @@ std::string oracle_line(const nlohmann::json& row) {
                      row["ratio_to_model_floor"].get<double>());
 }
 
+// The careful kernel's line under a reference row: its time and stablerl's over it.
+std::string careful_line(const nlohmann::json& careful) {
+  return fmt::format(
+      "  careful hand-written kernel (same draws, two_queue only): {:.4g} ms/call; stablerl / "
+      "careful {:.2f} (rounds: {:.2f} to {:.2f})\n",
+      careful["ms_per_call"].get<double>(), careful["oracle_over_careful_median"].get<double>(),
+      careful["oracle_over_careful_min"].get<double>(),
+      careful["oracle_over_careful_max"].get<double>());
+}
+
 std::string oracle_header() {
   return fmt::format("{:>4} {:>3} {:>10} {:>13} {:>9} {:>9} {:>9}", "C", "H", "ms/call",
                      "samples/call", "x pcg64", "x 1u/smp", "x model");
@@ -92,6 +102,7 @@ int execute(const BenchArgs& a) {
       ref["ms_per_call"].get<double>(), ref["samples_per_call"].get<double>(),
       ref["speedup_median"].get<double>(), ref["speedup_min"].get<double>(),
       ref["speedup_max"].get<double>());
+  text << careful_line(j["reference"]["careful"]);
 
   // The vanilla oracle with outcome counts: at C = 8 two_queue's 8 outcomes per (state,
   // action) leave nothing to save, at C = 50 the counts draw 7 binomials (a tree over 8 outcomes)
@@ -127,6 +138,7 @@ int execute(const BenchArgs& a) {
       "{:.1f}x faster (rounds: {:.1f} to {:.1f})\n",
       ref1["ms_per_call"].get<double>(), ref1["speedup_median"].get<double>(),
       ref1["speedup_min"].get<double>(), ref1["speedup_max"].get<double>());
+  text << careful_line(j["reference_one_uniform"]["careful"]);
 
   j["grid"] = bench::grid_report(*model, root, {{50, 30}, {200, 40}}, gamma, 1.0, plan);
   auto lu_kumar = builtin_models().create("lu_kumar");

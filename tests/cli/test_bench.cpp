@@ -2,6 +2,7 @@
 // vanilla oracle estimates, the interleaved rounds compute per-round ratios, and the command's
 // JSON carries every figure. No test asserts on a time.
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench_kernels.hpp"
+#include "careful_kernel.hpp"
 #include "cli_harness.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
@@ -84,6 +86,30 @@ TEST(BenchReference, DrawsTheVanillaSampleCountAtEightSix) {
   EXPECT_EQ(peer.samples(), 1118480u);
   Rng rng(1, 0, 0, Task::kPlanning);
   EXPECT_EQ(oracle.estimate(std::vector<double>{5, 3}, rng).samples, 1118480u);
+}
+
+// The careful kernel is stablerl's oracle written for two_queue alone: the same draws and sums,
+// so the same Q values bit for bit (and the same samples), from roots with empty queues too.
+TEST(BenchReference, CarefulKernelIsTheOracleBitForBit) {
+  auto model = builtin_models().create("two_queue");
+  for (auto [c, h] : std::vector<std::pair<int, int>>{{1, 1}, {3, 2}, {4, 3}, {8, 6}}) {
+    SparseSamplingOracle oracle(*model, vanilla(c, h));
+    bench::CarefulSparseSampling careful(c, h, 0.9);
+    std::uint64_t samples = 0;
+    for (const std::array<int, 2> root : {std::array<int, 2>{5, 3}, {0, 0}, {0, 2}, {1, 0}}) {
+      for (std::uint64_t seed = 0; seed < 3; ++seed) {
+        Rng ours(seed, 0, 0, Task::kPlanning), theirs(seed, 0, 0, Task::kPlanning);
+        const OracleEstimate& est = oracle.estimate(
+            std::vector<double>{static_cast<double>(root[0]), static_cast<double>(root[1])}, ours);
+        const std::array<double, 2> q = careful.q(root, theirs);
+        samples += est.samples;
+        EXPECT_EQ(est.q[0], q[0]) << "C " << c << " H " << h << " root " << root[0] << root[1];
+        EXPECT_EQ(est.q[1], q[1]) << "C " << c << " H " << h << " root " << root[0] << root[1];
+        EXPECT_EQ(ours.next_u64(), theirs.next_u64()) << "the same outputs drawn";
+      }
+    }
+    EXPECT_EQ(careful.samples(), samples);
+  }
 }
 
 TEST(BenchKernels, InterleavedRatiosArePerRound) {
@@ -186,6 +212,15 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
   EXPECT_EQ(j["oracle"][2]["samples_per_call"], 1118480.0);
   EXPECT_EQ(j["reference"]["reference"]["samples_per_call"], 1118480.0);
   EXPECT_GT(j["reference"]["reference"]["speedup_median"].get<double>(), 0);
+  // The careful kernel beside both reference rows.
+  for (const char* key : {"reference", "reference_one_uniform"}) {
+    const auto& careful = j[key]["careful"];
+    EXPECT_GT(careful["ms_per_call"].get<double>(), 0) << key;
+    EXPECT_LE(careful["oracle_over_careful_min"].get<double>(),
+              careful["oracle_over_careful_median"].get<double>());
+    EXPECT_LE(careful["oracle_over_careful_median"].get<double>(),
+              careful["oracle_over_careful_max"].get<double>());
+  }
   // The vanilla oracle at C = 50 by samples, then with outcome counts at (8, 6) and (50, 4).
   ASSERT_EQ(j["oracle_counts"].size(), 3u);
   const std::vector<std::tuple<int, int, bool>> counted{
