@@ -610,9 +610,10 @@ nlohmann::json parallel_report(const Model& model, State s, const ParallelPoint&
                                RoundPlan plan) {
   auto make = [&](bool parallel) -> std::unique_ptr<Oracle> {
     if (point.oracle == "vanilla") {
-      SparseSamplingConfig cfg =
-          vanilla_config(point.width, point.depth, point.gamma,
-                         point.counts ? VanillaDraw::kCounts : VanillaDraw::kSamples);
+      SparseSamplingConfig cfg = vanilla_config(point.width, point.depth, point.gamma,
+                                                point.counts        ? VanillaDraw::kCounts
+                                                : point.one_uniform ? VanillaDraw::kOneUniform
+                                                                    : VanillaDraw::kSamples);
       cfg.parallel = parallel;
       return std::make_unique<SparseSamplingOracle>(model, cfg);
     }
@@ -647,6 +648,7 @@ nlohmann::json parallel_report(const Model& model, State s, const ParallelPoint&
           {"C", point.width},
           {"H", point.depth},
           {"counts", point.counts},
+          {"one_uniform", point.one_uniform},
           {"calls_per_round", calls},
           {"rounds", plan.rounds},
           {"sequential_ms_median", median(seq_ms)},

@@ -163,7 +163,8 @@ struct ParallelPoint {
   std::string oracle;  ///< "vanilla" or "grid" (eps = 1)
   std::int64_t width = 8, depth = 6;
   double gamma = 0.9;
-  bool counts = false;  ///< outcome counts
+  bool counts = false;       ///< outcome counts
+  bool one_uniform = false;  ///< vanilla: one uniform per sample
 };
 
 /// Both cores inside one decision: the oracle at `point` with parallel = false in an arena of

@@ -178,6 +178,7 @@ int execute(const BenchArgs& a) {
   const std::vector<std::tuple<const Model*, std::vector<double>, bench::ParallelPoint>> points = {
       {model.get(), root, {"vanilla", 8, 6, gamma, false}},
       {model.get(), root, {"vanilla", 8, 6, gamma, true}},
+      {model.get(), root, {"vanilla", 8, 6, gamma, false, true}},
       {model.get(), root, {"grid", 50, 30, gamma, true}},
       {model.get(), root, {"grid", 200, 40, gamma, true}},
       {lu_kumar.get(), lk_root, {"grid", 20, 10, gamma, true}}};
@@ -193,15 +194,16 @@ int execute(const BenchArgs& a) {
     }
     text << "\nboth cores inside one decision (option parallel; wall clock, medians over rounds "
             "of per-round ratios):\n"
-         << fmt::format("{:<10} {:<13} {:<8} {:>4} {:>3} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
+         << fmt::format("{:<10} {:<13} {:<11} {:>4} {:>3} {:>9} {:>9} {:>9} {:>8} {:>8} {:>7}\n",
                         "model", "root", "oracle", "C", "H", "seq ms", "1thr ms", "2thr ms",
                         "x seq", "x 1thr", "cpu x");
     for (const auto& row : j["parallel"]) {
       text << fmt::format(
-          "{:<10} {:<13} {:<8} {:>4} {:>3} {:>9.4g} {:>9.4g} {:>9.4g} {:>8.2f} {:>8.2f} "
+          "{:<10} {:<13} {:<11} {:>4} {:>3} {:>9.4g} {:>9.4g} {:>9.4g} {:>8.2f} {:>8.2f} "
           "{:>7.2f}\n",
           row["model"].get<std::string>(), format_root(row["root"]),
-          row["oracle"].get<std::string>() + (row["counts"].get<bool>() ? "+cnt" : ""),
+          row["oracle"].get<std::string>() + (row["counts"].get<bool>() ? "+cnt" : "") +
+              (row["one_uniform"].get<bool>() ? "+1u" : ""),
           row["C"].get<int>(), row["H"].get<int>(), row["sequential_ms_median"].get<double>(),
           row["parallel_1_thread_ms_median"].get<double>(),
           row["parallel_2_threads_ms_median"].get<double>(),

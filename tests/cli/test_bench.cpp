@@ -278,9 +278,10 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
     EXPECT_FALSE(j.contains("parallel"));
     return;
   }
-  ASSERT_EQ(j["parallel"].size(), 5u);
+  ASSERT_EQ(j["parallel"].size(), 6u);
   EXPECT_EQ(j["parallel"][0]["oracle"], "vanilla");
   EXPECT_EQ(j["parallel"][1]["counts"], true);
+  EXPECT_EQ(j["parallel"][2]["one_uniform"], true);
   for (const auto& row : j["parallel"]) {
     for (const char* k :
          {"sequential_ms_median", "parallel_1_thread_ms_median", "parallel_2_threads_ms_median"}) {
