@@ -64,21 +64,6 @@ Timing rng_uniforms(std::uint64_t count, std::uint64_t seed) {
   return t;
 }
 
-namespace {
-
-// One batch of model samples, by the model's own draws or one uniform each.
-void draw_batch(const Model& model, State s, std::size_t a, std::size_t batch, Rng& rng,
-                std::vector<double>& next, std::vector<double>& rewards, bool one_uniform,
-                Transitions& scratch) {
-  if (one_uniform) {
-    model.sample_one_uniform(s, a, batch, rng, next, rewards, scratch);
-  } else {
-    model.sample(s, a, batch, rng, next, rewards);
-  }
-}
-
-}  // namespace
-
 Timing model_samples(const Model& model, State s, std::uint64_t count, std::size_t batch,
                      std::uint64_t seed, bool one_uniform) {
   Rng rng(seed);
@@ -89,7 +74,12 @@ Timing model_samples(const Model& model, State s, std::uint64_t count, std::size
   std::size_t a = 0;
   const double t0 = thread_seconds();
   for (std::uint64_t done = 0; done < count; done += batch) {
-    draw_batch(model, s, a, batch, rng, next, rewards, one_uniform, scratch);
+    // The model called here, not through a helper (spans passed on the stack stall a call).
+    if (one_uniform) {
+      model.sample_one_uniform(s, a, batch, rng, next, rewards, scratch);
+    } else {
+      model.sample(s, a, batch, rng, next, rewards);
+    }
     acc += next[0] + rewards[0];
     a = (a + 1) % model.num_actions();
   }
@@ -107,7 +97,11 @@ double uniforms_per_sample(const Model& model, State s, std::size_t batch, std::
   std::size_t a = 0;
   std::uint64_t drawn = 0;
   for (; drawn < samples; drawn += batch) {
-    draw_batch(model, s, a, batch, used, next, rewards, one_uniform, scratch);
+    if (one_uniform) {
+      model.sample_one_uniform(s, a, batch, used, next, rewards, scratch);
+    } else {
+      model.sample(s, a, batch, used, next, rewards);
+    }
     a = (a + 1) % model.num_actions();
   }
   const std::uint64_t marker = used.next_u64();
@@ -413,43 +407,42 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
   SparseSamplingOracle oracle(two_queue, vanilla_config(width, depth, gamma, draw));
   PeerSparseSampling peer(static_cast<int>(width), static_cast<int>(depth), gamma, 1);
   const std::vector<double> root(s.begin(), s.end());
-  auto peer_calls = [&](std::uint64_t calls) {
+  // `n` calls of a reference kernel, call i on the planning stream (1, 0, i) where it takes
+  // one (so the careful kernel repeats the oracle's calls), its samples counted by `samples`.
+  const auto timed_calls = [](std::uint64_t n, auto&& call, auto&& samples) {
     Timing t;
-    const std::uint64_t before = peer.samples();
+    const std::uint64_t before = samples();
     const double t0 = thread_seconds();
-    for (std::uint64_t i = 0; i < calls; ++i) t.sink += peer.q(root)[0];
-    t.seconds = thread_seconds() - t0;
-    t.units = calls;
-    t.samples = peer.samples() - before;
-    return t;
-  };
-  const Timing warm = peer_calls(1);
-  const std::uint64_t calls = runs_per_round(warm.seconds, plan);
-  std::vector<Kernel> extra;
-  extra.push_back(
-      {"reference", static_cast<double>(calls), [peer_calls, calls] { return peer_calls(calls); }});
-  // The careful kernel, the same calls as the oracle's (call i on the stream (1, 0, i)); sized
-  // after the oracle's warm-up inside oracle_point, so timed here for as many calls as fit the
-  // reference's share of the round.
-  CarefulSparseSampling careful(static_cast<int>(width), static_cast<int>(depth), gamma);
-  const std::array<int, 2> careful_root{static_cast<int>(s[0]), static_cast<int>(s[1])};
-  auto careful_calls = [&careful, careful_root](std::uint64_t n) {
-    Timing t;
-    const std::uint64_t before = careful.samples();
-    const double t0 = thread_seconds();
-    for (std::uint64_t i = 0; i < n; ++i) {
-      Rng rng(1, 0, i, Task::kPlanning);
-      t.sink += careful.q(careful_root, rng)[0];
-    }
+    for (std::uint64_t i = 0; i < n; ++i) t.sink += call(i);
     t.seconds = thread_seconds() - t0;
     t.units = n;
-    t.samples = careful.samples() - before;
+    t.samples = samples() - before;
     return t;
   };
+  auto peer_calls = [&](std::uint64_t n) {
+    return timed_calls(
+        n, [&](std::uint64_t) { return peer.q(root)[0]; }, [&] { return peer.samples(); });
+  };
+  CarefulSparseSampling careful(static_cast<int>(width), static_cast<int>(depth), gamma);
+  const std::array<int, 2> careful_root{static_cast<int>(s[0]), static_cast<int>(s[1])};
+  auto careful_calls = [&](std::uint64_t n) {
+    return timed_calls(
+        n,
+        [&](std::uint64_t i) {
+          Rng rng(1, 0, i, Task::kPlanning);
+          return careful.q(careful_root, rng)[0];
+        },
+        [&] { return careful.samples(); });
+  };
+  // Each reference sized by its own warm-up call to the same share of a round as every kernel.
+  const Timing warm = peer_calls(1);
+  const std::uint64_t calls = runs_per_round(warm.seconds, plan);
   const Timing careful_warm = careful_calls(1);
   const std::uint64_t careful_n = runs_per_round(careful_warm.seconds, plan);
-  extra.push_back({"careful", static_cast<double>(careful_n),
-                   [careful_calls, careful_n] { return careful_calls(careful_n); }});
+  std::vector<Kernel> extra;
+  extra.push_back({"reference", static_cast<double>(calls), [&] { return peer_calls(calls); }});
+  extra.push_back(
+      {"careful", static_cast<double>(careful_n), [&] { return careful_calls(careful_n); }});
   nlohmann::json row = oracle_point(
       oracle, two_queue, s, static_cast<std::size_t>(width), plan, [] {}, std::move(extra),
       draw == VanillaDraw::kOneUniform);
@@ -469,9 +462,11 @@ nlohmann::json reference_report(const Model& two_queue, State s, std::int64_t wi
   row["careful"] = {
       {"implementation",
        "bench/careful_kernel.cpp CarefulSparseSampling: the same draws and sums as stablerl's "
-       "oracle with the model's own samples, for two_queue alone (integer state, no virtual "
-       "call); its Q values are stablerl's bit for bit"},
+       "oracle with the model's own samples (three outputs per sample, whatever this row's "
+       "draw), for two_queue alone (integer state, no virtual call); its Q values are those "
+       "of stablerl's oracle with the model's own draws, bit for bit"},
       {"calls_per_round", careful_n},
+      {"samples_per_call", static_cast<double>(careful_warm.samples)},
       {"ms_per_call", 1e3 * fine["seconds_per_call_median"].get<double>()},
       {"seconds_per_call_median", fine["seconds_per_call_median"]},
       {"seconds_per_call_min", fine["seconds_per_call_min"]},

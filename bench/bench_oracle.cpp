@@ -106,14 +106,24 @@ void run_oracle(benchmark::State& state, Oracle& oracle, std::vector<double> s =
   state.counters["samples_per_call"] = static_cast<double>(samples) / static_cast<double>(call);
 }
 
-void BM_VanillaOracle(benchmark::State& state) {
+// The vanilla oracle on two_queue by the model's own draws, outcome counts (counts = true) or
+// one uniform per sample (one_uniform = true). Counts: no gain at C = 8, where two_queue's 8
+// outcomes per slot are as many as the draws; at C = 50 7 binomials (a tree over 8 outcomes)
+// replace 150 Bernoulli uniforms. One uniform: one output per sample where two_queue's own draws
+// take three.
+void vanilla_drawing(benchmark::State& state, bool counts, bool one_uniform) {
   auto model = builtin_models().create("two_queue");
   SparseSamplingConfig cfg;
   cfg.width = state.range(0);
   cfg.depth = state.range(1);
   cfg.gamma = 0.9;
+  cfg.counts = counts;
+  cfg.one_uniform = one_uniform;
   SparseSamplingOracle oracle(*model, cfg);
   run_oracle(state, oracle);
+}
+void BM_VanillaOracle(benchmark::State& state) {
+  vanilla_drawing(state, false, false);
 }
 BENCHMARK(BM_VanillaOracle)
     ->Args({4, 6})
@@ -122,31 +132,12 @@ BENCHMARK(BM_VanillaOracle)
     ->Args({50, 4})
     ->Unit(benchmark::kMillisecond);
 
-// With outcome counts (counts = true): no gain at C = 8, where two_queue's 8 outcomes per slot
-// are as many as the draws; at C = 50 7 binomials (a tree over 8 outcomes) replace 150 Bernoulli
-// uniforms.
 void BM_VanillaOracleCounts(benchmark::State& state) {
-  auto model = builtin_models().create("two_queue");
-  SparseSamplingConfig cfg;
-  cfg.width = state.range(0);
-  cfg.depth = state.range(1);
-  cfg.gamma = 0.9;
-  cfg.counts = true;
-  SparseSamplingOracle oracle(*model, cfg);
-  run_oracle(state, oracle);
+  vanilla_drawing(state, true, false);
 }
 BENCHMARK(BM_VanillaOracleCounts)->Args({8, 6})->Args({50, 4})->Unit(benchmark::kMillisecond);
-
-// One uniform per sample (one_uniform = true): two_queue's own draws take three.
 void BM_VanillaOracleOneUniform(benchmark::State& state) {
-  auto model = builtin_models().create("two_queue");
-  SparseSamplingConfig cfg;
-  cfg.width = state.range(0);
-  cfg.depth = state.range(1);
-  cfg.gamma = 0.9;
-  cfg.one_uniform = true;
-  SparseSamplingOracle oracle(*model, cfg);
-  run_oracle(state, oracle);
+  vanilla_drawing(state, false, true);
 }
 BENCHMARK(BM_VanillaOracleOneUniform)->Args({8, 6})->Args({50, 4})->Unit(benchmark::kMillisecond);
 

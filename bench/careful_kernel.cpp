@@ -1,6 +1,9 @@
 #include "careful_kernel.hpp"
 
 #include <algorithm>
+#include <string>
+
+#include "stablerl/core/error.hpp"
 
 namespace stablerl::bench {
 
@@ -9,6 +12,12 @@ namespace {
 // 1 when the output's 53 bits fall below the threshold: Rng::bernoulli_below without a branch.
 int below(std::uint64_t bits, std::uint64_t threshold) {
   return static_cast<int>((bits >> 11) < threshold);
+}
+
+// A tree size, checked before any table is sized by it.
+std::size_t at_least_one(const char* field, int v) {
+  if (v < 1) throw Error(field, std::to_string(v), "an integer >= 1");
+  return static_cast<std::size_t>(v);
 }
 
 double reward(int q0, int q1) {
@@ -20,8 +29,8 @@ double reward(int q0, int q1) {
 
 CarefulSparseSampling::CarefulSparseSampling(int width, int depth, double gamma,
                                              std::array<double, 2> lambda, std::array<double, 2> mu)
-    : width_(static_cast<std::size_t>(width)),
-      depth_(static_cast<std::size_t>(depth)),
+    : width_(at_least_one("C", width)),
+      depth_(at_least_one("H", depth)),
       gamma_(gamma),
       lambda_bits_{bernoulli_threshold(lambda[0]), bernoulli_threshold(lambda[1])},
       mu_bits_{bernoulli_threshold(mu[0]), bernoulli_threshold(mu[1])},

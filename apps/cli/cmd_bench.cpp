@@ -43,8 +43,8 @@ std::string oracle_line(const nlohmann::json& row) {
 // The careful kernel's line under a reference row: its time and stablerl's over it.
 std::string careful_line(const nlohmann::json& careful) {
   return fmt::format(
-      "  careful hand-written kernel (same draws, two_queue only): {:.4g} ms/call; stablerl / "
-      "careful {:.2f} (rounds: {:.2f} to {:.2f})\n",
+      "  careful hand-written kernel (the model's own draws, 3 outputs per sample, two_queue "
+      "only): {:.4g} ms/call; stablerl / careful {:.2f} (rounds: {:.2f} to {:.2f})\n",
       careful["ms_per_call"].get<double>(), careful["oracle_over_careful_median"].get<double>(),
       careful["oracle_over_careful_min"].get<double>(),
       careful["oracle_over_careful_max"].get<double>());

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/inverse_cdf.hpp"
@@ -32,35 +33,40 @@ bool Model::transitions(State, std::size_t, Transitions&) const {
   return false;
 }
 
-void Model::require_one_uniform(const std::string& field) const {
+void Model::require_explicit_transitions(const std::string& field) const {
   if (has_transitions() && deterministic_reward()) return;
   throw Error(field, "true",
               "a model with explicit transitions and a deterministic reward (" + name() + " has " +
                   (has_transitions() ? "a random reward" : "no explicit transitions") + ")");
 }
 
+void explicit_transitions(const Model& m, State s, std::size_t a, Transitions& out) {
+  if (!m.transitions(s, a, out)) {
+    throw Error("transitions", m.name(), "explicit transitions for every state and action");
+  }
+  const std::size_t n = out.size(), d = m.dim();
+  if (out.states.size() != n * d) {
+    throw Error("transitions",
+                m.name() + " " + std::to_string(out.states.size()) + " next-state values",
+                std::to_string(n * d) + " (" + std::to_string(n) + " outcomes of " +
+                    std::to_string(d) + " coordinates)");
+  }
+}
+
 void Model::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
                                std::span<double> next, std::span<double> rewards,
                                Transitions& scratch) const {
-  require_one_uniform();
-  if (!transitions(s, a, scratch)) {
-    throw Error("transitions", name(), "explicit transitions for every state and action");
-  }
+  require_explicit_transitions("one_uniform");
+  explicit_transitions(*this, s, a, scratch);
   const std::size_t m = scratch.size(), d = dim();
-  if (scratch.states.size() != m * d) {
-    throw Error("transitions",
-                name() + " " + std::to_string(scratch.states.size()) + " next-state values",
-                std::to_string(m * d) + " (" + std::to_string(m) + " outcomes of " +
-                    std::to_string(d) + " coordinates)");
-  }
   // The running sums in place of the probabilities, and the last outcome with mass.
   std::size_t last = 0;
   double acc = 0;
   for (std::size_t j = 0; j < m; ++j) {
     const double p = scratch.prob[j];
-    if (!(p >= 0 && p <= 1)) {
+    if (!(p >= 0 && p <= std::numeric_limits<double>::max())) {  // false for NaN too
       throw Error("transitions", name() + " probability " + format_double(p),
-                  "probabilities in [0, 1]");
+                  "finite probabilities >= 0");
     }
     if (p > 0) last = j + 1;
     scratch.prob[j] = acc += p;

@@ -106,7 +106,8 @@ void register_builtin_oracles(OracleRegistry& registry) {
        },
        [](const Model& model, const Params& p) {
          return SparseSamplingOracle::memory_bound(model, p.integer("C"), p.integer("H"),
-                                                   p.flag("counts"), p.flag("parallel"));
+                                                   p.flag("counts"), p.flag("parallel"),
+                                                   p.flag("one_uniform"));
        }});
   registry.add(
       {"grid",

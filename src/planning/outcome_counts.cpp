@@ -18,26 +18,18 @@ OutcomeCounts::OutcomeCounts(const Model& model, std::size_t width)
 }
 
 void OutcomeCounts::require(const Model& model) {
-  model.require_one_uniform("counts");  // the same requirement: explicit, deterministic reward
+  model.require_explicit_transitions("counts");
 }
 
 void OutcomeCounts::draw(State from, std::size_t a, Rng& rng, Transitions& out,
                          std::vector<std::uint32_t>& hits) {
-  if (!model_.transitions(from, a, out)) {
-    throw Error("transitions", model_.name(), "explicit transitions for every state and action");
-  }
-  const std::size_t n = out.size(), dim = model_.dim();
+  explicit_transitions(model_, from, a, out);
+  const std::size_t n = out.size();
   if (n > kMaxOutcomes) {
     throw Error("counts", "true",
                 "a model with at most " + std::to_string(kMaxOutcomes) +
                     " outcomes per (state, action) (" + model_.name() + " lists " +
                     std::to_string(n) + "; leave counts off)");
-  }
-  if (out.states.size() != n * dim) {
-    throw Error("transitions",
-                model_.name() + " " + std::to_string(out.states.size()) + " next-state values",
-                std::to_string(n * dim) + " (" + std::to_string(n) + " outcomes of " +
-                    std::to_string(dim) + " coordinates)");
   }
   hits.assign(n, 0);
   // A model's outcome probabilities mostly repeat (on a single server one vector per action):

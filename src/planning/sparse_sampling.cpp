@@ -35,7 +35,7 @@ SparseSamplingOracle::SparseSamplingOracle(const Model& model, SparseSamplingCon
       throw Error("one_uniform", "true",
                   "false with counts=true (outcome counts already draw per outcome)");
     }
-    model.require_one_uniform();
+    model.require_explicit_transitions("one_uniform");
   }
   main_ = make_walker();
   result_.q.assign(actions_, 0.0);
@@ -115,6 +115,7 @@ void SparseSamplingOracle::parallel_root(State s, Rng& rng) {
       const std::span<double> out(next, width_ * dim_), out_rewards(rewards, width_);
       if (config_.one_uniform) {
         model_.sample_one_uniform(s, a, width_, stream, out, out_rewards, root.scratch);
+        check_outcomes(root.scratch);
       } else {
         model_.sample(s, a, width_, stream, out, out_rewards);
       }
@@ -209,6 +210,7 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
     Rng& use = crn ? *copy : *w.rng;
     if (config_.one_uniform) {
       model_.sample_one_uniform(s, a, width_, use, next, rewards, w.scratch);
+      check_outcomes(w.scratch);
     } else {
       model_.sample(s, a, width_, use, next, rewards);
     }
@@ -239,6 +241,16 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
     }
     q[a] = reward_sum * inv_c + gamma * value_sum * inv_c;
   }
+}
+
+void SparseSamplingOracle::check_outcomes(const Transitions& t) const {
+  // Models without tabulated outcomes list them per call (sample_one_uniform's default), at a
+  // cost per outcome: beyond the counts' limit that is no longer one uniform's work.
+  if (t.size() <= detail::OutcomeCounts::kMaxOutcomes) return;
+  throw Error("one_uniform", "true",
+              "a model with at most " + std::to_string(detail::OutcomeCounts::kMaxOutcomes) +
+                  " outcomes per (state, action) (" + model_.name() + " lists " +
+                  std::to_string(t.size()) + "; leave one_uniform off)");
 }
 
 double SparseSamplingOracle::counted_children(Walker& w, std::size_t level, State s, std::size_t a,
@@ -280,16 +292,22 @@ double SparseSamplingOracle::counted_children(Walker& w, std::size_t level, Stat
 }
 
 double SparseSamplingOracle::memory_bound(const Model& model, std::int64_t width,
-                                          std::int64_t depth, bool counts, bool parallel) {
+                                          std::int64_t depth, bool counts, bool parallel,
+                                          bool one_uniform) {
   const double d = static_cast<double>(model.dim()), a = static_cast<double>(model.num_actions());
   const double c = static_cast<double>(width), h = static_cast<double>(depth);
   // One C-sample buffer of states and rewards and |A| Q values per level.
   const double walker = h * (c * (d + 1) + a) * 8;
-  if (!counts) return walker + 1024;
-  // With counts each walker also keeps its binomial tables and per level one list of the
-  // model's outcomes (at most OutcomeCounts::kMaxOutcomes, refused beyond).
   const double walkers =
       1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0);
+  // One uniform per sample keeps one list of the model's outcomes per walker (at most
+  // OutcomeCounts::kMaxOutcomes, refused beyond).
+  if (one_uniform) {
+    return walkers * (walker + detail::OutcomeCounts::transitions_bound(model.dim())) + 1024;
+  }
+  if (!counts) return walker + 1024;
+  // With counts each walker also keeps its binomial tables and per level one list of the
+  // model's outcomes.
   return walkers * (walker + detail::OutcomeCounts::table_bound(static_cast<std::size_t>(width)) +
                     h * detail::OutcomeCounts::transitions_bound(model.dim())) +
          1024;

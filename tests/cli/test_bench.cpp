@@ -212,14 +212,12 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
   EXPECT_EQ(j["oracle"][2]["samples_per_call"], 1118480.0);
   EXPECT_EQ(j["reference"]["reference"]["samples_per_call"], 1118480.0);
   EXPECT_GT(j["reference"]["reference"]["speedup_median"].get<double>(), 0);
-  // The careful kernel beside both reference rows.
+  // The careful kernel beside both reference rows, drawing the oracle's tree.
   for (const char* key : {"reference", "reference_one_uniform"}) {
     const auto& careful = j[key]["careful"];
+    EXPECT_EQ(careful["samples_per_call"], 1118480.0) << key;
+    EXPECT_GE(careful["calls_per_round"].get<double>(), 1) << key;
     EXPECT_GT(careful["ms_per_call"].get<double>(), 0) << key;
-    EXPECT_LE(careful["oracle_over_careful_min"].get<double>(),
-              careful["oracle_over_careful_median"].get<double>());
-    EXPECT_LE(careful["oracle_over_careful_median"].get<double>(),
-              careful["oracle_over_careful_max"].get<double>());
   }
   // The vanilla oracle at C = 50 by samples, then with outcome counts at (8, 6) and (50, 4).
   ASSERT_EQ(j["oracle_counts"].size(), 3u);
@@ -236,7 +234,6 @@ TEST(BenchCli, JsonCarriesEveryFigure) {
   // One uniform per sample at (8, 6), beside the reference, and at (50, 4); its floors count
   // the one output per sample it draws.
   ASSERT_EQ(j["oracle_one_uniform"].size(), 2u);
-  EXPECT_EQ(j["oracle_one_uniform"][0], j["reference_one_uniform"]);
   EXPECT_GT(j["reference_one_uniform"]["reference"]["speedup_median"].get<double>(), 0);
   for (std::size_t i = 0; i < 2; ++i) {
     const auto& row = j["oracle_one_uniform"][i];

@@ -109,7 +109,7 @@ TEST_P(ModelConsistency, SamplesMatchTheExplicitDistribution) {
 TEST_P(ModelConsistency, OneUniformSamplesMatchTheExplicitDistribution) {
   auto m = builtin_models().create(GetParam().model, GetParam().params);
   if (!m->has_transitions() || !m->deterministic_reward()) {
-    EXPECT_THROW(m->require_one_uniform(), Error);
+    EXPECT_THROW(m->require_explicit_transitions("one_uniform"), Error);
     GTEST_SKIP() << "no explicit transitions or a random reward";
   }
   Transitions scratch;

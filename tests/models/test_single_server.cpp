@@ -130,39 +130,55 @@ void reference_sample(const SingleServerParams& p, State s, std::size_t a, std::
   }
 }
 
-TEST(SingleServer, SamplesAreBitIdenticalToTheGeneralSlotForEveryQueueCount) {
+// `queues` queues of differing rates, the first with mu = 1 (fewer outcomes than the tables
+// of that many queues hold).
+SingleServerParams varied_queues(std::size_t queues, SlotOrder order, std::int64_t buffer) {
+  SingleServerParams p;
+  p.lambda.clear();
+  p.mu.clear();
+  for (std::size_t k = 0; k < queues; ++k) {
+    p.lambda.push_back(0.15 + 0.1 * static_cast<double>(k % 3));
+    p.mu.push_back(k == 0 ? 1.0 : 0.5 + 0.1 * static_cast<double>(k % 4));
+  }
+  p.slot_order = order;
+  p.buffer = buffer;
+  return p;
+}
+
+// Calls f(model, params, s, a, trial) for 1 to 6 queues (varied_queues), both slot orders, no
+// buffer and a buffer of 2, 20 random states each and every action.
+template <class F>
+void for_each_server_state(F&& f) {
   for (std::size_t queues = 1; queues <= 6; ++queues) {
     for (SlotOrder order : {SlotOrder::kServiceFirst, SlotOrder::kArrivalsFirst}) {
       for (std::int64_t buffer : {std::int64_t{0}, std::int64_t{2}}) {
-        SingleServerParams p;
-        p.lambda.clear();
-        p.mu.clear();
-        for (std::size_t k = 0; k < queues; ++k) {
-          p.lambda.push_back(0.15 + 0.1 * static_cast<double>(k % 3));
-          p.mu.push_back(k == 0 ? 1.0 : 0.5 + 0.1 * static_cast<double>(k % 4));
-        }
-        p.slot_order = order;
-        p.buffer = buffer;
+        const SingleServerParams p = varied_queues(queues, order, buffer);
         SingleServer m(p);
         Rng states(queues * 10 + static_cast<std::size_t>(buffer));
         for (int trial = 0; trial < 20; ++trial) {
           std::vector<double> s(queues);
           for (double& x : s) x = static_cast<double>(states.below(buffer > 0 ? 3 : 5));
-          for (std::size_t a = 0; a < queues; ++a) {
-            const std::size_t n = 1 + static_cast<std::size_t>(trial) % 9;
-            Rng fast(trial + 1), slow(trial + 1);
-            std::vector<double> next(n * queues), rewards(n), expected;
-            m.sample(s, a, n, fast, next, rewards);
-            reference_sample(p, s, a, n, slow, expected);
-            ASSERT_EQ(std::memcmp(next.data(), expected.data(), next.size() * sizeof(double)), 0)
-                << queues << " queues, a = " << a << ", trial " << trial;
-            for (double r : rewards) ASSERT_EQ(r, m.reward(s, a));
-            ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
-          }
+          for (std::size_t a = 0; a < queues; ++a) f(m, p, s, a, trial);
         }
       }
     }
   }
+}
+
+TEST(SingleServer, SamplesAreBitIdenticalToTheGeneralSlotForEveryQueueCount) {
+  for_each_server_state([](const SingleServer& m, const SingleServerParams& p,
+                           const std::vector<double>& s, std::size_t a, int trial) {
+    const std::size_t queues = s.size();
+    const std::size_t n = 1 + static_cast<std::size_t>(trial) % 9;
+    Rng fast(trial + 1), slow(trial + 1);
+    std::vector<double> next(n * queues), rewards(n), expected;
+    m.sample(s, a, n, fast, next, rewards);
+    reference_sample(p, s, a, n, slow, expected);
+    ASSERT_EQ(std::memcmp(next.data(), expected.data(), next.size() * sizeof(double)), 0)
+        << queues << " queues, a = " << a << ", trial " << trial;
+    for (double r : rewards) ASSERT_EQ(r, m.reward(s, a));
+    ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
+  });
 }
 
 // The tabulated one-uniform draws (a guide table, padded sums) are the default's inverse CDF
@@ -170,42 +186,23 @@ TEST(SingleServer, SamplesAreBitIdenticalToTheGeneralSlotForEveryQueueCount) {
 // default itself), both slot orders, with and without a buffer, a queue with mu = 1 (fewer
 // outcomes than the tables hold), batches that are not multiples of the four-output blocks.
 TEST(SingleServer, OneUniformSamplesAreTheDefaultInverseCdfBitForBit) {
-  for (std::size_t queues = 1; queues <= 6; ++queues) {
-    for (SlotOrder order : {SlotOrder::kServiceFirst, SlotOrder::kArrivalsFirst}) {
-      for (std::int64_t buffer : {std::int64_t{0}, std::int64_t{2}}) {
-        SingleServerParams p;
-        p.lambda.clear();
-        p.mu.clear();
-        for (std::size_t k = 0; k < queues; ++k) {
-          p.lambda.push_back(0.15 + 0.1 * static_cast<double>(k % 3));
-          p.mu.push_back(k == 0 ? 1.0 : 0.5 + 0.1 * static_cast<double>(k % 4));
-        }
-        p.slot_order = order;
-        p.buffer = buffer;
-        SingleServer m(p);
-        Rng states(queues * 10 + static_cast<std::size_t>(buffer));
-        Transitions scratch_fast, scratch_default;
-        std::size_t differs = 0;
-        for (int trial = 0; trial < 20; ++trial) {
-          std::vector<double> s(queues);
-          for (double& x : s) x = static_cast<double>(states.below(buffer > 0 ? 3 : 5));
-          for (std::size_t a = 0; a < queues; ++a) {
-            const std::size_t n = 1 + static_cast<std::size_t>(trial) * 7 % 23;
-            Rng fast(trial + 1), slow(trial + 1);
-            std::vector<double> next(n * queues), expected(n * queues), rewards(n), r2(n);
-            m.sample_one_uniform(s, a, n, fast, next, rewards, scratch_fast);
-            m.Model::sample_one_uniform(s, a, n, slow, expected, r2, scratch_default);
-            ASSERT_EQ(std::memcmp(next.data(), expected.data(), next.size() * sizeof(double)), 0)
-                << queues << " queues, a = " << a << ", trial " << trial;
-            for (double r : rewards) ASSERT_EQ(r, m.reward(s, a));
-            ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "one uniform per sample";
-            for (std::size_t i = 0; i < n * queues; ++i) differs += next[i] != s[i % queues];
-          }
-        }
-        EXPECT_GT(differs, 0u) << "the draws move the queues";
-      }
-    }
-  }
+  std::size_t differs = 0;
+  for_each_server_state([&](const SingleServer& m, const SingleServerParams&,
+                            const std::vector<double>& s, std::size_t a, int trial) {
+    const std::size_t queues = s.size();
+    const std::size_t n = 1 + static_cast<std::size_t>(trial) * 7 % 23;
+    Rng fast(trial + 1), slow(trial + 1);
+    Transitions scratch_fast, scratch_default;
+    std::vector<double> next(n * queues), expected(n * queues), rewards(n), r2(n);
+    m.sample_one_uniform(s, a, n, fast, next, rewards, scratch_fast);
+    m.Model::sample_one_uniform(s, a, n, slow, expected, r2, scratch_default);
+    ASSERT_EQ(std::memcmp(next.data(), expected.data(), next.size() * sizeof(double)), 0)
+        << queues << " queues, a = " << a << ", trial " << trial;
+    for (double r : rewards) ASSERT_EQ(r, m.reward(s, a));
+    ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "one uniform per sample";
+    for (std::size_t i = 0; i < n * queues; ++i) differs += next[i] != s[i % queues];
+  });
+  EXPECT_GT(differs, 1000u) << "the draws move the queues";
 }
 
 TEST(SingleServer, BatchedMaxRewardsAreMaxRewardBitForBit) {

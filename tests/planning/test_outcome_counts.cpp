@@ -65,29 +65,36 @@ Listed::Fill outcomes(std::vector<double> prob, std::size_t states) {
   };
 }
 
-TEST(OutcomeCounts, RefusesTransitionsItCannotDrawFrom) {
-  EXPECT_EQ(refusal(outcomes({0.25, 0.75}, 2)), "");
-  EXPECT_EQ(refusal(outcomes({0.25, 0.75}, 2), 200), "");  // the tree of binomials
-  const auto has = [](const std::string& got, const std::string& part) {
-    return got.find(part) != std::string::npos;
-  };
+bool has(const std::string& got, const std::string& part) {
+  return got.find(part) != std::string::npos;
+}
+
+// The refusals every reader of transitions() owes, through `refuse` (the error a draw from the
+// given law throws, or "" when it draws).
+void expect_refuses_bad_laws(const std::function<std::string(const Listed::Fill&)>& refuse) {
+  EXPECT_EQ(refuse(outcomes({0.25, 0.75}, 2)), "");
   // Probabilities off 1: the inverse CDF and the binomials would draw different laws.
   for (const std::vector<double>& p :
        {std::vector<double>{0.6, 0.6}, {0.2, 0.3}, {1e308, 1e308}, {}}) {
-    const std::string got = refusal(outcomes(p, p.size()));
+    const std::string got = refuse(outcomes(p, p.size()));
     EXPECT_TRUE(has(got, "transitions") && has(got, "a sum of 1")) << got;
   }
   for (double bad : {-0.5, std::nan(""), HUGE_VAL}) {
-    const std::string got = refusal(outcomes({bad, 1.0}, 2));
+    const std::string got = refuse(outcomes({bad, 1.0}, 2));
     EXPECT_TRUE(has(got, "finite probabilities >= 0")) << got;
   }
   // Next states that do not match the outcomes: reading them would run past the end.
-  std::string got = refusal(outcomes({0.5, 0.5}, 1));
+  std::string got = refuse(outcomes({0.5, 0.5}, 1));
   EXPECT_TRUE(has(got, "1 next-state values") && has(got, "2 (2 outcomes of 1 coordinates)"))
       << got;
-  got = refusal([](Transitions&) { return false; });
+  got = refuse([](Transitions&) { return false; });
   EXPECT_TRUE(has(got, "explicit transitions for every state and action")) << got;
-  got = refusal(outcomes(
+}
+
+TEST(OutcomeCounts, RefusesTransitionsItCannotDrawFrom) {
+  expect_refuses_bad_laws([](const Listed::Fill& fill) { return refusal(fill); });
+  EXPECT_EQ(refusal(outcomes({0.25, 0.75}, 2), 200), "");  // the tree of binomials
+  const std::string got = refusal(outcomes(
       std::vector<double>(OutcomeCounts::kMaxOutcomes + 1, 1.0 / (OutcomeCounts::kMaxOutcomes + 1)),
       OutcomeCounts::kMaxOutcomes + 1));
   EXPECT_TRUE(has(got, "counts") && has(got, "4097")) << got;
@@ -96,7 +103,7 @@ TEST(OutcomeCounts, RefusesTransitionsItCannotDrawFrom) {
 // Model::sample_one_uniform reads transitions() as untrusted too: a law it cannot draw from is
 // refused, naming what is wrong, before a sample is written.
 TEST(ModelSampleOneUniform, RefusesTransitionsItCannotDrawFrom) {
-  const auto refusal = [](const Listed::Fill& fill) {
+  expect_refuses_bad_laws([](const Listed::Fill& fill) {
     Listed m(fill);
     Transitions scratch;
     std::vector<double> next(4, -1.0), rewards(4, -1.0);
@@ -109,24 +116,7 @@ TEST(ModelSampleOneUniform, RefusesTransitionsItCannotDrawFrom) {
       return e.field() + ": " + e.what();
     }
     return std::string();
-  };
-  const auto has = [](const std::string& got, const std::string& part) {
-    return got.find(part) != std::string::npos;
-  };
-  EXPECT_EQ(refusal(outcomes({0.25, 0.75}, 2)), "");
-  for (const std::vector<double>& p : {std::vector<double>{0.6, 0.6}, {0.2, 0.3}, {}}) {
-    const std::string got = refusal(outcomes(p, p.size()));
-    EXPECT_TRUE(has(got, "transitions") && has(got, "a sum of 1")) << got;
-  }
-  for (double bad : {-0.5, std::nan(""), HUGE_VAL}) {
-    const std::string got = refusal(outcomes({bad, 1.0}, 2));
-    EXPECT_TRUE(has(got, "probabilities in [0, 1]")) << got;
-  }
-  std::string got = refusal(outcomes({0.5, 0.5}, 1));
-  EXPECT_TRUE(has(got, "1 next-state values") && has(got, "2 (2 outcomes of 1 coordinates)"))
-      << got;
-  got = refusal([](Transitions&) { return false; });
-  EXPECT_TRUE(has(got, "explicit transitions for every state and action")) << got;
+  });
 }
 
 // The default draws each outcome with its probability, a zero-mass outcome never (inside and

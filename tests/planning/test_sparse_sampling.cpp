@@ -301,6 +301,23 @@ TEST(SparseSampling, OneUniformNeedsExplicitTransitionsAndNotCounts) {
   const std::string both = refusal("two_queue", true);
   EXPECT_NE(both.find("one_uniform: "), std::string::npos) << both;
   EXPECT_NE(both.find("counts=true"), std::string::npos) << both;
+  // Twelve queues list 2^13 outcomes per call of the default draws: refused like counts.
+  auto wide = builtin_models().create(
+      "single_server", {{"lambda", "0.01,0.01,0.01,0.01,0.01,0.01,0.01,0.01,0.01,0.01,0.01,0.01"},
+                        {"mu", "0.9,0.9,0.9,0.9,0.9,0.9,0.9,0.9,0.9,0.9,0.9,0.9"}});
+  SparseSamplingConfig cfg;
+  cfg.width = 2;
+  cfg.depth = 2;
+  cfg.one_uniform = true;
+  SparseSamplingOracle oracle(*wide, cfg);
+  Rng rng(1);
+  try {
+    oracle.estimate(std::vector<double>(12, 1.0), rng);
+    FAIL() << "8192 outcomes per call were drawn";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "one_uniform");
+    EXPECT_NE(std::string(e.what()).find("8192"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

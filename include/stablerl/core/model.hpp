@@ -105,14 +105,15 @@ class Model {
   /// the stream, and one generator output per sample where sample() may draw several (three
   /// on two_queue). `scratch` holds the transitions in between (its contents afterwards are
   /// unspecified). Requires explicit transitions and a deterministic reward (throws otherwise,
-  /// naming one_uniform). The default calls transitions() once; models with tabulated outcomes
+  /// naming one_uniform); the transitions are checked as untrusted input before a sample is
+  /// written. The default calls transitions() once; models with tabulated outcomes
   /// override it with the same draws, bit for bit.
   virtual void sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
                                   std::span<double> next, std::span<double> rewards,
                                   Transitions& scratch) const;
   /// Throws stablerl::Error naming `field` unless the model has explicit transitions and a
   /// deterministic reward, which sample_one_uniform and outcome counts require.
-  void require_one_uniform(const std::string& field = "one_uniform") const;
+  void require_explicit_transitions(const std::string& field) const;
   /// Where, on integer states, the moves s' - s and their probabilities depend on s only near
   /// the boundary: a width w >= 1 such that two states whose coordinates agree wherever either
   /// lies below w or within w of the buffer cap have the same move distribution for every
@@ -148,6 +149,11 @@ class Model {
   /// The norm used by stability tests such as ||s_t|| >= log^2 t (default ||s||_2).
   virtual double norm(State s) const;
 };
+
+/// m.transitions(s, a, out), read as untrusted input: throws stablerl::Error naming
+/// transitions where the model gives none or lists next states that do not match its outcomes
+/// (one of dim() coordinates each).
+void explicit_transitions(const Model& m, State s, std::size_t a, Transitions& out);
 
 /// ||s||_1 and ||s||_2.
 double l1_norm(State s);

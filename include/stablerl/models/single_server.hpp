@@ -114,11 +114,13 @@ class SingleServer final : public Model, public QueueingModel {
   // as 0/1.
   std::vector<std::vector<double>> outcome_prob_, outcome_arrivals_, outcome_completes_;
   // Per action, for sample_one_uniform on up to four queues: the running sums of outcome_prob_
-  // padded to 2^(K+1) - 1 with 2, and the arrivals and completions padded to 2^(K+1) outcomes.
+  // but the last (the total), padded to 2^(K+1) - 1 with 2, and the arrivals and completions
+  // padded to 2^(K+1) outcomes.
   struct PaddedOutcomes {
     std::vector<double> sums, arrivals, completes;
-    // The outcome of every generator output whose top 10 bits are c, or 255 where that cell
-    // of [0, 1) holds a running sum.
+    // The outcome of every generator output whose top 10 bits are c, or 255 where a running
+    // sum lies inside that cell of [0, 1) (one on its lower edge leaves the cell to one
+    // outcome).
     std::vector<std::uint8_t> guide;
   };
   std::vector<PaddedOutcomes> padded_;  // empty: the default sample_one_uniform

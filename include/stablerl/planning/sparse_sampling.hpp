@@ -59,8 +59,8 @@ struct SparseSamplingConfig {
 /// The vanilla sparse-sampling oracle bound to one model; owns its scratch, not thread-safe.
 class SparseSamplingOracle final : public Oracle {
  public:
-  /// Throws stablerl::Error naming the field of a bad config, or counts (one_uniform) for a
-  /// model without explicit transitions and a deterministic reward.
+  /// Throws stablerl::Error naming the field of a bad config, counts (one_uniform) for a model
+  /// without explicit transitions and a deterministic reward, or one_uniform with counts.
   SparseSamplingOracle(const Model& model, SparseSamplingConfig config);
   ~SparseSamplingOracle() override;
 
@@ -79,9 +79,9 @@ class SparseSamplingOracle final : public Oracle {
                              bool draw_leaves, bool leaf = false, double leaf_samples = 0);
   /// Bytes one oracle holds at most: a C-sample buffer and |A| Q values per level, and with
   /// counts the binomial tables (one set, and one per thread of the default arena in
-  /// parallel).
+  /// parallel), with one_uniform a list of the model's outcomes per walker.
   static double memory_bound(const Model& model, std::int64_t width, std::int64_t depth,
-                             bool counts, bool parallel);
+                             bool counts, bool parallel, bool one_uniform = false);
   /// Whether the last level's draws are skipped (deterministic reward and !draw_leaves).
   bool skips_leaves() const { return skip_leaves_; }
 
@@ -112,6 +112,9 @@ class SparseSamplingOracle final : public Oracle {
   // counts path; draws from `rng`.
   double counted_children(Walker& w, std::size_t level, State s, std::size_t a, Rng& rng,
                           std::uint64_t key, double& reward_sum);
+  // Throws (naming one_uniform) where sample_one_uniform listed more outcomes than the
+  // counts' limit.
+  void check_outcomes(const Transitions& t) const;
   // The root expanded here, the subtrees below its children as parallel tasks.
   void parallel_root(State s, Rng& rng);
 
