@@ -20,10 +20,6 @@ bool is_count(double x) {
   return std::isfinite(x) && x >= 0 && x == std::floor(x);
 }
 
-// sample_one_uniform's guide tables: cells of 2^-10, and the mark of a cell holding a sum.
-constexpr int kGuideBits = 10;
-constexpr std::uint8_t kStraddles = 255;
-
 }  // namespace
 
 ParamSchema SingleServer::schema(const SingleServerParams& d) {
@@ -102,17 +98,8 @@ SingleServer::SingleServer(SingleServerParams p, std::string registry_name)
           t.completes[j] = outcome_completes_[a][j];
           std::copy_n(outcome_arrivals_[a].data() + j * k_, k_, t.arrivals.data() + j * k_);
         }
-        // A cell [c, c + 1) 2^-kGuideBits names an outcome where the pick is the same at its
-        // first and last uniform (the pick does not decrease in u).
-        const auto pick = [&](double u) { return inverse_cdf_pick(u, t.sums.data(), n - 1); };
         t.guide.resize(std::size_t{1} << kGuideBits);
-        const double cell = std::ldexp(1.0, -kGuideBits);
-        for (std::size_t c = 0; c < t.guide.size(); ++c) {
-          const double first = static_cast<double>(c) * cell;
-          const double last = static_cast<double>(c + 1) * cell - 0x1.0p-53;
-          const std::size_t j = pick(first);
-          t.guide[c] = j == pick(last) ? static_cast<std::uint8_t>(j) : kStraddles;
-        }
+        build_guide(t.sums.data(), n, t.guide.data());
       }
     }
   }
@@ -231,12 +218,10 @@ void rewards_fixed(const double* states, std::size_t n, const double* cost, bool
 // sample_fixed's next states from one uniform per sample: the outcome picked by inverse CDF
 // over the action's running sums, its arrivals and completion looked up instead of drawn; the
 // same double operations as sample_fixed, so a next state is that outcome's transitions()
-// state (integers, exact in a double). The pick reads a guide table indexed by the output's
-// top kGuideBits bits, which names the outcome wherever that cell of [0, 1) lies within one
-// outcome's interval; in the few cells that straddle a running sum (at most one per sum) it
-// counts the sums, padded with 2 (above every uniform) to the 2^(K+1) - 1 of the most outcomes
-// K queues have, by a branch-free binary search (the sums do not decrease). Either way the
-// index is the number of sums at or below u, Model::sample_one_uniform's pick.
+// state (integers, exact in a double). The pick is guided_pick (stablerl/core/inverse_cdf.hpp)
+// over the sums padded to the 2^(K+1) - 1 of the most outcomes K queues have: a guide-table
+// lookup, and in the few cells that straddle a sum a branch-free binary search, the index of
+// Model::sample_one_uniform's pick either way.
 template <std::size_t K, bool ServiceFirst>
 void sample_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double* next,
                       double cap, const double* sums, const std::uint8_t* guide,
@@ -250,14 +235,7 @@ void sample_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, d
   }
   const double busy = static_cast<double>(q[a] > 0);
   const auto write = [&](std::uint64_t bits, double* out) {
-    std::size_t j = guide[bits >> (64 - kGuideBits)];
-    if (j == kStraddles) [[unlikely]] {
-      const double u = static_cast<double>(bits >> 11) * 0x1.0p-53;
-      j = 0;
-      for (std::size_t step = kMost / 2; step > 0; step /= 2) {
-        j += step * static_cast<std::size_t>(u >= sums[j + step - 1]);
-      }
-    }
+    const std::size_t j = guided_pick<kMost>(bits, guide, sums);
     const double completes = completions[j];
     const double* arrives = arrivals + j * K;
     for (std::size_t k = 0; k < K; ++k) {
