@@ -27,12 +27,7 @@ void SimulationConfig::validate(const Model& model) const {
   }
   if (threads < 0) throw Error("threads", std::to_string(threads), "0 (all cores) or >= 1");
   for (double b : levels) require_in("levels", b, 0.0, INFINITY, false, true);
-  if (control_variates && (!model.has_transitions() || !model.deterministic_reward())) {
-    throw Error("control_variates", "true",
-                fmt::format("false for {}: the control variates need the model's explicit "
-                            "transitions and a deterministic reward",
-                            model.name()));
-  }
+  if (control_variates) model.require_explicit_transitions("control_variates");
   if (!initial_state.empty() && !model.valid_state(initial_state)) {
     throw Error("init", format_double_list(initial_state),
                 fmt::format("a state of model {} ({} coordinates)", model.name(), model.dim()));
@@ -102,7 +97,9 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
       sum_l1 += l1;
       sum_reward += reward;
       for (std::size_t i = 0; i < cfg.levels.size(); ++i) above[i] += l1 > cfg.levels[i];
-      if (cfg.control_variates && model.transitions(s, dec.action, next_law)) {
+      if (cfg.control_variates) {
+        // Read as untrusted input: ShadowAverage reads one next state per outcome.
+        explicit_transitions(model, s, dec.action, next_law);
         controlled.add(s, reward, next_law);
       }
     }
