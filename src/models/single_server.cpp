@@ -82,22 +82,17 @@ SingleServer::SingleServer(SingleServerParams p, std::string registry_name)
     if (k_ <= 4) {
       // sample_one_uniform's tables: the running sums accumulated as the default
       // Model::sample_one_uniform accumulates them (so both pick the same outcome for every
-      // uniform), padded to 2^(K+1) - 1 sums with 2 and 2^(K+1) outcomes.
+      // uniform), padded with 2 to the 2^(K+1) - 1 sums of the most outcomes, and their guide.
+      // The pick never passes the last real outcome, so the arrivals and completions above
+      // serve as they are.
       const std::size_t most = std::size_t{2} << k_;
-      padded_.resize(k_);
+      picks_.resize(k_);
       for (std::size_t a = 0; a < k_; ++a) {
-        PaddedOutcomes& t = padded_[a];
+        OutcomePick& t = picks_[a];
         t.sums.assign(most - 1, 2.0);
-        t.arrivals.assign(most * k_, 0.0);
-        t.completes.assign(most, 0.0);
         double acc = 0;
         const std::size_t n = outcome_prob_[a].size();
-        for (std::size_t j = 0; j < n; ++j) {
-          acc += outcome_prob_[a][j];
-          if (j + 1 < n) t.sums[j] = acc;
-          t.completes[j] = outcome_completes_[a][j];
-          std::copy_n(outcome_arrivals_[a].data() + j * k_, k_, t.arrivals.data() + j * k_);
-        }
+        for (std::size_t j = 0; j + 1 < n; ++j) t.sums[j] = acc += outcome_prob_[a][j];
         t.guide.resize(std::size_t{1} << kGuideBits);
         build_guide(t.sums.data(), n, t.guide.data());
       }
@@ -275,7 +270,7 @@ void sample_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, d
 void SingleServer::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
                                       std::span<double> next, std::span<double> rewards,
                                       Transitions& scratch) const {
-  if (padded_.empty()) {
+  if (picks_.empty()) {
     Model::sample_one_uniform(s, a, n, rng, next, rewards, scratch);
     return;
   }
@@ -283,9 +278,9 @@ void SingleServer::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng
   std::fill(rewards.begin(), rewards.begin() + static_cast<std::ptrdiff_t>(n), r);
   const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
   const bool service_first = p_.slot_order == SlotOrder::kServiceFirst;
-  const PaddedOutcomes& t = padded_[a];
-  const double *sums = t.sums.data(), *arrivals = t.arrivals.data(), *done = t.completes.data();
-  const std::uint8_t* guide = t.guide.data();
+  const double* sums = picks_[a].sums.data();
+  const std::uint8_t* guide = picks_[a].guide.data();
+  const double *arrivals = outcome_arrivals_[a].data(), *done = outcome_completes_[a].data();
   switch (k_) {
     case 1:
       return sample_one_fixed<1>(s.data(), a, n, rng, next.data(), cap, service_first, sums, guide,

@@ -114,16 +114,14 @@ class SingleServer final : public Model, public QueueingModel {
   // as 0/1.
   std::vector<std::vector<double>> outcome_prob_, outcome_arrivals_, outcome_completes_;
   // Per action, for sample_one_uniform on up to four queues: the running sums of outcome_prob_
-  // but the last (the total), padded to 2^(K+1) - 1 with 2, and the arrivals and completions
-  // padded to 2^(K+1) outcomes.
-  struct PaddedOutcomes {
-    std::vector<double> sums, arrivals, completes;
-    // The outcome of every generator output whose top 10 bits are c, or 255 where a running
-    // sum lies inside that cell of [0, 1) (one on its lower edge leaves the cell to one
-    // outcome).
+  // but the last (the total), padded to 2^(K+1) - 1 with 2, and their guide (build_guide,
+  // stablerl/core/inverse_cdf.hpp); the picked outcome's moves are outcome_arrivals_ and
+  // outcome_completes_.
+  struct OutcomePick {
+    std::vector<double> sums;
     std::vector<std::uint8_t> guide;
   };
-  std::vector<PaddedOutcomes> padded_;  // empty: the default sample_one_uniform
+  std::vector<OutcomePick> picks_;  // empty: the default sample_one_uniform
   // Calls f(outcome) for each outcome of positive probability under action a, in table order.
   template <class F>
   void for_each_slot_outcome(std::size_t a, F&& f) const;
