@@ -21,16 +21,19 @@ void OutcomeCounts::require(const Model& model) {
   model.require_explicit_transitions("counts");
 }
 
+void OutcomeCounts::check_count(const Model& model, std::size_t outcomes, const char* field) {
+  if (outcomes <= kMaxOutcomes) return;
+  throw Error(field, "true",
+              "a model with at most " + std::to_string(kMaxOutcomes) +
+                  " outcomes per (state, action) (" + model.name() + " lists " +
+                  std::to_string(outcomes) + "; leave " + field + " off)");
+}
+
 void OutcomeCounts::draw(State from, std::size_t a, Rng& rng, Transitions& out,
                          std::vector<std::uint32_t>& hits) {
   explicit_transitions(model_, from, a, out);
   const std::size_t n = out.size();
-  if (n > kMaxOutcomes) {
-    throw Error("counts", "true",
-                "a model with at most " + std::to_string(kMaxOutcomes) +
-                    " outcomes per (state, action) (" + model_.name() + " lists " +
-                    std::to_string(n) + "; leave counts off)");
-  }
+  check_count(model_, n, "counts");
   hits.assign(n, 0);
   // A model's outcome probabilities mostly repeat (on a single server one vector per action):
   // a vector equal to the one checked last for this action needs no second check.

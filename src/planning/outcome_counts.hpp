@@ -21,6 +21,9 @@ class OutcomeCounts {
   /// queues or more) has far more outcomes than any practical C, and the per-sample path is
   /// the cheaper one there.
   static constexpr std::size_t kMaxOutcomes = 4096;
+  /// Throws stablerl::Error naming `field` (the option that reads the outcomes one by one:
+  /// counts, one_uniform) where `model` listed more than kMaxOutcomes of them.
+  static void check_count(const Model& model, std::size_t outcomes, const char* field);
   /// width: C, the draws per call, >= 1.
   OutcomeCounts(const Model& model, std::size_t width);
   /// Throws stablerl::Error naming `counts` unless the model has explicit transitions and a

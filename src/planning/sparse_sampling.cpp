@@ -115,7 +115,9 @@ void SparseSamplingOracle::parallel_root(State s, Rng& rng) {
       const std::span<double> out(next, width_ * dim_), out_rewards(rewards, width_);
       if (config_.one_uniform) {
         model_.sample_one_uniform(s, a, width_, stream, out, out_rewards, root.scratch);
-        check_outcomes(root.scratch);
+        // The default draws list the outcomes per call: past the counts' limit that is no
+        // longer one uniform's work.
+        detail::OutcomeCounts::check_count(model_, root.scratch.size(), "one_uniform");
       } else {
         model_.sample(s, a, width_, stream, out, out_rewards);
       }
@@ -210,7 +212,7 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
     Rng& use = crn ? *copy : *w.rng;
     if (config_.one_uniform) {
       model_.sample_one_uniform(s, a, width_, use, next, rewards, w.scratch);
-      check_outcomes(w.scratch);
+      detail::OutcomeCounts::check_count(model_, w.scratch.size(), "one_uniform");
     } else {
       model_.sample(s, a, width_, use, next, rewards);
     }
@@ -241,16 +243,6 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
     }
     q[a] = reward_sum * inv_c + gamma * value_sum * inv_c;
   }
-}
-
-void SparseSamplingOracle::check_outcomes(const Transitions& t) const {
-  // Models without tabulated outcomes list them per call (sample_one_uniform's default), at a
-  // cost per outcome: beyond the counts' limit that is no longer one uniform's work.
-  if (t.size() <= detail::OutcomeCounts::kMaxOutcomes) return;
-  throw Error("one_uniform", "true",
-              "a model with at most " + std::to_string(detail::OutcomeCounts::kMaxOutcomes) +
-                  " outcomes per (state, action) (" + model_.name() + " lists " +
-                  std::to_string(t.size()) + "; leave one_uniform off)");
 }
 
 double SparseSamplingOracle::counted_children(Walker& w, std::size_t level, State s, std::size_t a,

@@ -112,9 +112,6 @@ class SparseSamplingOracle final : public Oracle {
   // counts path; draws from `rng`.
   double counted_children(Walker& w, std::size_t level, State s, std::size_t a, Rng& rng,
                           std::uint64_t key, double& reward_sum);
-  // Throws (naming one_uniform) where sample_one_uniform listed more outcomes than the
-  // counts' limit.
-  void check_outcomes(const Transitions& t) const;
   // The root expanded here, the subtrees below its children as parallel tasks.
   void parallel_root(State s, Rng& rng);
 
