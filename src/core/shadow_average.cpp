@@ -21,17 +21,24 @@ std::size_t count_features(std::size_t d, std::size_t degree) {
 
 }  // namespace
 
-ShadowAverage::ShadowAverage(std::size_t d, std::uint64_t steps)
-    : d_(d), degree_(degree_for(d)), m_(count_features(d, degree_)), half_steps_(steps / 2) {
+ShadowAverage::ShadowAverage(std::size_t d, std::uint64_t steps, bool clip)
+    : d_(d),
+      degree_(degree_for(d)),
+      m_(count_features(d, degree_)),
+      half_steps_(steps / 2),
+      clip_(clip) {
   for (Half& h : half_) {
     h.sum_z.assign(m_, 0.0);
     h.fit_z.assign(m_, 0.0);
     h.fit_zr.assign(m_, 0.0);
     h.fit_zz.assign(m_ * (m_ + 1) / 2, 0.0);
   }
+  for (Half& h : half_) h.seen.assign(d_, 0.0);
   phi_s_.resize(m_);
   phi_next_.resize(m_);
+  x_.resize(d_);
   z_.resize(m_);
+  z_clipped_.resize(m_);
 }
 
 void ShadowAverage::features(const double* s, double* out) const {
@@ -57,27 +64,60 @@ void ShadowAverage::features(const double* s, double* out) const {
   }
 }
 
-void ShadowAverage::add(State s, double reward, const Transitions& next) {
-  // Z = sum_o p_o phi(x_o) - (sum_o p_o) phi(s) over the entries that move.
-  std::fill(z_.begin(), z_.end(), 0.0);
+void ShadowAverage::step_z(State s, const Transitions& next, const double* cap, double* z) {
+  // Z = sum_o p_o phi(x_o) - (sum_o p_o) phi(s) over the entries that move, each state read
+  // clipped to [-cap, cap] coordinate by coordinate where cap is given.
+  const auto at = [&](const double* x) {
+    if (!cap) return x;
+    for (std::size_t i = 0; i < d_; ++i) x_[i] = std::clamp(x[i], -cap[i], cap[i]);
+    return static_cast<const double*>(x_.data());
+  };
+  std::fill(z, z + m_, 0.0);
   double moved = 0;
   for (std::size_t o = 0; o < next.size(); ++o) {
     const double* x = next.states.data() + o * d_;
     if (std::equal(x, x + d_, s.begin())) continue;
-    features(x, phi_next_.data());
+    features(at(x), phi_next_.data());
     const double p = next.prob[o];
     moved += p;
-    for (std::size_t k = 0; k < m_; ++k) z_[k] += p * phi_next_[k];
+    for (std::size_t k = 0; k < m_; ++k) z[k] += p * phi_next_[k];
   }
   if (moved > 0) {
-    features(s.data(), phi_s_.data());
-    for (std::size_t k = 0; k < m_; ++k) z_[k] -= moved * phi_s_[k];
+    features(at(s.data()), phi_s_.data());
+    for (std::size_t k = 0; k < m_; ++k) z[k] -= moved * phi_s_[k];
   }
-  Half& h = half_[n_ < half_steps_ ? 0 : 1];
+}
+
+void ShadowAverage::add(State s, double reward, const Transitions& next) {
+  const bool second = n_ >= half_steps_;
+  Half& h = half_[second ? 1 : 0];
+  if (second && cap_.empty()) {
+    // The second half is weighted by the first half's fit: read within twice what it saw.
+    cap_ = half_[0].seen;
+    for (double& c : cap_) c *= kClipMargin;
+  }
+  step_z(s, next, nullptr, z_.data());
+  bool beyond = false;
+  const auto track = [&](const double* x) {
+    for (std::size_t i = 0; i < d_; ++i) {
+      const double a = std::fabs(x[i]);
+      beyond |= clip_ && second && a > cap_[i];
+      h.seen[i] = std::max(h.seen[i], a);
+    }
+  };
+  track(s.data());
+  for (std::size_t o = 0; o < next.size(); ++o) track(next.states.data() + o * d_);
+  const double* z = z_.data();
+  if (beyond) {
+    step_z(s, next, cap_.data(), z_clipped_.data());
+    z = z_clipped_.data();
+    ++clipped_;
+  }
   h.sum_r += reward;
-  for (std::size_t k = 0; k < m_; ++k) h.sum_z[k] += z_[k];
-  // beta is fitted on every kFitStride-th step: any fixed beta leaves the estimate unbiased, and
-  // the fit's error costs variance of second order while the covariance costs m^2 / 2 per step.
+  for (std::size_t k = 0; k < m_; ++k) h.sum_z[k] += z[k];
+  // beta is fitted on every kFitStride-th step (on g as it is, where the other half reads it
+  // clipped): any fixed beta leaves the estimate unbiased, and the fit's error costs variance
+  // of second order while the covariance costs m^2 / 2 per step.
   if (h.n++ % kFitStride == 0) {
     ++h.n_fit;
     h.fit_r += reward;
@@ -140,12 +180,29 @@ std::vector<double> ShadowAverage::fit(const Half& h) const {
   return beta;
 }
 
+bool ShadowAverage::first_half_beyond() const {
+  if (!clip_) return false;
+  for (std::size_t i = 0; i < d_; ++i) {
+    if (half_[0].seen[i] > kClipMargin * half_[1].seen[i]) return true;
+  }
+  return false;
+}
+
+std::size_t ShadowAverage::clipped_steps() const {
+  const bool whole_first = half_[1].n > 0 && first_half_beyond();
+  return static_cast<std::size_t>(clipped_ + (whole_first ? half_[0].n : 0));
+}
+
 double ShadowAverage::estimate() const {
   const std::vector<double> beta[2] = {fit(half_[1]), fit(half_[0])};
   if (beta[0].empty() || beta[1].empty()) return plain_mean();
+  // The first half's sums were made while the second half's range was unknown, so they could
+  // not be read clipped: where the first half went beyond twice that range, it counts plain.
+  const bool plain_first = first_half_beyond();
   double controlled = 0;
   for (int i = 0; i < 2; ++i) {
     controlled += half_[i].sum_r;
+    if (i == 0 && plain_first) continue;
     for (std::size_t k = 0; k < m_; ++k) controlled -= beta[i][k] * half_[i].sum_z[k];
   }
   controlled /= static_cast<double>(n_);

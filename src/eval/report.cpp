@@ -188,8 +188,10 @@ nlohmann::json summary_json(const RunResult& run) {
          {"decisions_per_second",
           r.wall_seconds > 0 ? static_cast<double>(r.steps_done) / r.wall_seconds : 0.0}});
     auto& last = reps.back();
-    if (cfg.control_variates)
+    if (cfg.control_variates) {
       last["mean_reward_controlled"] = number_or_null(r.mean_reward_controlled);
+      last["controlled_clipped_steps"] = r.controlled_clipped_steps;
+    }
     for (const auto& [name, x] : r.policy_report.figures) last[name] = number_or_null(x);
     for (const auto& [name, steps] : r.policy_report.events) {
       // The first 200 event times (for the adaptive planner delta is below 1e-60 by then).

@@ -127,7 +127,10 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
   const double n = t > cfg.warmup ? static_cast<double>(t - cfg.warmup) : 1.0;
   out.time_avg_l1 = sum_l1 / n;
   out.mean_reward = sum_reward / n;
-  if (cfg.control_variates) out.mean_reward_controlled = controlled.estimate();
+  if (cfg.control_variates) {
+    out.mean_reward_controlled = controlled.estimate();
+    out.controlled_clipped_steps = controlled.clipped_steps();
+  }
   for (std::size_t i = 0; i < above.size(); ++i)
     out.frac_above[i] = static_cast<double>(above[i]) / n;
   out.final_state = s;

@@ -37,7 +37,10 @@ Score simulate(const Model& model, const std::shared_ptr<const WorkConservingMod
   double reward = 0;
   const std::uint64_t warmup = steps / 10;
   double sum = 0, l1 = 0, peak = 0;
-  ShadowAverage average(d, shadow ? steps : 0);
+  // Unclipped (the estimator as the search was built and measured with): with the clip, the
+  // search's choices on dg_reentrant_6 moved within its seed-to-seed noise (README), so its
+  // published results stand; its validation on a four times longer stream checks the choice.
+  ShadowAverage average(d, shadow ? steps : 0, false);
   Transitions next_law;
   for (std::uint64_t t = 0; t < warmup + steps; ++t) {
     if ((t & 1023) == 0 && stop && stop->load(std::memory_order_relaxed)) throw Interrupted{};

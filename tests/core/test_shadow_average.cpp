@@ -168,5 +168,67 @@ TEST(ShadowAverage, LeavesOutADirectionThatNeverVaried) {
   for (double e : estimates) EXPECT_NEAR(e, estimates[0], 1e-3 * std::fabs(estimates[0]));
 }
 
+// A birth-death path of 16,000 steps with 2,000 of them taken from 3,000 jobs instead (a forced
+// excursion), far beyond twice the range of the other half of the path, whose fit saw a few
+// dozen jobs. The relative value is in the span everywhere, so the residual r - beta . Z is the
+// exact average wherever g is read as fitted, and without the guard (clip = false) the estimate
+// is the exact average throughout, up to rounding (the quadratic extrapolates exactly here, as
+// a misfit cubic does not). With it, the excursion's steps count at their plain cost: in the second
+// half each of them, the rest at the exact average; in the first half the whole half, whose sums
+// were made before the second half's range was known.
+struct Excursion {
+  double estimate = 0, expected = 0, far_mean = 0, exact = 0;
+  std::size_t clipped = 0;
+};
+
+Excursion excursion_at(std::uint64_t from, bool clip) {
+  const auto m = builtin_models().create(
+      "single_server", {{"lambda", "0.4"}, {"mu", "0.7"}, {"cost", "2"}, {"reward", "linear"}});
+  // The exact average by detailed balance: p = 0.4 x 0.3 up and r = 0.6 x 0.7 down in the
+  // bulk, p0 = 0.4 up from 0, so pi_q = pi_0 (p0 / r) rho^(q - 1) with rho = p / r.
+  const double p = 0.4 * 0.3, r = 0.6 * 0.7, p0 = 0.4, rho = p / r;
+  const double pi0 = 1 / (1 + (p0 / r) / (1 - rho));
+  const double exact = -2 * pi0 * (p0 / r) / ((1 - rho) * (1 - rho));
+  const std::uint64_t steps = 16000, half = steps / 2, far = 2000;
+  ShadowAverage average(1, steps, clip);
+  Transitions t;
+  std::vector<double> s = {0}, next(1);
+  double reward = 0, far_rewards = 0, first_rewards = 0;
+  Rng rng(3, 0, 0);
+  for (std::uint64_t i = 0; i < steps; ++i) {
+    if (i == from) s = {3000};
+    if (i == from + far) s = {0};
+    EXPECT_TRUE(m->transitions(s, 0, t));
+    const double cost = m->reward(s, 0);
+    average.add(s, cost, t);
+    if (i >= from && i < from + far) far_rewards += cost;
+    if (i < half) first_rewards += cost;
+    m->sample(s, 0, 1, rng, next, std::span<double>(&reward, 1));
+    s.swap(next);
+  }
+  Excursion e;
+  e.estimate = average.estimate();
+  e.expected = from >= half ? ((steps - far) * exact + far_rewards) / steps
+                            : (first_rewards + half * exact) / steps;
+  e.far_mean = far_rewards / far;
+  e.exact = exact;
+  e.clipped = average.clipped_steps();
+  return e;
+}
+
+TEST(ShadowAverage, CountsAnExcursionBeyondTwiceTheOtherHalfsRangeAtItsPlainCost) {
+  for (std::uint64_t from : {12000u, 3000u}) {
+    const Excursion e = excursion_at(from, true);
+    EXPECT_NEAR(e.estimate, e.expected, 1e-9 * std::fabs(e.expected)) << "from " << from;
+    EXPECT_EQ(e.clipped, from >= 8000 ? 2000u : 8000u) << "from " << from;
+    EXPECT_LT(e.far_mean, 1000 * e.exact);  // far from the exact average
+    // Unclipped (policy search's estimator), the exact average throughout, up to the rounding
+    // of a fit whose cubic feature reaches 3,000^3 (5e-4 relative here).
+    const Excursion as_fitted = excursion_at(from, false);
+    EXPECT_NEAR(as_fitted.estimate, e.exact, 1e-2 * std::fabs(e.exact)) << "from " << from;
+    EXPECT_EQ(as_fitted.clipped, 0u);
+  }
+}
+
 }  // namespace
 }  // namespace stablerl

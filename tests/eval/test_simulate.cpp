@@ -190,6 +190,7 @@ TEST(Simulate, ControlVariatesGiveTheExactAverageWhereTheRelativeValueIsInTheirS
   double plain_off = 0;
   for (const ReplicationResult& r : res.reps) {
     EXPECT_NEAR(r.mean_reward_controlled, exact, 1e-6);
+    EXPECT_EQ(r.controlled_clipped_steps, 0u);  // exact only where nothing was clipped
     plain_off = std::max(plain_off, std::fabs(r.mean_reward - exact));
   }
   EXPECT_GT(plain_off, 1e-3);  // the plain means are not exact, so the check above can fail

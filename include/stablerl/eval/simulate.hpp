@@ -49,6 +49,9 @@ struct ReplicationResult {
   double mean_reward = 0;  ///< (1/(T - W)) sum_{W<=t<T} R(s_t, a_t)
   /// The same average with control variates (NaN unless SimulationConfig::control_variates).
   double mean_reward_controlled = NAN;
+  /// Steps at which the control variates' fit was read clipped (ShadowAverage::clipped_steps):
+  /// where they are many, the controlled mean is closer to the plain one.
+  std::uint64_t controlled_clipped_steps = 0;
   std::vector<double> frac_above;  ///< per level b: fraction of W <= t < T with ||s_t||_1 > b
   double total_samples = 0;        ///< generative-model samples over the run
   double total_states = 0;         ///< distinct states the planner evaluated, summed over steps
