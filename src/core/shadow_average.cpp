@@ -21,19 +21,41 @@ std::size_t count_features(std::size_t d, std::size_t degree) {
 
 }  // namespace
 
+void ShadowAverage::Sums::init(std::size_t m) {
+  fit_z.assign(m, 0.0);
+  fit_zr.assign(m, 0.0);
+  fit_zz.assign(m * (m + 1) / 2, 0.0);
+}
+
+void ShadowAverage::Sums::add(double reward, const std::vector<double>& z) {
+  ++n_fit;
+  fit_r += reward;
+  const std::size_t m = z.size();
+  for (std::size_t k = 0, t = 0; k < m; ++k) {
+    const double zk = z[k];
+    fit_z[k] += zk;
+    fit_zr[k] += zk * reward;
+    for (std::size_t j = 0; j <= k; ++j) fit_zz[t + j] += zk * z[j];
+    t += k + 1;
+  }
+}
+
 ShadowAverage::ShadowAverage(std::size_t d, std::uint64_t steps, bool clip)
     : d_(d),
       degree_(degree_for(d)),
       m_(count_features(d, degree_)),
+      clip_(clip),
       half_steps_(steps / 2),
-      clip_(clip) {
+      first_block_(std::max<std::uint64_t>(
+          kFitStride * std::max<std::uint64_t>(kFitPerFeature * m_, kMinFit), steps / 8)),
+      next_block_(first_block_) {
   for (Half& h : half_) {
     h.sum_z.assign(m_, 0.0);
-    h.fit_z.assign(m_, 0.0);
-    h.fit_zr.assign(m_, 0.0);
-    h.fit_zz.assign(m_ * (m_ + 1) / 2, 0.0);
+    h.fit.init(m_);
   }
-  for (Half& h : half_) h.seen.assign(d_, 0.0);
+  all_.init(m_);
+  sum_z0_.assign(m_, 0.0);
+  seen_.assign(d_, 0.0);
   phi_s_.resize(m_);
   phi_next_.resize(m_);
   x_.resize(d_);
@@ -89,54 +111,68 @@ void ShadowAverage::step_z(State s, const Transitions& next, const double* cap, 
 }
 
 void ShadowAverage::add(State s, double reward, const Transitions& next) {
-  const bool second = n_ >= half_steps_;
-  Half& h = half_[second ? 1 : 0];
-  if (second && cap_.empty()) {
-    // The second half is weighted by the first half's fit: read within twice what it saw.
-    cap_ = half_[0].seen;
+  if (clip_) {
+    add_forward(s, reward, next);
+  } else {
+    add_halves(s, reward, next);
+  }
+  ++n_;
+}
+
+void ShadowAverage::add_halves(State s, double reward, const Transitions& next) {
+  Half& h = half_[n_ < half_steps_ ? 0 : 1];
+  step_z(s, next, nullptr, z_.data());
+  h.sum_r += reward;
+  for (std::size_t k = 0; k < m_; ++k) h.sum_z[k] += z_[k];
+  // beta is fitted on every kFitStride-th step: any fixed beta leaves the estimate unbiased, and
+  // the fit's error costs variance of second order while the covariance costs m^2 / 2 per step.
+  if (h.n++ % kFitStride == 0) h.fit.add(reward, z_);
+}
+
+void ShadowAverage::add_forward(State s, double reward, const Transitions& next) {
+  if (n_ == next_block_) {
+    // A block begins: weighted by the fit on every step before it, read within twice the
+    // range that fit saw. Both are fixed before any of its steps is read.
+    beta_ = fit(all_);
+    cap_ = seen_;
     for (double& c : cap_) c *= kClipMargin;
+    next_block_ *= 2;
   }
   step_z(s, next, nullptr, z_.data());
   bool beyond = false;
   const auto track = [&](const double* x) {
     for (std::size_t i = 0; i < d_; ++i) {
       const double a = std::fabs(x[i]);
-      beyond |= clip_ && second && a > cap_[i];
-      h.seen[i] = std::max(h.seen[i], a);
+      beyond |= !cap_.empty() && !(a <= cap_[i]);
+      seen_[i] = std::max(seen_[i], a);
     }
   };
   track(s.data());
   for (std::size_t o = 0; o < next.size(); ++o) track(next.states.data() + o * d_);
-  const double* z = z_.data();
-  if (beyond) {
-    step_z(s, next, cap_.data(), z_clipped_.data());
-    z = z_clipped_.data();
-    ++clipped_;
-  }
-  h.sum_r += reward;
-  for (std::size_t k = 0; k < m_; ++k) h.sum_z[k] += z[k];
-  // beta is fitted on every kFitStride-th step (on g as it is, where the other half reads it
-  // clipped): any fixed beta leaves the estimate unbiased, and the fit's error costs variance
-  // of second order while the covariance costs m^2 / 2 per step.
-  if (h.n++ % kFitStride == 0) {
-    ++h.n_fit;
-    h.fit_r += reward;
-    for (std::size_t k = 0, t = 0; k < m_; ++k) {
-      const double zk = z_[k];
-      h.fit_z[k] += zk;
-      h.fit_zr[k] += zk * reward;
-      for (std::size_t j = 0; j <= k; ++j) h.fit_zz[t + j] += zk * z_[j];
-      t += k + 1;
+  sum_r_ += reward;
+  if (n_ < first_block_) {
+    for (std::size_t k = 0; k < m_; ++k) sum_z0_[k] += z_[k];
+  } else if (!beta_.empty()) {
+    const double* z = z_.data();
+    if (beyond) {
+      step_z(s, next, cap_.data(), z_clipped_.data());
+      z = z_clipped_.data();
+      ++clipped_;
     }
+    double c = 0;
+    for (std::size_t k = 0; k < m_; ++k) c += beta_[k] * z[k];
+    controlled_ += c;
   }
-  ++n_;
+  if (n_ % kFitStride == 0) all_.add(reward, z_);
 }
 
 double ShadowAverage::plain_mean() const {
-  return n_ == 0 ? 0.0 : (half_[0].sum_r + half_[1].sum_r) / static_cast<double>(n_);
+  if (n_ == 0) return 0.0;
+  const double sum = clip_ ? sum_r_ : half_[0].sum_r + half_[1].sum_r;
+  return sum / static_cast<double>(n_);
 }
 
-std::vector<double> ShadowAverage::fit(const Half& h) const {
+std::vector<double> ShadowAverage::fit(const Sums& h) const {
   if (h.n_fit <= 2 * m_) return {};
   const double f = static_cast<double>(h.n_fit);
   // beta = Cov(Z)^-1 Cov(Z, r) from the centred sums.
@@ -180,31 +216,24 @@ std::vector<double> ShadowAverage::fit(const Half& h) const {
   return beta;
 }
 
-bool ShadowAverage::first_half_beyond() const {
-  if (!clip_) return false;
-  for (std::size_t i = 0; i < d_; ++i) {
-    if (half_[0].seen[i] > kClipMargin * half_[1].seen[i]) return true;
-  }
-  return false;
-}
-
-std::size_t ShadowAverage::clipped_steps() const {
-  const bool whole_first = half_[1].n > 0 && first_half_beyond();
-  return static_cast<std::size_t>(clipped_ + (whole_first ? half_[0].n : 0));
-}
-
 double ShadowAverage::estimate() const {
-  const std::vector<double> beta[2] = {fit(half_[1]), fit(half_[0])};
-  if (beta[0].empty() || beta[1].empty()) return plain_mean();
-  // The first half's sums were made while the second half's range was unknown, so they could
-  // not be read clipped: where the first half went beyond twice that range, it counts plain.
-  const bool plain_first = first_half_beyond();
-  double controlled = 0;
-  for (int i = 0; i < 2; ++i) {
-    controlled += half_[i].sum_r;
-    if (i == 0 && plain_first) continue;
-    for (std::size_t k = 0; k < m_; ++k) controlled -= beta[i][k] * half_[i].sum_z[k];
+  if (!clip_) {
+    const std::vector<double> beta[2] = {fit(half_[1].fit), fit(half_[0].fit)};
+    if (beta[0].empty() || beta[1].empty()) return plain_mean();
+    double controlled = 0;
+    for (int i = 0; i < 2; ++i) {
+      controlled += half_[i].sum_r;
+      for (std::size_t k = 0; k < m_; ++k) controlled -= beta[i][k] * half_[i].sum_z[k];
+    }
+    controlled /= static_cast<double>(n_);
+    return std::isfinite(controlled) ? controlled : plain_mean();
   }
+  // Until a block past t_1 has begun, every fit would be weighed on its own steps.
+  if (n_ <= first_block_) return plain_mean();
+  const std::vector<double> beta = fit(all_);
+  if (beta.empty()) return plain_mean();
+  double controlled = sum_r_ - controlled_;
+  for (std::size_t k = 0; k < m_; ++k) controlled -= beta[k] * sum_z0_[k];
   controlled /= static_cast<double>(n_);
   return std::isfinite(controlled) ? controlled : plain_mean();
 }

@@ -42,9 +42,9 @@ const ParamSchema& run_schema() {
           .def(false)
           .doc("also report the mean reward with shadow-function control variates (monomials "
                "of the state up to degree 3, fewer above 6 coordinates; exact where the "
-               "relative value is in their span; each half of a replication weighted by the "
-               "other's fit, read within twice the queues that half saw); models with "
-               "explicit transitions"),
+               "relative value is in their span; each block of a replication weighted by the "
+               "fit on the steps before it, read within twice the queues that fit saw); "
+               "models with explicit transitions"),
       ParamDef("budget", ParamType::kDouble)
           .def(1e8)
           .at_least(1)

@@ -37,9 +37,8 @@ Score simulate(const Model& model, const std::shared_ptr<const WorkConservingMod
   double reward = 0;
   const std::uint64_t warmup = steps / 10;
   double sum = 0, l1 = 0, peak = 0;
-  // Unclipped (the estimator as the search was built and measured with): with the clip, the
-  // search's choices on dg_reentrant_6 moved within its seed-to-seed noise (README), so its
-  // published results stand; its validation on a four times longer stream checks the choice.
+  // The two halves read as fitted (clip = false): the forward, clipped estimator of runs made
+  // the search's choices worse on n_model_harrison (README), so the search stays as built.
   ShadowAverage average(d, shadow ? steps : 0, false);
   Transitions next_law;
   for (std::uint64_t t = 0; t < warmup + steps; ++t) {

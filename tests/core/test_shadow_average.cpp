@@ -74,12 +74,12 @@ TEST(ShadowAverage, IsExactWhereTheRelativeValueIsInTheSpan) {
   double worst_plain = 0;
   for (std::uint64_t seed = 1; seed <= 5; ++seed) {
     const PathAverages a = simulate(
-        *m, [](State) { return std::size_t{0}; }, 100, 4000, Rng(seed, 0, 0));
+        *m, [](State) { return std::size_t{0}; }, 100, 8000, Rng(seed, 0, 0));
     EXPECT_NEAR(a.shadow, exact, 1e-9 * std::fabs(exact)) << "seed " << seed;
     worst_plain = std::max(worst_plain, std::fabs(a.plain - exact));
   }
   // The plain means of these short paths are visibly off, so the agreement above is no accident.
-  EXPECT_GT(worst_plain, 0.05 * std::fabs(exact));
+  EXPECT_GT(worst_plain, 0.02 * std::fabs(exact));
 }
 
 // Two queues on one server under a static priority (to queue 2): the relative value is in the
@@ -169,13 +169,14 @@ TEST(ShadowAverage, LeavesOutADirectionThatNeverVaried) {
 }
 
 // A birth-death path of 16,000 steps with 2,000 of them taken from 3,000 jobs instead (a forced
-// excursion), far beyond twice the range of the other half of the path, whose fit saw a few
-// dozen jobs. The relative value is in the span everywhere, so the residual r - beta . Z is the
-// exact average wherever g is read as fitted, and without the guard (clip = false) the estimate
-// is the exact average throughout, up to rounding (the quadratic extrapolates exactly here, as
-// a misfit cubic does not). With it, the excursion's steps count at their plain cost: in the second
-// half each of them, the rest at the exact average; in the first half the whole half, whose sums
-// were made before the second half's range was known.
+// excursion) inside one block, [4096, 8192) or [8192, 16384), whose fit saw at most a few dozen
+// jobs. The relative value is in the span everywhere, so the residual r - beta . Z is the exact
+// average wherever g is read as fitted: with the clip the estimate is the exact average over
+// the other 14,000 steps and the plain cost over the excursion. Without it (clip = false, the
+// two halves) it is the exact average throughout, up to rounding (the quadratic extrapolates
+// exactly here, as a misfit cubic does not).
+constexpr std::uint64_t far = 2000;
+
 struct Excursion {
   double estimate = 0, expected = 0, far_mean = 0, exact = 0;
   std::size_t clipped = 0;
@@ -189,11 +190,11 @@ Excursion excursion_at(std::uint64_t from, bool clip) {
   const double p = 0.4 * 0.3, r = 0.6 * 0.7, p0 = 0.4, rho = p / r;
   const double pi0 = 1 / (1 + (p0 / r) / (1 - rho));
   const double exact = -2 * pi0 * (p0 / r) / ((1 - rho) * (1 - rho));
-  const std::uint64_t steps = 16000, half = steps / 2, far = 2000;
+  const std::uint64_t steps = 16000;
   ShadowAverage average(1, steps, clip);
   Transitions t;
   std::vector<double> s = {0}, next(1);
-  double reward = 0, far_rewards = 0, first_rewards = 0;
+  double reward = 0, far_rewards = 0;
   Rng rng(3, 0, 0);
   for (std::uint64_t i = 0; i < steps; ++i) {
     if (i == from) s = {3000};
@@ -202,28 +203,26 @@ Excursion excursion_at(std::uint64_t from, bool clip) {
     const double cost = m->reward(s, 0);
     average.add(s, cost, t);
     if (i >= from && i < from + far) far_rewards += cost;
-    if (i < half) first_rewards += cost;
     m->sample(s, 0, 1, rng, next, std::span<double>(&reward, 1));
     s.swap(next);
   }
   Excursion e;
   e.estimate = average.estimate();
-  e.expected = from >= half ? ((steps - far) * exact + far_rewards) / steps
-                            : (first_rewards + half * exact) / steps;
+  e.expected = ((steps - far) * exact + far_rewards) / steps;
   e.far_mean = far_rewards / far;
   e.exact = exact;
   e.clipped = average.clipped_steps();
   return e;
 }
 
-TEST(ShadowAverage, CountsAnExcursionBeyondTwiceTheOtherHalfsRangeAtItsPlainCost) {
-  for (std::uint64_t from : {12000u, 3000u}) {
+TEST(ShadowAverage, CountsAnExcursionBeyondTwiceItsFitsRangeAtItsPlainCost) {
+  for (std::uint64_t from : {12000u, 5000u}) {
     const Excursion e = excursion_at(from, true);
     EXPECT_NEAR(e.estimate, e.expected, 1e-9 * std::fabs(e.expected)) << "from " << from;
-    EXPECT_EQ(e.clipped, from >= 8000 ? 2000u : 8000u) << "from " << from;
+    EXPECT_EQ(e.clipped, far) << "from " << from;
     EXPECT_LT(e.far_mean, 1000 * e.exact);  // far from the exact average
     // Unclipped (policy search's estimator), the exact average throughout, up to the rounding
-    // of a fit whose cubic feature reaches 3,000^3 (5e-4 relative here).
+    // of a fit whose cubic feature reaches 3,000^3.
     const Excursion as_fitted = excursion_at(from, false);
     EXPECT_NEAR(as_fitted.estimate, e.exact, 1e-2 * std::fabs(e.exact)) << "from " << from;
     EXPECT_EQ(as_fitted.clipped, 0u);

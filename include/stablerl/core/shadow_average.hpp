@@ -20,66 +20,88 @@
 
 namespace stablerl {
 
-/// Accumulates (r_t, Z_t) step by step; estimate() is the controlled mean. beta is cross-fitted
-/// over the two halves of the path (each half's Z weighted by the beta fitted on the other): a
-/// beta fitted on the steps it controls would also fit away their noise, and along a path with
-/// one long excursion it explains most of the excursion's cost away (a policy that lets a queue
-/// run to 300 jobs once in 10^5 steps then scores as if it never did). And a fit read far beyond
-/// the states it was made on can be arbitrarily off: on dg_reentrant_6 a policy that changes
-/// past ||s||_1 = 126 reached it in one half of a path and not in the other, and the cubic fitted
-/// on the other half gave a controlled mean of +71 (a chain with only costs; its plain mean
-/// -14.4). So g is read within twice the range (the largest |s_i|, coordinate by coordinate)
-/// that the half it was fitted on saw: the second half's states are clipped there, so that g is
-/// flat beyond it and such steps count at their plain reward; the first half, whose sums are made
-/// before the second half's range is known, counts at its plain rewards as a whole where it went
-/// beyond twice that range. Any clipped g leaves the estimate consistent (its Z still
-/// telescopes), and a path that stays within twice each other half's range is estimated as
-/// without the clip.
+/// Accumulates (r_t, Z_t) step by step; estimate() is the controlled mean. A beta fitted on the
+/// steps it controls would also fit away their noise: along a path with one long excursion it
+/// explains most of the excursion's cost away (a policy that lets a queue run to 300 jobs once in
+/// 10^5 steps then scores as if it never did). So each step is weighted by a fit made without
+/// it, in one of two ways.
+/// - clip = true (runs' --control-variates): forward. Past the first t_1 = max(steps / 8,
+///   8 max(16 m, 512)) steps the path falls into blocks [t_k, 2 t_k), each weighted by the fit
+///   on every step before it, with g read at the state clipped, coordinate by coordinate, to twice
+///   the largest |s_i| that fit saw. A cubic read far beyond the states it was fitted on can be
+///   arbitrarily off: on dg_reentrant_6 a policy that changes past ||s||_1 = 126 got a
+///   controlled mean of +71 (a chain with only costs; plain -14.4) from the two halves below.
+///   Where g is clipped it is flat, so a step beyond twice the range counts at its plain
+///   reward. The fit and the clip are fixed before a block's first step, so any such g leaves
+///   the estimate consistent (its Z telescopes within each block). The steps before t_1 take
+///   the fit of the whole path, of which they are an eighth (fits on the first few thousand
+///   steps alone gave it 5 times the standard error on criss_cross_ih, 0.0031 against 0.00063); a
+///   path whose relative value is in the span stays exact wherever it stays within twice the range
+///   each block's fit saw.
+/// - clip = false (policy search's scores): the two halves of the path, each weighted by the
+///   fit on the other, read as fitted everywhere.
 class ShadowAverage {
  public:
-  /// For a path of `steps` steps from states of dimension d: the features are the monomials of
-  /// degree 1 to 3 while d <= 6 (83 of them at d = 6), 1 and 2 while d <= 12, s_i and s_i^2
-  /// above (the covariance costs features^2 / 2 per fitted step). `clip = false` reads each
-  /// fit as it is everywhere (the estimator before the guard, which policy search keeps).
+  /// For a path of `steps` steps from states of dimension d (it sets the halves and the first
+  /// forward block; more steps may be added): the features are the monomials of degree 1 to 3 while
+  /// d <= 6 (83 of them at d = 6), 1 and 2 while d <= 12, s_i and s_i^2 above (the covariance costs
+  /// features^2 / 2 per fitted step).
   ShadowAverage(std::size_t d, std::uint64_t steps, bool clip = true);
   /// One step from s: its reward and the explicit distribution of the next state (entries equal
   /// to s add nothing to Z and are skipped).
   void add(State s, double reward, const Transitions& next);
-  /// The mean reward with the cross-fitted control variates: the plain mean until each half's
-  /// fit has more than twice as many steps as features (so also where fewer than steps / 2
-  /// were added: the second half is empty); a Z_k that never varied gets weight 0.
+  /// The controlled mean reward. The plain mean where the estimate is not finite and until
+  /// there is a fit made without the steps it weighs: forward, until the path passes t_1;
+  /// with halves, until each half's
+  /// fit has more than twice as many fitted steps as features (so also where fewer than
+  /// steps / 2 were added). A Z_k that never varied gets weight 0.
   double estimate() const;
   /// The plain mean of the rewards.
   double plain_mean() const;
   std::size_t steps() const { return static_cast<std::size_t>(n_); }
   std::size_t num_features() const { return m_; }
-  /// Steps that count at their plain reward or nearly: those of the second half at which the
-  /// state or one of its next states lay beyond twice the first half's range (g read clipped),
-  /// and the whole first half where it went beyond twice the second half's range.
-  std::size_t clipped_steps() const;
+  /// Forward: the steps past t_1 at which the state or one of its next states lay beyond
+  /// twice the range the block's fit saw, so that g was read clipped there (0 with halves).
+  std::size_t clipped_steps() const { return static_cast<std::size_t>(clipped_); }
 
  private:
+  // The fit's sums over every kFitStride-th step; fit_zz is the lower triangle.
+  struct Sums {
+    std::uint64_t n_fit = 0;
+    double fit_r = 0;
+    std::vector<double> fit_z, fit_zr, fit_zz;
+    void init(std::size_t m);
+    void add(double reward, const std::vector<double>& z);
+  };
   struct Half {
-    std::uint64_t n = 0, n_fit = 0;
-    double sum_r = 0, fit_r = 0;
-    std::vector<double> sum_z;                  // every step
-    std::vector<double> fit_z, fit_zr, fit_zz;  // every kFitStride-th; fit_zz lower triangle
-    std::vector<double> seen;                   // max |s_i| over its states and next states
+    std::uint64_t n = 0;
+    double sum_r = 0;
+    std::vector<double> sum_z;  // every step
+    Sums fit;
   };
   void features(const double* s, double* out) const;
   // Z of one step into z, from the states as they are (cap null) or clipped to [-cap, cap].
   void step_z(State s, const Transitions& next, const double* cap, double* z);
-  bool first_half_beyond() const;
-  // beta fitted on h's steps, or empty where it has too few.
-  std::vector<double> fit(const Half& h) const;
+  void add_halves(State s, double reward, const Transitions& next);
+  void add_forward(State s, double reward, const Transitions& next);
+  // beta fitted on the sums, or empty where they hold too few steps.
+  std::vector<double> fit(const Sums& h) const;
 
   static constexpr std::uint64_t kFitStride = 8;
+  static constexpr std::uint64_t kFitPerFeature = 16, kMinFit = 512;
   static constexpr double kClipMargin = 2;
   std::size_t d_, degree_, m_;
-  std::uint64_t half_steps_, n_ = 0, clipped_ = 0;
   bool clip_;
+  std::uint64_t n_ = 0;
+  // clip = false
+  std::uint64_t half_steps_;
   Half half_[2];
-  std::vector<double> cap_;  // the second half's clip: twice the first half's range
+  // clip = true
+  std::uint64_t first_block_, next_block_, clipped_ = 0;
+  double sum_r_ = 0, controlled_ = 0;
+  Sums all_;                               // every step so far
+  std::vector<double> sum_z0_;             // Z summed over the steps before t_1
+  std::vector<double> beta_, cap_, seen_;  // the block's fit and its clip; max |s_i| so far
   std::vector<double> phi_s_, phi_next_, x_, z_, z_clipped_;
 };
 
