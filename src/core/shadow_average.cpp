@@ -228,7 +228,7 @@ double ShadowAverage::estimate() const {
     controlled /= static_cast<double>(n_);
     return std::isfinite(controlled) ? controlled : plain_mean();
   }
-  // Until a block past t_1 has begun, every fit would be weighed on its own steps.
+  // Until a block past t_1 has begun, only fits that include the steps they weigh exist.
   if (n_ <= first_block_) return plain_mean();
   const std::vector<double> beta = fit(all_);
   if (beta.empty()) return plain_mean();

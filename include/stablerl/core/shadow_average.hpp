@@ -50,18 +50,19 @@ class ShadowAverage {
   /// One step from s: its reward and the explicit distribution of the next state (entries equal
   /// to s add nothing to Z and are skipped).
   void add(State s, double reward, const Transitions& next);
-  /// The controlled mean reward. The plain mean where the estimate is not finite and until
-  /// there is a fit made without the steps it weighs: forward, until the path passes t_1;
-  /// with halves, until each half's
-  /// fit has more than twice as many fitted steps as features (so also where fewer than
-  /// steps / 2 were added). A Z_k that never varied gets weight 0.
+  /// The controlled mean reward. The plain mean where the estimate is not finite, and: forward,
+  /// until the path passes t_1 (before that only the whole path's fit, which includes those
+  /// steps, could weigh them); with halves, until each half's fit has more than twice as many
+  /// fitted steps as features (so also where fewer than steps / 2 were added). A Z_k that
+  /// never varied gets weight 0.
   double estimate() const;
   /// The plain mean of the rewards.
   double plain_mean() const;
   std::size_t steps() const { return static_cast<std::size_t>(n_); }
   std::size_t num_features() const { return m_; }
-  /// Forward: the steps past t_1 at which the state or one of its next states lay beyond
-  /// twice the range the block's fit saw, so that g was read clipped there (0 with halves).
+  /// Forward: the steps past t_1 at which the state or one of the next states listed for it lay
+  /// beyond twice the range the block's fit saw, so that g was read clipped there (0 with
+  /// halves).
   std::size_t clipped_steps() const { return static_cast<std::size_t>(clipped_); }
 
  private:
