@@ -79,7 +79,7 @@ TEST(ShadowAverage, IsExactWhereTheRelativeValueIsInTheSpan) {
     worst_plain = std::max(worst_plain, std::fabs(a.plain - exact));
   }
   // The plain means of these short paths are visibly off, so the agreement above is no accident.
-  EXPECT_GT(worst_plain, 0.02 * std::fabs(exact));
+  EXPECT_GT(worst_plain, 0.05 * std::fabs(exact));
 }
 
 // Two queues on one server under a static priority (to queue 2): the relative value is in the

@@ -34,7 +34,8 @@ namespace stablerl {
 ///   Where g is clipped it is flat, so a step beyond twice the range counts at its plain
 ///   reward. The fit and the clip are fixed before a block's first step, so any such g leaves
 ///   the estimate consistent (its Z telescopes within each block). The steps before t_1 take
-///   the fit of the whole path, of which they are an eighth (fits on the first few thousand
+///   the fit of the whole path, of which they are an eighth (more on a path shorter than
+///   64 max(16 m, 512) steps; fits on the first few thousand
 ///   steps alone gave it 5 times the standard error on criss_cross_ih, 0.0031 against 0.00063); a
 ///   path whose relative value is in the span stays exact wherever it stays within twice the range
 ///   each block's fit saw.
