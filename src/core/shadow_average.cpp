@@ -49,18 +49,22 @@ ShadowAverage::ShadowAverage(std::size_t d, std::uint64_t steps, bool clip)
       first_block_(std::max<std::uint64_t>(
           kFitStride * std::max<std::uint64_t>(kFitPerFeature * m_, kMinFit), steps / 8)),
       next_block_(first_block_) {
-  for (Half& h : half_) {
-    h.sum_z.assign(m_, 0.0);
-    h.fit.init(m_);
+  // Only the state of the estimator in use: the fit's sums cost m^2 / 2 each.
+  if (clip_) {
+    all_.init(m_);
+    sum_z0_.assign(m_, 0.0);
+    seen_.assign(d_, 0.0);
+    x_.resize(d_);
+    z_clipped_.resize(m_);
+  } else {
+    for (Half& h : half_) {
+      h.sum_z.assign(m_, 0.0);
+      h.fit.init(m_);
+    }
   }
-  all_.init(m_);
-  sum_z0_.assign(m_, 0.0);
-  seen_.assign(d_, 0.0);
   phi_s_.resize(m_);
   phi_next_.resize(m_);
-  x_.resize(d_);
   z_.resize(m_);
-  z_clipped_.resize(m_);
 }
 
 void ShadowAverage::features(const double* s, double* out) const {
