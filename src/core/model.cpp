@@ -83,6 +83,21 @@ void Model::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
   }
 }
 
+SampleSums Model::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
+                                    bool one_uniform, const SampleWork& work) const {
+  const std::span<double> next = work.next, rewards = work.rewards;
+  if (one_uniform) {
+    sample_one_uniform(s, a, n, rng, next, rewards, *work.scratch);
+  } else {
+    sample(s, a, n, rng, next, rewards);
+  }
+  SampleSums sums;
+  for (std::size_t i = 0; i < n; ++i) sums.reward += rewards[i];
+  max_rewards(next, n, rewards);
+  for (std::size_t i = 0; i < n; ++i) sums.value += rewards[i];
+  return sums;
+}
+
 std::optional<StepBounds> Model::step_bounds() const {
   const std::optional<double> nu = increment_bound();
   if (!nu) return std::nullopt;

@@ -265,7 +265,167 @@ void sample_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, d
   }
 }
 
+// One next-state coordinate of queue k, as sample_fixed and sample_one_fixed form it.
+template <bool ServiceFirst>
+double moved(double q, double completes, double busy, double served, double arrives, double room,
+             double cap) {
+  if constexpr (ServiceFirst) {
+    const double x = q - completes * busy * served;
+    return x + arrives * one_if_less(x, cap);
+  } else {
+    const double x = q + arrives * room;
+    return x - completes * served * one_if_less(0, x);
+  }
+}
+
+// sample_fixed's draws, each read as its outcome's pattern (bit 0 the service completes, bit
+// k + 1 an arrival to queue k) into the values of the 2^(K+1) next states, formed once: the
+// same states, so the same values, summed in draw order.
+template <std::size_t K, bool ServiceFirst>
+double value_sum_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double cap,
+                       std::uint64_t mu_bits, const std::uint64_t* lambda_bits, const double* cost,
+                       bool bounded) {
+  constexpr std::size_t kPatterns = std::size_t{2} << K;
+  const double busy = static_cast<double>(s[a] > 0);
+  std::array<double, kPatterns * K> states;
+  for (std::size_t p = 0; p < kPatterns; ++p) {
+    const double completes = static_cast<double>(p & 1);
+    for (std::size_t k = 0; k < K; ++k) {
+      states[p * K + k] = moved<ServiceFirst>(s[k], completes, busy, static_cast<double>(k == a),
+                                              static_cast<double>((p >> (k + 1)) & 1),
+                                              static_cast<double>(s[k] < cap), cap);
+    }
+  }
+  std::array<double, kPatterns> value;
+  rewards_fixed<K>(states.data(), kPatterns, cost, bounded, value.data());
+  std::array<std::uint64_t, K> lambda;
+  std::copy_n(lambda_bits, K, lambda.begin());
+  RngBlock<K + 1> g(rng);
+  double sum = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::array<std::uint64_t, K + 1> bits = g.next();
+    std::size_t p = static_cast<std::size_t>((bits[0] >> 11) < mu_bits);
+    for (std::size_t k = 0; k < K; ++k) {
+      p |= static_cast<std::size_t>((bits[k + 1] >> 11) < lambda[k]) << (k + 1);
+    }
+    sum += value[p];
+  }
+  g.store(rng);
+  return sum;
+}
+
+// sample_one_fixed's draws read as their outcome into the values of its outcomes' next states.
+template <std::size_t K, bool ServiceFirst>
+double value_sum_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double cap,
+                           const double* sums, const std::uint8_t* guide, const double* arrivals,
+                           const double* completions, std::size_t outcomes, const double* cost,
+                           bool bounded) {
+  constexpr std::size_t kMost = std::size_t{2} << K;
+  const double busy = static_cast<double>(s[a] > 0);
+  // Each outcome's value as rewards_fixed forms it from the state sample_one_fixed writes.
+  std::array<double, kMost> value{};  // past `outcomes`: never picked
+  for (std::size_t j = 0; j < outcomes; ++j) {
+    double weighted = 0;
+    for (std::size_t k = 0; k < K; ++k) {
+      weighted +=
+          cost[k] * moved<ServiceFirst>(s[k], completions[j], busy, static_cast<double>(k == a),
+                                        arrivals[j * K + k], static_cast<double>(s[k] < cap), cap);
+    }
+    value[j] = bounded ? 1.0 / (1.0 + weighted) : -weighted;
+  }
+  RngBlock<4> g(rng);
+  double sum = 0;
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const std::array<std::uint64_t, 4> bits = g.next();
+    for (std::size_t m = 0; m < 4; ++m) sum += value[guided_pick<kMost>(bits[m], guide, sums)];
+  }
+  g.store(rng);
+  for (; i < n; ++i) sum += value[guided_pick<kMost>(rng.next_u64(), guide, sums)];
+  return sum;
+}
+
 }  // namespace
+
+SampleSums SingleServer::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
+                                           bool one_uniform, const SampleWork& work) const {
+  if (one_uniform ? picks_.empty() : k_ > 3) {
+    return Model::sample_value_sums(s, a, n, rng, one_uniform, work);
+  }
+  SampleSums sums;
+  const double r = reward(s, a);
+  for (std::size_t i = 0; i < n; ++i) sums.reward += r;
+  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
+  const bool first = p_.slot_order == SlotOrder::kServiceFirst;
+  const bool bounded = p_.reward == RewardKind::kBounded;
+  const double* c = cost_.data();
+  if (!one_uniform) {
+    const std::uint64_t mu = mu_bits_[a];
+    const std::uint64_t* l = lambda_bits_.data();
+    const double* q = s.data();
+    switch (k_ * 2 + (first ? 1 : 0)) {
+      case 2:
+        sums.value = value_sum_fixed<1, false>(q, a, n, rng, cap, mu, l, c, bounded);
+        break;
+      case 3:
+        sums.value = value_sum_fixed<1, true>(q, a, n, rng, cap, mu, l, c, bounded);
+        break;
+      case 4:
+        sums.value = value_sum_fixed<2, false>(q, a, n, rng, cap, mu, l, c, bounded);
+        break;
+      case 5:
+        sums.value = value_sum_fixed<2, true>(q, a, n, rng, cap, mu, l, c, bounded);
+        break;
+      case 6:
+        sums.value = value_sum_fixed<3, false>(q, a, n, rng, cap, mu, l, c, bounded);
+        break;
+      default:
+        sums.value = value_sum_fixed<3, true>(q, a, n, rng, cap, mu, l, c, bounded);
+        break;
+    }
+    return sums;
+  }
+  const double* sum = picks_[a].sums.data();
+  const std::uint8_t* guide = picks_[a].guide.data();
+  const double *arr = outcome_arrivals_[a].data(), *done = outcome_completes_[a].data();
+  const std::size_t m = outcome_prob_[a].size();
+  const double* q = s.data();
+  switch (k_ * 2 + (first ? 1 : 0)) {
+    case 2:
+      sums.value =
+          value_sum_one_fixed<1, false>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      break;
+    case 3:
+      sums.value =
+          value_sum_one_fixed<1, true>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      break;
+    case 4:
+      sums.value =
+          value_sum_one_fixed<2, false>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      break;
+    case 5:
+      sums.value =
+          value_sum_one_fixed<2, true>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      break;
+    case 6:
+      sums.value =
+          value_sum_one_fixed<3, false>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      break;
+    case 7:
+      sums.value =
+          value_sum_one_fixed<3, true>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      break;
+    case 8:
+      sums.value =
+          value_sum_one_fixed<4, false>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      break;
+    default:
+      sums.value =
+          value_sum_one_fixed<4, true>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      break;
+  }
+  return sums;
+}
 
 void SingleServer::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
                                       std::span<double> next, std::span<double> rewards,

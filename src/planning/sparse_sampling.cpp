@@ -210,6 +210,19 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
     std::optional<Rng> copy;
     if (crn) copy = *node_stream;  // the same stream for every action
     Rng& use = crn ? *copy : *w.rng;
+    if (above_last) {
+      // The C children's values are max_a R: one model call draws the children and sums their
+      // rewards and values (without writing their states where the model can).
+      const SampleSums sums = model_.sample_value_sums(s, a, width_, use, config_.one_uniform,
+                                                       SampleWork{next, rewards, &w.scratch});
+      if (config_.one_uniform) {
+        detail::OutcomeCounts::check_count(model_, w.scratch.size(), "one_uniform");
+      }
+      w.samples += width_;
+      w.nodes += width_;
+      q[a] = sums.reward * inv_c + gamma * sums.value * inv_c;
+      continue;
+    }
     if (config_.one_uniform) {
       model_.sample_one_uniform(s, a, width_, use, next, rewards, w.scratch);
       detail::OutcomeCounts::check_count(model_, w.scratch.size(), "one_uniform");
@@ -231,11 +244,6 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
         }
       }
       w.samples += static_cast<std::uint64_t>(w.leaf->samples_per_value()) * width_;
-    } else if (above_last) {
-      // One batched call for the C children (the values of rewards are used up above).
-      model_.max_rewards(next, width_, rewards);
-      for (std::size_t i = 0; i < width_; ++i) value_sum += rewards[i];
-      w.nodes += width_;
     } else if (!last) {
       for (std::size_t i = 0; i < width_; ++i) {
         value_sum += node_value(w, level + 1, State(next.data() + i * dim_, dim_));

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <set>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
@@ -203,6 +204,39 @@ TEST(SingleServer, OneUniformSamplesAreTheDefaultInverseCdfBitForBit) {
     for (std::size_t i = 0; i < n * queues; ++i) differs += next[i] != s[i % queues];
   });
   EXPECT_GT(differs, 1000u) << "the draws move the queues";
+}
+
+// The oracle's level above its leaves: the sums read off each draw's outcome are those of the
+// drawn states' values, bit for bit, from the same uniforms, for the model's own draws and one
+// uniform per sample, both rewards, every queue count (beyond three or four the default), both
+// slot orders, with and without a buffer, batch sizes that are not multiples of the blocks.
+TEST(SingleServer, ValueSumsAreThoseOfTheDrawnStatesBitForBit) {
+  std::set<double> values;
+  for_each_server_state([&](const SingleServer&, const SingleServerParams& p,
+                            const std::vector<double>& s, std::size_t a, int trial) {
+    for (RewardKind kind : {RewardKind::kLinear, RewardKind::kBounded}) {
+      SingleServerParams q = p;
+      q.reward = kind;
+      const SingleServer m(q);
+      const std::size_t n = 1 + static_cast<std::size_t>(trial) * 5 % 19;
+      for (bool one : {false, true}) {
+        Rng fast(trial + 7), slow(trial + 7);
+        Transitions scratch_fast, scratch_default;
+        std::vector<double> next(n * s.size()), rewards(n);
+        const SampleSums got =
+            m.sample_value_sums(s, a, n, fast, one, SampleWork{next, rewards, &scratch_fast});
+        const SampleSums want = m.Model::sample_value_sums(
+            s, a, n, slow, one, SampleWork{next, rewards, &scratch_default});
+        ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
+            << s.size() << " queues, a = " << a << ", trial " << trial << ", one_uniform " << one
+            << ": " << got.value << " against " << want.value;
+        ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
+        ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
+        values.insert(got.value / static_cast<double>(n) - m.reward(s, a));
+      }
+    }
+  });
+  EXPECT_GT(values.size(), 100u) << "the next states' values vary with the draws";
 }
 
 TEST(SingleServer, BatchedMaxRewardsAreMaxRewardBitForBit) {

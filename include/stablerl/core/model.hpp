@@ -47,6 +47,23 @@ struct Transitions {
   std::size_t size() const { return prob.size(); }
 };
 
+/// Sums over a batch of draws of (s, a) (Model::sample_value_sums): of the rewards R(s, a) and
+/// of the next states' values max_a' R(s', a').
+struct SampleSums {
+  double reward = 0.0;
+  double value = 0.0;
+};
+
+/// Work space for n draws (Model::sample_value_sums): next[0, n * dim()), rewards[0, n) and a
+/// scratch list of transitions. Passed by reference, so that a call whose model never touches
+/// it does not load its spans from the stack (a 16-byte load of a span the caller stored as two
+/// 8-byte halves stalls on store forwarding: 16% of a call on two_queue, measured).
+struct SampleWork {
+  std::span<double> next;
+  std::span<double> rewards;
+  Transitions* scratch = nullptr;
+};
+
 /// Per-step bounds on how the state can change: s'_k - s_k lies in [-down[k], up[k]] for every
 /// coordinate and sum_k (s'_k - s_k) in [-total_down, total_up], for every state, action and
 /// outcome. The grid oracle's cost and memory bounds count the lattice points within reach.
@@ -111,6 +128,15 @@ class Model {
   virtual void sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
                                   std::span<double> next, std::span<double> rewards,
                                   Transitions& scratch) const;
+  /// The oracle's level above its leaves in one call: draws n next states of (s, a) from rng
+  /// exactly as sample() (or sample_one_uniform() when `one_uniform`) would, and returns the
+  /// sums over the n draws, in draw order from 0, of their rewards R(s, a) and of
+  /// max_reward(next state). Requires a deterministic reward. `work` is sample()'s work space
+  /// (its contents afterwards are unspecified). The default draws the states and calls
+  /// max_rewards; models that can read a next state's value off its outcome override it with
+  /// the same sums, bit for bit, without writing the states.
+  virtual SampleSums sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
+                                       bool one_uniform, const SampleWork& work) const;
   /// Throws stablerl::Error naming `field` unless the model has explicit transitions and a
   /// deterministic reward, which sample_one_uniform and outcome counts require.
   void require_explicit_transitions(const std::string& field) const;

@@ -64,6 +64,12 @@ class SingleServer final : public Model, public QueueingModel {
   /// running sums and moves (up to four queues; more take the default).
   void sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
                           std::span<double> rewards, Transitions& scratch) const override;
+  /// Model::sample_value_sums's sums, bit for bit, from the same draws: each draw's outcome
+  /// (its Bernoulli bits, or with one_uniform its tabulated outcome) indexes the values of the
+  /// 2^(K+1) next states, formed once per call. Up to three queues with the model's own draws,
+  /// four with one_uniform; more take the default.
+  SampleSums sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng, bool one_uniform,
+                               const SampleWork& work) const override;
   bool has_transitions() const override { return k_ <= kMaxExplicitQueues; }
   /// One arrival per queue and one service per slot.
   int boundary_width() const override { return 1; }
