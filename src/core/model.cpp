@@ -85,7 +85,7 @@ void Model::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
 
 SampleSums Model::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
                                     bool one_uniform, const SampleWork& work) const {
-  const std::span<double> next = work.next, rewards = work.rewards;
+  const std::span<double> next(work.next, n * dim()), rewards(work.rewards, n);
   if (one_uniform) {
     sample_one_uniform(s, a, n, rng, next, rewards, *work.scratch);
   } else {

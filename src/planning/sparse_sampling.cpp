@@ -188,8 +188,12 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
   const bool above_last = !last && skip_leaves_ && level + 2 == depth_;
   const double inv_c = 1.0 / static_cast<double>(width_);
   const double gamma = config_.gamma;
-  const std::span<double> next(w.next[level]);
-  const std::span<double> rewards(w.rewards[level]);
+  // Pointers, not spans: GCC keeps a span local as two 8-byte stores and copies it into a call's
+  // arguments as one 16-byte load, which stalls on store forwarding (22% of expand, measured).
+  double* const next = w.next[level].data();
+  double* const rewards = w.rewards[level].data();
+  const std::size_t out_size = width_ * dim_;
+  const SampleWork work{next, rewards, &w.scratch};
   std::optional<Rng> node_stream;
   if (crn) node_stream.emplace(key, 0, 0, Task::kPlanning);
   for (std::size_t a = 0; a < actions_; ++a) {
@@ -213,8 +217,8 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
     if (above_last) {
       // The C children's values are max_a R: one model call draws the children and sums their
       // rewards and values (without writing their states where the model can).
-      const SampleSums sums = model_.sample_value_sums(s, a, width_, use, config_.one_uniform,
-                                                       SampleWork{next, rewards, &w.scratch});
+      const SampleSums sums =
+          model_.sample_value_sums(s, a, width_, use, config_.one_uniform, work);
       if (config_.one_uniform) {
         detail::OutcomeCounts::check_count(model_, w.scratch.size(), "one_uniform");
       }
@@ -224,10 +228,10 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
       continue;
     }
     if (config_.one_uniform) {
-      model_.sample_one_uniform(s, a, width_, use, next, rewards, w.scratch);
+      model_.sample_one_uniform(s, a, width_, use, {next, out_size}, {rewards, width_}, w.scratch);
       detail::OutcomeCounts::check_count(model_, w.scratch.size(), "one_uniform");
     } else {
-      model_.sample(s, a, width_, use, next, rewards);
+      model_.sample(s, a, width_, use, {next, out_size}, {rewards, width_});
     }
     w.samples += width_;
     double reward_sum = 0;
@@ -235,7 +239,7 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
     double value_sum = 0;
     if (last && w.leaf) {
       for (std::size_t i = 0; i < width_; ++i) {
-        const State child(next.data() + i * dim_, dim_);
+        const State child(next + i * dim_, dim_);
         if (crn) {
           Rng stream(key, i + 1, 0, Task::kPlanning);
           value_sum += w.leaf->value(child, stream);
@@ -246,7 +250,7 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
       w.samples += static_cast<std::uint64_t>(w.leaf->samples_per_value()) * width_;
     } else if (!last) {
       for (std::size_t i = 0; i < width_; ++i) {
-        value_sum += node_value(w, level + 1, State(next.data() + i * dim_, dim_));
+        value_sum += node_value(w, level + 1, State(next + i * dim_, dim_));
       }
     }
     q[a] = reward_sum * inv_c + gamma * value_sum * inv_c;

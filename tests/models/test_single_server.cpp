@@ -223,10 +223,10 @@ TEST(SingleServer, ValueSumsAreThoseOfTheDrawnStatesBitForBit) {
         Rng fast(trial + 7), slow(trial + 7);
         Transitions scratch_fast, scratch_default;
         std::vector<double> next(n * s.size()), rewards(n);
-        const SampleSums got =
-            m.sample_value_sums(s, a, n, fast, one, SampleWork{next, rewards, &scratch_fast});
+        const SampleSums got = m.sample_value_sums(
+            s, a, n, fast, one, SampleWork{next.data(), rewards.data(), &scratch_fast});
         const SampleSums want = m.Model::sample_value_sums(
-            s, a, n, slow, one, SampleWork{next, rewards, &scratch_default});
+            s, a, n, slow, one, SampleWork{next.data(), rewards.data(), &scratch_default});
         ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
             << s.size() << " queues, a = " << a << ", trial " << trial << ", one_uniform " << one
             << ": " << got.value << " against " << want.value;

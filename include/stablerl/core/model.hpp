@@ -55,12 +55,12 @@ struct SampleSums {
 };
 
 /// Work space for n draws (Model::sample_value_sums): next[0, n * dim()), rewards[0, n) and a
-/// scratch list of transitions. Passed by reference, so that a call whose model never touches
-/// it does not load its spans from the stack (a 16-byte load of a span the caller stored as two
-/// 8-byte halves stalls on store forwarding: 16% of a call on two_queue, measured).
+/// scratch list of transitions. Pointers passed by reference, so that a call whose model never
+/// touches them loads nothing (a 16-byte load of a span the caller stored as two 8-byte halves
+/// stalls on store forwarding: 16% of a call on two_queue, measured).
 struct SampleWork {
-  std::span<double> next;
-  std::span<double> rewards;
+  double* next = nullptr;
+  double* rewards = nullptr;
   Transitions* scratch = nullptr;
 };
 
