@@ -278,13 +278,12 @@ double moved(double q, double completes, double busy, double served, double arri
   }
 }
 
-// sample_fixed's draws, each read as its outcome's pattern (bit 0 the service completes, bit
-// k + 1 an arrival to queue k) into the values of the 2^(K+1) next states, formed once: the
-// same states, so the same values, summed in draw order.
+// The values of the 2^(K+1) next states of (s, a) under sample_fixed's draws, indexed by their
+// pattern (bit 0 the service completes, bit k + 1 an arrival to queue k): the states sample_fixed
+// writes, valued as rewards_fixed values them.
 template <std::size_t K, bool ServiceFirst>
-double value_sum_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double cap,
-                       std::uint64_t mu_bits, const std::uint64_t* lambda_bits, const double* cost,
-                       bool bounded) {
+void pattern_values(const double* s, std::size_t a, double cap, const double* cost, bool bounded,
+                    double* value) {
   constexpr std::size_t kPatterns = std::size_t{2} << K;
   const double busy = static_cast<double>(s[a] > 0);
   std::array<double, kPatterns * K> states;
@@ -296,34 +295,37 @@ double value_sum_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, 
                                               static_cast<double>(s[k] < cap), cap);
     }
   }
-  std::array<double, kPatterns> value;
-  rewards_fixed<K>(states.data(), kPatterns, cost, bounded, value.data());
+  rewards_fixed<K>(states.data(), kPatterns, cost, bounded, value);
+}
+
+// The sum, in draw order, of the values of n of sample_fixed's draws, each read as its pattern
+// (the same K + 1 outputs a sample, the same Bernoulli outcomes).
+template <std::size_t K>
+double pattern_sum(std::size_t n, Rng& rng, std::uint64_t mu_bits, const std::uint64_t* lambda_bits,
+                   const double* value) {
   std::array<std::uint64_t, K> lambda;
   std::copy_n(lambda_bits, K, lambda.begin());
   RngBlock<K + 1> g(rng);
   double sum = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const std::array<std::uint64_t, K + 1> bits = g.next();
-    std::size_t p = static_cast<std::size_t>((bits[0] >> 11) < mu_bits);
-    for (std::size_t k = 0; k < K; ++k) {
-      p |= static_cast<std::size_t>((bits[k + 1] >> 11) < lambda[k]) << (k + 1);
-    }
+    // x < t for x, t below 2^53 is the sign bit of x - t: no flag to move into a register.
+    std::uint64_t p = ((bits[0] >> 11) - mu_bits) >> 63;
+    for (std::size_t k = 0; k < K; ++k) p |= (((bits[k + 1] >> 11) - lambda[k]) >> 63) << (k + 1);
     sum += value[p];
   }
   g.store(rng);
   return sum;
 }
 
-// sample_one_fixed's draws read as their outcome into the values of its outcomes' next states.
+// The values of (s, a)'s outcomes under sample_one_fixed's draws: outcome j's state as
+// sample_one_fixed writes it, valued as rewards_fixed values it. Entries from `outcomes` to
+// 2^(K+1) are left as they are (never picked).
 template <std::size_t K, bool ServiceFirst>
-double value_sum_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, double cap,
-                           const double* sums, const std::uint8_t* guide, const double* arrivals,
-                           const double* completions, std::size_t outcomes, const double* cost,
-                           bool bounded) {
-  constexpr std::size_t kMost = std::size_t{2} << K;
+void outcome_values(const double* s, std::size_t a, double cap, const double* arrivals,
+                    const double* completions, std::size_t outcomes, const double* cost,
+                    bool bounded, double* value) {
   const double busy = static_cast<double>(s[a] > 0);
-  // Each outcome's value as rewards_fixed forms it from the state sample_one_fixed writes.
-  std::array<double, kMost> value{};  // past `outcomes`: never picked
   for (std::size_t j = 0; j < outcomes; ++j) {
     double weighted = 0;
     for (std::size_t k = 0; k < K; ++k) {
@@ -333,19 +335,69 @@ double value_sum_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& r
     }
     value[j] = bounded ? 1.0 / (1.0 + weighted) : -weighted;
   }
+}
+
+// The sum, in draw order, of the values of n of sample_one_fixed's draws (the same outputs, in
+// blocks of four, the same picks).
+template <std::size_t Most>
+double pick_sum(std::size_t n, Rng& rng, const double* sums, const std::uint8_t* guide,
+                const double* value) {
   RngBlock<4> g(rng);
   double sum = 0;
   std::size_t i = 0;
   for (; i + 4 <= n; i += 4) {
     const std::array<std::uint64_t, 4> bits = g.next();
-    for (std::size_t m = 0; m < 4; ++m) sum += value[guided_pick<kMost>(bits[m], guide, sums)];
+    for (std::size_t m = 0; m < 4; ++m) sum += value[guided_pick<Most>(bits[m], guide, sums)];
   }
   g.store(rng);
-  for (; i < n; ++i) sum += value[guided_pick<kMost>(rng.next_u64(), guide, sums)];
+  for (; i < n; ++i) sum += value[guided_pick<Most>(rng.next_u64(), guide, sums)];
   return sum;
 }
 
 }  // namespace
+
+void SingleServer::next_values(State s, std::size_t a, bool one_uniform, double* value) const {
+  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
+  const bool first = p_.slot_order == SlotOrder::kServiceFirst;
+  const bool bounded = p_.reward == RewardKind::kBounded;
+  const double *c = cost_.data(), *q = s.data();
+  if (!one_uniform) {
+    switch (k_ * 2 + (first ? 1 : 0)) {
+      case 2:
+        return pattern_values<1, false>(q, a, cap, c, bounded, value);
+      case 3:
+        return pattern_values<1, true>(q, a, cap, c, bounded, value);
+      case 4:
+        return pattern_values<2, false>(q, a, cap, c, bounded, value);
+      case 5:
+        return pattern_values<2, true>(q, a, cap, c, bounded, value);
+      case 6:
+        return pattern_values<3, false>(q, a, cap, c, bounded, value);
+      default:
+        return pattern_values<3, true>(q, a, cap, c, bounded, value);
+    }
+  }
+  const double *arr = outcome_arrivals_[a].data(), *done = outcome_completes_[a].data();
+  const std::size_t m = outcome_prob_[a].size();
+  switch (k_ * 2 + (first ? 1 : 0)) {
+    case 2:
+      return outcome_values<1, false>(q, a, cap, arr, done, m, c, bounded, value);
+    case 3:
+      return outcome_values<1, true>(q, a, cap, arr, done, m, c, bounded, value);
+    case 4:
+      return outcome_values<2, false>(q, a, cap, arr, done, m, c, bounded, value);
+    case 5:
+      return outcome_values<2, true>(q, a, cap, arr, done, m, c, bounded, value);
+    case 6:
+      return outcome_values<3, false>(q, a, cap, arr, done, m, c, bounded, value);
+    case 7:
+      return outcome_values<3, true>(q, a, cap, arr, done, m, c, bounded, value);
+    case 8:
+      return outcome_values<4, false>(q, a, cap, arr, done, m, c, bounded, value);
+    default:
+      return outcome_values<4, true>(q, a, cap, arr, done, m, c, bounded, value);
+  }
+}
 
 SampleSums SingleServer::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
                                            bool one_uniform, const SampleWork& work) const {
@@ -355,73 +407,46 @@ SampleSums SingleServer::sample_value_sums(State s, std::size_t a, std::size_t n
   SampleSums sums;
   const double r = reward(s, a);
   for (std::size_t i = 0; i < n; ++i) sums.reward += r;
-  const double cap = p_.buffer > 0 ? static_cast<double>(p_.buffer) : INFINITY;
-  const bool first = p_.slot_order == SlotOrder::kServiceFirst;
-  const bool bounded = p_.reward == RewardKind::kBounded;
-  const double* c = cost_.data();
+  // The values of (s, a)'s outcomes: from the memo where it holds them, else formed (there).
+  static_assert(ValueMemo::kMaxDim >= 4 && ValueMemo::kMaxValues >= (std::size_t{2} << 4));
+  const std::uint64_t tag = a * 2 + (one_uniform ? 1 : 0);
+  const double* value = work.memo ? work.memo->find(s, tag) : nullptr;
+  std::array<double, ValueMemo::kMaxValues> local;  // not cleared: only formed entries are read
+  if (!value) {
+    double* out = work.memo ? work.memo->claim(s, tag) : local.data();
+    next_values(s, a, one_uniform, out);
+    value = out;
+  }
   if (!one_uniform) {
     const std::uint64_t mu = mu_bits_[a];
     const std::uint64_t* l = lambda_bits_.data();
-    const double* q = s.data();
-    switch (k_ * 2 + (first ? 1 : 0)) {
+    switch (k_) {
+      case 1:
+        sums.value = pattern_sum<1>(n, rng, mu, l, value);
+        break;
       case 2:
-        sums.value = value_sum_fixed<1, false>(q, a, n, rng, cap, mu, l, c, bounded);
-        break;
-      case 3:
-        sums.value = value_sum_fixed<1, true>(q, a, n, rng, cap, mu, l, c, bounded);
-        break;
-      case 4:
-        sums.value = value_sum_fixed<2, false>(q, a, n, rng, cap, mu, l, c, bounded);
-        break;
-      case 5:
-        sums.value = value_sum_fixed<2, true>(q, a, n, rng, cap, mu, l, c, bounded);
-        break;
-      case 6:
-        sums.value = value_sum_fixed<3, false>(q, a, n, rng, cap, mu, l, c, bounded);
+        sums.value = pattern_sum<2>(n, rng, mu, l, value);
         break;
       default:
-        sums.value = value_sum_fixed<3, true>(q, a, n, rng, cap, mu, l, c, bounded);
+        sums.value = pattern_sum<3>(n, rng, mu, l, value);
         break;
     }
     return sums;
   }
   const double* sum = picks_[a].sums.data();
   const std::uint8_t* guide = picks_[a].guide.data();
-  const double *arr = outcome_arrivals_[a].data(), *done = outcome_completes_[a].data();
-  const std::size_t m = outcome_prob_[a].size();
-  const double* q = s.data();
-  switch (k_ * 2 + (first ? 1 : 0)) {
+  switch (k_) {
+    case 1:
+      sums.value = pick_sum<4>(n, rng, sum, guide, value);
+      break;
     case 2:
-      sums.value =
-          value_sum_one_fixed<1, false>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      sums.value = pick_sum<8>(n, rng, sum, guide, value);
       break;
     case 3:
-      sums.value =
-          value_sum_one_fixed<1, true>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
-      break;
-    case 4:
-      sums.value =
-          value_sum_one_fixed<2, false>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
-      break;
-    case 5:
-      sums.value =
-          value_sum_one_fixed<2, true>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
-      break;
-    case 6:
-      sums.value =
-          value_sum_one_fixed<3, false>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
-      break;
-    case 7:
-      sums.value =
-          value_sum_one_fixed<3, true>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
-      break;
-    case 8:
-      sums.value =
-          value_sum_one_fixed<4, false>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      sums.value = pick_sum<16>(n, rng, sum, guide, value);
       break;
     default:
-      sums.value =
-          value_sum_one_fixed<4, true>(q, a, n, rng, cap, sum, guide, arr, done, m, c, bounded);
+      sums.value = pick_sum<32>(n, rng, sum, guide, value);
       break;
   }
   return sums;

@@ -193,7 +193,7 @@ void SparseSamplingOracle::expand(Walker& w, std::size_t level, State s, double*
   double* const next = w.next[level].data();
   double* const rewards = w.rewards[level].data();
   const std::size_t out_size = width_ * dim_;
-  const SampleWork work{next, rewards, &w.scratch};
+  const SampleWork work{next, rewards, &w.scratch, &w.memo};
   std::optional<Rng> node_stream;
   if (crn) node_stream.emplace(key, 0, 0, Task::kPlanning);
   for (std::size_t a = 0; a < actions_; ++a) {
@@ -301,7 +301,8 @@ double SparseSamplingOracle::memory_bound(const Model& model, std::int64_t width
   const double d = static_cast<double>(model.dim()), a = static_cast<double>(model.num_actions());
   const double c = static_cast<double>(width), h = static_cast<double>(depth);
   // One C-sample buffer of states and rewards and |A| Q values per level.
-  const double walker = h * (c * (d + 1) + a) * 8;
+  // Plus the memo of next-state values, where the model keeps one.
+  const double walker = h * (c * (d + 1) + a) * 8 + static_cast<double>(ValueMemo::bytes());
   const double walkers =
       1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0);
   // One uniform per sample keeps one list of the model's outcomes per walker (at most

@@ -209,7 +209,8 @@ TEST(SingleServer, OneUniformSamplesAreTheDefaultInverseCdfBitForBit) {
 // The oracle's level above its leaves: the sums read off each draw's outcome are those of the
 // drawn states' values, bit for bit, from the same uniforms, for the model's own draws and one
 // uniform per sample, both rewards, every queue count (beyond three or four the default), both
-// slot orders, with and without a buffer, batch sizes that are not multiples of the blocks.
+// slot orders, with and without a buffer, batch sizes that are not multiples of the blocks, with
+// the values formed at the call and read back from a memo.
 TEST(SingleServer, ValueSumsAreThoseOfTheDrawnStatesBitForBit) {
   std::set<double> values;
   for_each_server_state([&](const SingleServer&, const SingleServerParams& p,
@@ -219,12 +220,16 @@ TEST(SingleServer, ValueSumsAreThoseOfTheDrawnStatesBitForBit) {
       q.reward = kind;
       const SingleServer m(q);
       const std::size_t n = 1 + static_cast<std::size_t>(trial) * 5 % 19;
-      for (bool one : {false, true}) {
-        Rng fast(trial + 7), slow(trial + 7);
+      ValueMemo memo;  // one per model
+      for (int pass = 0; pass < 6; ++pass) {
+        // Without a memo, then with one filled at its first call of each kind and read after.
+        const bool one = pass % 2 == 1;
+        Rng fast(trial + 7 + pass), slow(trial + 7 + pass);
         Transitions scratch_fast, scratch_default;
         std::vector<double> next(n * s.size()), rewards(n);
-        const SampleSums got = m.sample_value_sums(
-            s, a, n, fast, one, SampleWork{next.data(), rewards.data(), &scratch_fast});
+        const SampleWork work{next.data(), rewards.data(), &scratch_fast,
+                              pass < 2 ? nullptr : &memo};
+        const SampleSums got = m.sample_value_sums(s, a, n, fast, one, work);
         const SampleSums want = m.Model::sample_value_sums(
             s, a, n, slow, one, SampleWork{next.data(), rewards.data(), &scratch_default});
         ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)

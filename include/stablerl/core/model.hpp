@@ -13,6 +13,7 @@
 
 #include "stablerl/core/params.hpp"
 #include "stablerl/core/rng.hpp"
+#include "stablerl/core/value_memo.hpp"
 
 namespace stablerl {
 
@@ -62,6 +63,8 @@ struct SampleWork {
   double* next = nullptr;
   double* rewards = nullptr;
   Transitions* scratch = nullptr;
+  /// Where the model may keep the values of a state's outcomes between calls (nullptr: none).
+  ValueMemo* memo = nullptr;
 };
 
 /// Per-step bounds on how the state can change: s'_k - s_k lies in [-down[k], up[k]] for every

@@ -66,8 +66,9 @@ class SingleServer final : public Model, public QueueingModel {
                           std::span<double> rewards, Transitions& scratch) const override;
   /// Model::sample_value_sums's sums, bit for bit, from the same draws: each draw's outcome
   /// (its Bernoulli bits, or with one_uniform its tabulated outcome) indexes the values of the
-  /// 2^(K+1) next states, formed once per call. Up to three queues with the model's own draws,
-  /// four with one_uniform; more take the default.
+  /// 2^(K+1) next states, formed once per (s, a), or taken from work.memo where it holds them.
+  /// Up to three queues with the model's own draws, four with one_uniform; more take the
+  /// default.
   SampleSums sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng, bool one_uniform,
                                const SampleWork& work) const override;
   bool has_transitions() const override { return k_ <= kMaxExplicitQueues; }
@@ -128,6 +129,9 @@ class SingleServer final : public Model, public QueueingModel {
     std::vector<std::uint8_t> guide;
   };
   std::vector<OutcomePick> picks_;  // empty: the default sample_one_uniform
+  // sample_value_sums's values of the next states of (s, a): per pattern of the model's own
+  // draws, or per tabulated outcome with one_uniform.
+  void next_values(State s, std::size_t a, bool one_uniform, double* value) const;
   // Calls f(outcome) for each outcome of positive probability under action a, in table order.
   template <class F>
   void for_each_slot_outcome(std::size_t a, F&& f) const;

@@ -102,6 +102,7 @@ class SparseSamplingOracle final : public Oracle {
     std::vector<std::vector<std::uint32_t>> hits;
     std::vector<double> values;  // max_a R of the outcomes one level above the leaves
     Transitions scratch;         // one_uniform: sample_one_uniform's scratch
+    ValueMemo memo;              // the model's values of next states above the leaves
     Rng* rng = nullptr;
     std::uint64_t samples = 0, nodes = 0;
   };
