@@ -141,6 +141,26 @@ void BM_VanillaOracleOneUniform(benchmark::State& state) {
 }
 BENCHMARK(BM_VanillaOracleOneUniform)->Args({8, 6})->Args({50, 4})->Unit(benchmark::kMillisecond);
 
+// The vanilla oracle on a uniformized network from every class at 3, the model's own draws (one
+// event per sample; the level above the leaves reads each event into its next state's value).
+void vanilla_network(benchmark::State& state, const char* name) {
+  auto model = builtin_models().create(name);
+  SparseSamplingConfig cfg;
+  cfg.width = state.range(0);
+  cfg.depth = state.range(1);
+  cfg.gamma = 0.9;
+  SparseSamplingOracle oracle(*model, cfg);
+  run_oracle(state, oracle, std::vector<double>(model->dim(), 3.0));
+}
+void BM_VanillaOracleCrissCross(benchmark::State& state) {
+  vanilla_network(state, "criss_cross_bh");
+}
+BENCHMARK(BM_VanillaOracleCrissCross)->Args({8, 4})->Unit(benchmark::kMillisecond);
+void BM_VanillaOracleDgReentrant(benchmark::State& state) {
+  vanilla_network(state, "dg_reentrant_6");
+}
+BENCHMARK(BM_VanillaOracleDgReentrant)->Args({4, 3})->Unit(benchmark::kMillisecond);
+
 // The parallel root at (C, H) on two_queue in an arena of range(2) threads; wall time (the
 // process's CPU time is the sum over threads, which Google Benchmark does not measure here).
 void BM_VanillaOracleParallel(benchmark::State& state) {

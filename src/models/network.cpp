@@ -382,6 +382,64 @@ void Network::sample_uniformized(State s, std::size_t a, std::size_t n, Rng& rng
   }
 }
 
+bool Network::event_values(State s, std::size_t a, double* value) const {
+  const double cap = cap_ > 0 ? static_cast<double>(cap_) : INFINITY;
+  const std::size_t kinds = event_cumulative_.size();
+  const EventMove* moves = event_moves_.data() + a * (kinds + 1);
+  std::array<double, kFastDraws + 1> q;
+  for (std::size_t e = 0; e <= kinds; ++e) {
+    // sample_uniformized's move for event e.
+    const EventMove& m = moves[e];
+    // A route is set only where it is drawn: one more uniform, so the next state is not a
+    // function of the event.
+    if (m.route >= 0) return false;
+    std::copy(s.begin(), s.end(), q.begin());
+    q[k_] = 0;
+    const double moved = one_if_less(m.above, q[static_cast<std::size_t>(m.leaves)]);
+    q[static_cast<std::size_t>(m.leaves)] -= moved;
+    double& x = q[static_cast<std::size_t>(m.joins)];
+    x -= 0.0 - moved * one_if_less(x, cap);
+    value[e] = max_reward(State(q.data(), k_));
+  }
+  return true;
+}
+
+SampleSums Network::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
+                                      bool one_uniform, const SampleWork& work) const {
+  const std::size_t kinds = event_cumulative_.size();
+  if (one_uniform || spec_.time != TimeModel::kUniformized || k_ > kFastDraws ||
+      k_ > ValueMemo::kMaxDim || kinds + 1 > ValueMemo::kMaxValues) {
+    return Model::sample_value_sums(s, a, n, rng, one_uniform, work);
+  }
+  const double* value = work.memo ? work.memo->find(s, a) : nullptr;
+  std::array<double, ValueMemo::kMaxValues> local;  // not cleared: only formed entries are read
+  if (!value) {
+    // A miss claims nothing until the values are known to exist, so a drawn route never leaves
+    // a claimed slot unfilled.
+    if (!event_values(s, a, local.data())) {
+      return Model::sample_value_sums(s, a, n, rng, one_uniform, work);
+    }
+    if (work.memo) std::copy_n(local.data(), kinds + 1, work.memo->claim(s, a));
+    value = local.data();
+  }
+  SampleSums sums;
+  const double r = reward(s, a);
+  for (std::size_t i = 0; i < n; ++i) sums.reward += r;
+  const double* cum = event_cumulative_.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    // sample_uniformized's event from the same uniform.
+    const double u = rng.uniform();
+    std::size_t e = 0;
+    if (kinds <= 32) {
+      for (std::size_t j = 0; j < kinds; ++j) e += static_cast<std::size_t>(cum[j] <= u);
+    } else {
+      e = static_cast<std::size_t>(std::upper_bound(cum, cum + kinds, u) - cum);
+    }
+    sums.value += value[e];
+  }
+  return sums;
+}
+
 void Network::sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
                      std::span<double> rewards) const {
   const double r = reward(s, a);

@@ -175,6 +175,26 @@ double WorkConservingModel::reward(State s, std::size_t a) const {
   return base_.reward(s, effective(s, a));
 }
 
+double WorkConservingModel::max_reward(State s) const {
+  return base_.reward_ignores_action() ? base_.max_reward(s) : Model::max_reward(s);
+}
+
+void WorkConservingModel::max_rewards(std::span<const double> states, std::size_t n,
+                                      std::span<double> out) const {
+  if (base_.reward_ignores_action()) return base_.max_rewards(states, n, out);
+  Model::max_rewards(states, n, out);
+}
+
+SampleSums WorkConservingModel::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
+                                                  bool one_uniform, const SampleWork& work) const {
+  // The base's one-uniform draws are those of Model's default over the same transitions (each
+  // model's override is tested bit for bit against it), so either kind may be handed on.
+  if (base_.reward_ignores_action()) {
+    return base_.sample_value_sums(s, effective(s, a), n, rng, one_uniform, work);
+  }
+  return Model::sample_value_sums(s, a, n, rng, one_uniform, work);
+}
+
 bool WorkConservingModel::transitions(State s, std::size_t a, Transitions& out) const {
   return base_.transitions(s, effective(s, a), out);
 }

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <map>
 
@@ -117,6 +118,48 @@ TEST_P(ModelConsistency, OneUniformSamplesMatchTheExplicitDistribution) {
                                            std::span<double> next, std::span<double> rewards) {
     m->sample_one_uniform(s, a, n, rng, next, rewards, scratch);
   });
+}
+
+// The oracle's level above its leaves (Model::sample_value_sums): whatever a model overrides,
+// the sums are those of the states sample() (or sample_one_uniform()) draws from the same
+// uniforms, bit for bit, and consume as many uniforms; with a memo too, filled at the first
+// call and read after, at states along a path with every action.
+TEST_P(ModelConsistency, ValueSumsAreThoseOfTheDrawnStatesBitForBit) {
+  auto m = builtin_models().create(GetParam().model, GetParam().params);
+  if (!m->deterministic_reward()) GTEST_SKIP() << "a random reward";
+  const std::size_t d = m->dim();
+  std::vector<double> s = m->initial_state(), next(20 * d), rewards(20);
+  Rng path(5);
+  ValueMemo memo;
+  std::size_t checked = 0;
+  for (int t = 0; t < 40; ++t) {
+    for (std::size_t a = 0; a < m->num_actions(); ++a) {
+      for (bool one : {false, true}) {
+        if (one && !m->has_transitions()) continue;
+        for (int pass = 0; pass < 3; ++pass) {
+          const std::size_t n = pass == 0 ? 1 : 7 + 6 * static_cast<std::size_t>(pass);
+          Rng fast(t, a, pass), slow(t, a, pass);
+          Transitions scratch;
+          const SampleWork work{next.data(), rewards.data(), &scratch, pass == 0 ? nullptr : &memo};
+          const SampleSums got = m->sample_value_sums(s, a, n, fast, one, work);
+          const SampleSums want = m->Model::sample_value_sums(
+              s, a, n, slow, one, SampleWork{next.data(), rewards.data(), &scratch});
+          ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
+              << "t " << t << ", a " << a << ", one_uniform " << one << ": " << got.value
+              << " against " << want.value;
+          ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
+          ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
+          ++checked;
+        }
+      }
+    }
+    // On along the path, away from the empty state.
+    const std::size_t a = static_cast<std::size_t>(path.below(m->num_actions()));
+    double r = 0;
+    m->sample(s, a, 1, path, next, {&r, 1});
+    std::copy_n(next.begin(), d, s.begin());
+  }
+  EXPECT_GT(checked, 0u);
 }
 
 TEST_P(ModelConsistency, StatesValidRewardsBoundedSeedsReproducible) {

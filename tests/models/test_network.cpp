@@ -445,6 +445,56 @@ TEST(Network, UniformizedSamplesAreTheDocumentedEventDrawnFromTheSameUniforms) {
   EXPECT_GT(checked, 100);
 }
 
+// The oracle's level above its leaves reads each draw's event into the values of the events'
+// next states (Network::sample_value_sums): the same sums as the drawn states' values, bit for
+// bit and uniform for uniform, with and without a memo, on the uniformized built-ins and on a
+// network with drawn routes (where it takes the default), with and without a buffer, at empty,
+// -0.0, NaN and busy states.
+TEST(Network, ValueSumsAreThoseOfTheUniformizedSamplesBitForBit) {
+  std::vector<std::unique_ptr<Model>> models;
+  for (const char* name :
+       {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison"}) {
+    models.push_back(builtin_models().create(name));
+  }
+  const NetworkSpec routes = parse_network_toml(kUniformizedRoutes, "custom");
+  models.push_back(std::make_unique<Network>(routes, "uniformized_routes", ParamMap{}, 0));
+  models.push_back(std::make_unique<Network>(routes, "uniformized_routes", ParamMap{}, 1));
+  models.push_back(
+      std::make_unique<Network>(load_network("criss_cross_bh"), "capped", ParamMap{}, 1));
+  int checked = 0;
+  for (const auto& m : models) {
+    const std::size_t dim = m->dim();
+    std::vector<std::vector<double>> states{std::vector<double>(dim, 0.0),
+                                            std::vector<double>(dim, 1.0),
+                                            std::vector<double>(dim, -0.0)};
+    states.push_back(std::vector<double>(dim, 1.0));
+    states.back()[0] = NAN;
+    states.push_back(std::vector<double>(dim, 3.0));
+    states.back()[dim - 1] = 0;
+    ValueMemo memo;
+    for (int pass = 0; pass < 3; ++pass) {
+      for (const std::vector<double>& s : states) {
+        for (std::size_t a = 0; a < m->num_actions(); ++a) {
+          Rng fast(7, a, pass), slow(7, a, pass);
+          const std::size_t n = 5 + 11 * static_cast<std::size_t>(pass);
+          std::vector<double> next(n * dim), rewards(n);
+          Transitions scratch;
+          const SampleWork work{next.data(), rewards.data(), &scratch, pass == 0 ? nullptr : &memo};
+          const SampleSums got = m->sample_value_sums(s, a, n, fast, false, work);
+          const SampleSums want = m->Model::sample_value_sums(
+              s, a, n, slow, false, SampleWork{next.data(), rewards.data(), &scratch});
+          ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
+              << m->name() << " action " << a << ": " << got.value << " against " << want.value;
+          ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
+          ASSERT_EQ(fast.next_u64(), slow.next_u64()) << m->name() << ": the same uniforms";
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 100);
+}
+
 // Transitions without a buffer come from decoded entries (uniformized) or per-outcome programs
 // (slotted); with a buffer no state reaches (10^6) they go through apply(), outcome by outcome.
 // The two must agree bit for bit on the built-ins and on a network with drawn routes, two

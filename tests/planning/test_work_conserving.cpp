@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 
 #include "planning/wasted_capacity.hpp"
 #include "stablerl/models/network.hpp"
@@ -153,6 +154,67 @@ TEST(WorkConserving, TheViewSamplesTheMappedAction) {
     EXPECT_EQ(from_view, from_model);
     EXPECT_EQ(r1, r2);
   }
+}
+
+// The view hands the oracle's level above its leaves to the base's batched and memoized paths:
+// the sums are those of the view's own drawn states (sample() or the default one-uniform draws
+// over its transitions) valued by Model's loop over the view's rewards, bit for bit and
+// uniform for uniform, with and without a memo, on slotted and uniformized networks and
+// two_queue, at states with empty classes.
+TEST(WorkConserving, TheViewsValueSumsAreThoseOfItsDrawnStates) {
+  // Model's own max_reward (the loop over the view's rewards), not the view's override.
+  struct Unforwarded final : Model {
+    explicit Unforwarded(const WorkConservingModel& v) : view(v) {}
+    const WorkConservingModel& view;
+    std::string name() const override { return view.name(); }
+    ParamMap params() const override { return view.params(); }
+    std::size_t dim() const override { return view.dim(); }
+    std::size_t num_actions() const override { return view.num_actions(); }
+    std::string action_name(std::size_t a) const override { return view.action_name(a); }
+    RewardBounds reward_bounds() const override { return view.reward_bounds(); }
+    void sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
+                std::span<double> rewards) const override {
+      view.sample(s, a, n, rng, next, rewards);
+    }
+    bool deterministic_reward() const override { return true; }
+    double reward(State s, std::size_t a) const override { return view.reward(s, a); }
+    bool transitions(State s, std::size_t a, Transitions& out) const override {
+      return view.transitions(s, a, out);
+    }
+    bool has_transitions() const override { return view.has_transitions(); }
+  };
+  int checked = 0;
+  for (const char* name : {"lu_kumar", "criss_cross_bh", "dg_reentrant_6", "two_queue"}) {
+    auto model = builtin_models().create(name);
+    const WorkConservingModel view(*model);
+    const Unforwarded reference(view);
+    const std::size_t d = model->dim();
+    ValueMemo memo;
+    Rng states(3);
+    for (int trial = 0; trial < 30; ++trial) {
+      std::vector<double> s(d);
+      for (double& x : s) x = static_cast<double>(states.below(3));  // empty classes often
+      for (std::size_t a = 0; a < model->num_actions(); ++a) {
+        for (bool one : {false, true}) {
+          const std::size_t n = 9;
+          std::vector<double> next(n * d), rewards(n);
+          Transitions scratch;
+          Rng fast(trial, a, one), slow(trial, a, one);
+          const SampleWork work{next.data(), rewards.data(), &scratch, trial % 2 ? &memo : nullptr};
+          const SampleSums got = view.sample_value_sums(s, a, n, fast, one, work);
+          const SampleSums want = reference.sample_value_sums(
+              s, a, n, slow, one, SampleWork{next.data(), rewards.data(), &scratch});
+          ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
+              << name << " action " << a << " one_uniform " << one << ": " << got.value
+              << " against " << want.value;
+          ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
+          ASSERT_EQ(fast.next_u64(), slow.next_u64()) << name << ": the same uniforms";
+          ++checked;
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 1000);
 }
 
 TEST(WorkConserving, PlannersOnNetworksActOnlyWithWorkingActions) {

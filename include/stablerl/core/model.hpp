@@ -105,6 +105,10 @@ class Model {
   virtual bool deterministic_reward() const { return false; }
   /// R(s, a), where deterministic_reward().
   virtual double reward(State s, std::size_t a) const;
+  /// True where R(s, a) does not depend on a (a holding cost): max_reward(s) is then
+  /// reward(s, a) for every a, and a view that maps actions (WorkConservingModel) may hand its
+  /// values to the model it maps onto.
+  virtual bool reward_ignores_action() const { return false; }
   /// max_a R(s, a), where deterministic_reward(): the value of a node one step above the
   /// oracle's leaves. Models whose reward ignores the action override it to skip the loop.
   virtual double max_reward(State s) const;

@@ -19,8 +19,8 @@ namespace stablerl {
 /// action and the kind of draws); each holds up to kMaxValues values.
 class ValueMemo {
  public:
-  static constexpr std::size_t kMaxDim = 4, kMaxValues = 32, kSlots = 512;
-  /// The memory the slots take once allocated (148 KiB).
+  static constexpr std::size_t kMaxDim = 8, kMaxValues = 32, kSlots = 512;
+  /// The memory the slots take once allocated (164 KiB).
   static constexpr std::size_t bytes();
 
   /// The values stored for (state, tag), or nullptr; state.size() <= kMaxDim.
@@ -36,7 +36,7 @@ class ValueMemo {
     Slot& slot = slots_[index(state, tag)];
     slot.tag = tag;
     slot.state = {};
-    for (std::size_t k = 0; k < state.size(); ++k) slot.state[k] = state[k];
+    for (std::size_t k = 0; k < state.size(); ++k) slot.state.at(k) = state[k];  // <= kMaxDim
     return slot.values.data();
   }
 

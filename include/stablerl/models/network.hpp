@@ -49,9 +49,16 @@ class Network final : public Model, public QueueingModel {
   RewardBounds reward_bounds() const override;
   void sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
               std::span<double> rewards) const override;
+  /// Model::sample_value_sums's sums, bit for bit, from the same draws, for uniformized
+  /// networks whose events move the state deterministically (no drawn route): each draw's
+  /// event indexes the values of the events' next states, formed once per (s, a) or taken from
+  /// work.memo. Others take the default.
+  SampleSums sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng, bool one_uniform,
+                               const SampleWork& work) const override;
   bool deterministic_reward() const override { return true; }
   double reward(State s, std::size_t a) const override;
   double max_reward(State s) const override { return reward(s, 0); }
+  bool reward_ignores_action() const override { return true; }
   bool transitions(State s, std::size_t a, Transitions& out) const override;
   bool has_transitions() const override { return true; }
   /// The most jobs a step can add to or take from one class (slotted), or the most servers
@@ -121,6 +128,9 @@ class Network final : public Model, public QueueingModel {
   // Uniformized samples of (s, a) with up to kFastDraws classes: apply()'s event from a table
   // per (action, event), bit for bit, without a branch on the event but the drawn route's.
   void sample_uniformized(State s, std::size_t a, std::size_t n, Rng& rng, double* next) const;
+  // sample_value_sums's values of the next state of each event of (s, a), as sample_uniformized
+  // writes it; false (nothing written) where an event's route is drawn.
+  bool event_values(State s, std::size_t a, double* value) const;
   // Event e under action a (e = the events' count: nothing happens): the class a job leaves
   // (k_, a scratch slot, where none), the count it must exceed (ahead_; -inf for an arrival,
   // +inf for a token its server does not work on), the class a job joins (k_ where none), and

@@ -56,6 +56,7 @@ class SingleServer final : public Model, public QueueingModel {
   bool deterministic_reward() const override { return true; }
   double reward(State s, std::size_t a) const override;
   double max_reward(State s) const override { return reward(s, 0); }  // R depends on s only
+  bool reward_ignores_action() const override { return true; }
   /// reward(s, 0) of each state, with the per-queue loop unrolled for up to four queues.
   void max_rewards(std::span<const double> states, std::size_t n,
                    std::span<double> out) const override;

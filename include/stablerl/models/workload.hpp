@@ -41,6 +41,7 @@ class Workload final : public Model, public QueueingModel {
   bool deterministic_reward() const override { return true; }
   double reward(State s, std::size_t a) const override;
   double max_reward(State s) const override { return reward(s, 0); }
+  bool reward_ignores_action() const override { return true; }
   const QueueingModel* queueing() const override { return this; }
   std::optional<double> increment_bound() const override;
   /// Queue k gains at most 2 m_k and loses at most 1 (the one served) per slot.

@@ -43,6 +43,16 @@ class WorkConservingModel final : public Model {
               std::span<double> rewards) const override;
   bool deterministic_reward() const override { return base_.deterministic_reward(); }
   double reward(State s, std::size_t a) const override;
+  bool reward_ignores_action() const override { return base_.reward_ignores_action(); }
+  /// Where the base's reward ignores the action, every mapped action has the same reward, so
+  /// these are the base's (its batched and memoized paths); else Model's loops over reward.
+  double max_reward(State s) const override;
+  void max_rewards(std::span<const double> states, std::size_t n,
+                   std::span<double> out) const override;
+  /// The base's sums for the action `a` maps to at s (the same draws as sample()), where the
+  /// base's reward ignores the action; else Model's.
+  SampleSums sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng, bool one_uniform,
+                               const SampleWork& work) const override;
   bool transitions(State s, std::size_t a, Transitions& out) const override;
   bool has_transitions() const override { return base_.has_transitions(); }
   const QueueingModel* queueing() const override { return base_.queueing(); }
