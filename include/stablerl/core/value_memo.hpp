@@ -19,8 +19,8 @@ namespace stablerl {
 /// action and the kind of draws); each holds up to kMaxValues values.
 class ValueMemo {
  public:
-  static constexpr std::size_t kMaxDim = 8, kMaxValues = 32, kSlots = 512;
-  /// The memory the slots take once allocated (164 KiB).
+  static constexpr std::size_t kMaxDim = 8, kMaxValues = 64, kSlots = 512;
+  /// The memory the slots take once allocated (292 KiB).
   static constexpr std::size_t bytes();
 
   /// The values stored for (state, tag), or nullptr; state.size() <= kMaxDim.
