@@ -20,7 +20,7 @@ namespace stablerl {
 class ValueMemo {
  public:
   static constexpr std::size_t kMaxDim = 8, kMaxValues = 64, kSlots = 512;
-  /// The memory the slots take once allocated (292 KiB).
+  /// The memory the slots take once allocated (320 KiB).
   static constexpr std::size_t bytes();
 
   /// The values stored for (state, tag), or nullptr; state.size() <= kMaxDim.
@@ -41,10 +41,12 @@ class ValueMemo {
   }
 
  private:
-  struct Slot {
-    std::array<double, kMaxDim> state{};
-    std::uint64_t tag = ~std::uint64_t{0};  // no model's tag
+  // The values first, on a cache line's start: a call reads the first few (1 line for up to 8
+  // outcomes), and its key sits on the lines after them.
+  struct alignas(64) Slot {
     std::array<double, kMaxValues> values{};
+    std::uint64_t tag = ~std::uint64_t{0};  // no model's tag
+    std::array<double, kMaxDim> state{};
   };
   static std::size_t index(std::span<const double> state, std::uint64_t tag) {
     std::uint64_t h = tag * 0x9E3779B97F4A7C15ULL;
