@@ -404,9 +404,91 @@ bool Network::event_values(State s, std::size_t a, double* value) const {
   return true;
 }
 
+bool Network::slot_values(State s, std::size_t a, double* value) const {
+  const double cap = cap_ > 0 ? static_cast<double>(cap_) : INFINITY;
+  const bool arrivals_first = spec_.slot_order == SlotOrder::kArrivalsFirst;
+  const ServeDraw* const serve = serve_draws_.data() + serve_first_[a];
+  const std::size_t serving = serve_first_[a + 1] - serve_first_[a];
+  const std::size_t arrivals = arrival_draws_.size();
+  for (std::size_t j = 0; j < serving; ++j) {
+    if (serve[j].next == -2) return false;  // a drawn route: one more uniform per sample
+  }
+  std::array<double, kFastDraws + 1> out;
+  for (std::size_t p = 0; p < (std::size_t{1} << (serving + arrivals)); ++p) {
+    // sample_slotted's slot for the outcome whose completions are bits 0 to serving - 1 of p
+    // and whose arrivals are the bits above, the same operations in the same order.
+    std::copy(s.begin(), s.end(), out.begin());
+    const auto arrive = [&] {
+      for (std::size_t j = 0; j < arrivals; ++j) {
+        double& x = out[arrival_draws_[j].first];
+        x -= 0.0 - static_cast<double>((p >> (serving + j)) & 1) * one_if_less(x, cap);
+      }
+    };
+    if (arrivals_first) arrive();
+    std::array<double, ValueMemo::kMaxValues> done;
+    for (std::size_t j = 0; j < serving; ++j) {
+      double& x = out[serve[j].k];
+      done[j] = static_cast<double>((p >> j) & 1) * one_unless_at_most(x, 0);
+      x -= done[j];
+    }
+    if (!arrivals_first) arrive();
+    for (std::size_t j = 0; j < serving; ++j) {
+      if (serve[j].next < 0) continue;
+      double& x = out[static_cast<std::size_t>(serve[j].next)];
+      x -= 0.0 - done[j] * one_if_less(x, cap);
+    }
+    value[p] = max_reward(State(out.data(), k_));
+  }
+  return true;
+}
+
+SampleSums Network::slotted_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
+                                       const SampleWork& work) const {
+  const ServeDraw* const serve = serve_draws_.data() + serve_first_[a];
+  const std::size_t serving = serve_first_[a + 1] - serve_first_[a];
+  const std::size_t arrivals = arrival_draws_.size();
+  // 2^(servers + arrivals) outcomes are formed once per (s, a): only with a memo, and only as
+  // many as a slot holds.
+  if (!work.memo || k_ > ValueMemo::kMaxDim ||
+      (std::size_t{1} << std::min<std::size_t>(serving + arrivals, 63)) > ValueMemo::kMaxValues) {
+    return Model::sample_value_sums(s, a, n, rng, false, work);
+  }
+  const double* value = work.memo->find(s, a);
+  if (!value) {
+    std::array<double, ValueMemo::kMaxValues> local;  // not cleared: only formed entries are read
+    if (!slot_values(s, a, local.data()))
+      return Model::sample_value_sums(s, a, n, rng, false, work);
+    double* out = work.memo->claim(s, a);
+    std::copy_n(local.data(), std::size_t{1} << (serving + arrivals), out);
+    value = out;
+  }
+  SampleSums sums;
+  const double r = reward(s, a);
+  for (std::size_t i = 0; i < n; ++i) sums.reward += r;
+  const auto bits53 = [](Rng& g) {
+    return static_cast<double>(static_cast<std::int64_t>(g.next_u64() >> 11));
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    // sample_slotted's draws in its order: each working server's completion, then each arrival.
+    std::size_t p = 0;
+    for (std::size_t j = 0; j < serving; ++j) {
+      p |= static_cast<std::size_t>(bits53(rng) < serve[j].success) << j;
+    }
+    for (std::size_t j = 0; j < arrivals; ++j) {
+      p |= static_cast<std::size_t>(bits53(rng) < arrival_draws_[j].second) << (serving + j);
+    }
+    sums.value += value[p];
+  }
+  return sums;
+}
+
 SampleSums Network::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
                                       bool one_uniform, const SampleWork& work) const {
   const std::size_t kinds = event_cumulative_.size();
+  if (!one_uniform && spec_.time == TimeModel::kSlotted && spec_.num_servers() <= kFastDraws &&
+      arrival_draws_.size() <= kFastDraws) {
+    return slotted_value_sums(s, a, n, rng, work);
+  }
   if (one_uniform || spec_.time != TimeModel::kUniformized || k_ > kFastDraws ||
       k_ > ValueMemo::kMaxDim || kinds + 1 > ValueMemo::kMaxValues) {
     return Model::sample_value_sums(s, a, n, rng, one_uniform, work);

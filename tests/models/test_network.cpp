@@ -445,17 +445,25 @@ TEST(Network, UniformizedSamplesAreTheDocumentedEventDrawnFromTheSameUniforms) {
   EXPECT_GT(checked, 100);
 }
 
-// The oracle's level above its leaves reads each draw's event into the values of the events'
-// next states (Network::sample_value_sums): the same sums as the drawn states' values, bit for
-// bit and uniform for uniform, with and without a memo, on the uniformized built-ins and on a
-// network with drawn routes (where it takes the default), with and without a buffer, at empty,
-// -0.0, NaN and busy states.
-TEST(Network, ValueSumsAreThoseOfTheUniformizedSamplesBitForBit) {
+// The oracle's level above its leaves reads each draw's outcome into the values of the
+// outcomes' next states (Network::sample_value_sums): the same sums as the drawn states' values,
+// bit for bit and uniform for uniform, with and without a memo, on the built-ins (uniformized
+// and slotted) and on networks with drawn routes (where it takes the default), with and without
+// a buffer, at empty, -0.0, NaN and busy states.
+TEST(Network, ValueSumsAreThoseOfTheSamplesBitForBit) {
   std::vector<std::unique_ptr<Model>> models;
   for (const char* name :
-       {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison"}) {
+       {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison", "lu_kumar",
+        "rybko_stolyar", "n_model", "reentrant_line", "switch_2x2", "tandem"}) {
     models.push_back(builtin_models().create(name));
   }
+  // Slotted with drawn routes (the default), with and without a buffer.
+  models.push_back(std::make_unique<Network>(parse_network_toml(kDrawnRoutes, "custom"),
+                                             "drawn_routes", ParamMap{}, 0));
+  models.push_back(std::make_unique<Network>(parse_network_toml(kDrawnRoutes, "custom"),
+                                             "drawn_routes", ParamMap{}, 2));
+  models.push_back(
+      std::make_unique<Network>(load_network("lu_kumar"), "lu_kumar_capped", ParamMap{}, 2));
   const NetworkSpec routes = parse_network_toml(kUniformizedRoutes, "custom");
   models.push_back(std::make_unique<Network>(routes, "uniformized_routes", ParamMap{}, 0));
   models.push_back(std::make_unique<Network>(routes, "uniformized_routes", ParamMap{}, 1));

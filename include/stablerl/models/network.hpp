@@ -49,10 +49,11 @@ class Network final : public Model, public QueueingModel {
   RewardBounds reward_bounds() const override;
   void sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
               std::span<double> rewards) const override;
-  /// Model::sample_value_sums's sums, bit for bit, from the same draws, for uniformized
-  /// networks whose events move the state deterministically (no drawn route): each draw's
-  /// event indexes the values of the events' next states, formed once per (s, a) or taken from
-  /// work.memo. Others take the default.
+  /// Model::sample_value_sums's sums, bit for bit, from the same draws, for networks whose
+  /// draws move the state deterministically (no drawn route): each draw's event (uniformized)
+  /// or its completions and arrivals (slotted, with a memo and up to 6 of them) index the
+  /// values of the outcomes' next states, formed once per (s, a) or taken from work.memo.
+  /// Others take the default.
   SampleSums sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng, bool one_uniform,
                                const SampleWork& work) const override;
   bool deterministic_reward() const override { return true; }
@@ -131,6 +132,12 @@ class Network final : public Model, public QueueingModel {
   // sample_value_sums's values of the next state of each event of (s, a), as sample_uniformized
   // writes it; false (nothing written) where an event's route is drawn.
   bool event_values(State s, std::size_t a, double* value) const;
+  // The same for slotted networks: the value of the next state of each outcome of sample_slotted
+  // (bit j: working server j completes; bit serving + j: arrival j), false where a route is drawn.
+  bool slot_values(State s, std::size_t a, double* value) const;
+  // sample_value_sums for slotted networks: sample_slotted's draws read as their outcome.
+  SampleSums slotted_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
+                                const SampleWork& work) const;
   // Event e under action a (e = the events' count: nothing happens): the class a job leaves
   // (k_, a scratch slot, where none), the count it must exceed (ahead_; -inf for an arrival,
   // +inf for a token its server does not work on), the class a job joins (k_ where none), and
