@@ -1,6 +1,7 @@
 #include "stablerl/core/model.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -80,65 +81,82 @@ std::size_t running_sums(const Model& m, State s, std::size_t a, Transitions& sc
 
 }  // namespace
 
+namespace {
+
+// n picks from running_sums's sums in t (the outcome's state and reward written per pick).
+void draw_picks(const Transitions& t, std::size_t last, std::size_t d, std::size_t n, Rng& rng,
+                std::span<double> next, std::span<double> rewards) {
+  const double* cum = t.prob.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t j = inverse_cdf_pick(rng.uniform(), cum, last - 1);
+    std::copy_n(t.states.data() + j * d, d, next.data() + i * d);
+    rewards[i] = t.reward;
+  }
+}
+
+}  // namespace
+
 void Model::sample_one_uniform(State s, std::size_t a, std::size_t n, Rng& rng,
                                std::span<double> next, std::span<double> rewards,
                                Transitions& scratch) const {
-  const std::size_t last = running_sums(*this, s, a, scratch), d = dim();
-  const double* cum = scratch.prob.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::size_t j = inverse_cdf_pick(rng.uniform(), cum, last - 1);
-    std::copy_n(scratch.states.data() + j * d, d, next.data() + i * d);
-    rewards[i] = scratch.reward;
-  }
+  const std::size_t last = running_sums(*this, s, a, scratch);
+  draw_picks(scratch, last, dim(), n, rng, next, rewards);
 }
 
 SampleSums Model::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng,
                                     bool one_uniform, const SampleWork& work) const {
+  const std::span<double> next(work.next, n * dim()), rewards(work.rewards, n);
+  // The sums of n drawn children.
+  const auto drawn = [&] {
+    SampleSums sums;
+    for (std::size_t i = 0; i < n; ++i) sums.reward += rewards[i];
+    max_rewards(next, n, rewards);
+    for (std::size_t i = 0; i < n; ++i) sums.value += rewards[i];
+    return sums;
+  };
   if (one_uniform && work.memo && dim() <= ValueMemo::kMaxDim) {
     // The default sample_one_uniform's picks (which every model's own must equal, bit for bit)
     // over running sums kept in the memo, each read into its outcome's value. The slot holds
-    // the last outcome with mass plus one, R(s, a), the outcome count m, the m sums and the m
-    // values; it is tagged apart from every model's own tags (the top bit).
+    // the last outcome with mass plus one (`last`, the picks never pass it), R(s, a), then
+    // `last` sums and `last` values; it is tagged apart from every model's own tags (the top
+    // bit).
     const std::uint64_t tag = (std::uint64_t{1} << 63) | a;
     const double* slot = work.memo->find(s, tag);
+    std::array<double, ValueMemo::kMaxValues> local;
     if (!slot) {
       Transitions& t = *work.scratch;
-      const std::size_t last = running_sums(*this, s, a, t), m = t.size();
-      if (2 * m + 3 <= ValueMemo::kMaxValues) {
-        double* out = work.memo->claim(s, tag);
-        out[0] = static_cast<double>(last);
-        out[1] = t.reward;
-        out[2] = static_cast<double>(m);
-        std::copy_n(t.prob.data(), m, out + 3);
-        max_rewards(t.states, m, std::span<double>(out + 3 + m, m));
-        slot = out;
+      const std::size_t last = running_sums(*this, s, a, t);
+      if (2 * last + 2 > ValueMemo::kMaxValues) {
+        // More outcomes than a slot holds: drawn from the sums just checked.
+        draw_picks(t, last, dim(), n, rng, next, rewards);
+        return drawn();
       }
-      // Beyond the slot the draws below list the transitions again (unchecked input is read
-      // twice, checked both times).
+      // Formed in full before the slot is claimed, so a throwing max_rewards leaves none
+      // half-written.
+      local[0] = static_cast<double>(last);
+      local[1] = t.reward;
+      std::copy_n(t.prob.data(), last, local.data() + 2);
+      max_rewards(std::span<const double>(t.states.data(), last * dim()), last,
+                  std::span<double>(local.data() + 2 + last, last));
+      double* out = work.memo->claim(s, tag);
+      std::copy_n(local.data(), 2 * last + 2, out);
+      slot = out;
     }
-    if (slot) {
-      const auto last = static_cast<std::size_t>(slot[0]);
-      const auto m = static_cast<std::size_t>(slot[2]);
-      const double *cum = slot + 3, *value = slot + 3 + m;
-      SampleSums sums;
-      for (std::size_t i = 0; i < n; ++i) sums.reward += slot[1];
-      for (std::size_t i = 0; i < n; ++i) {
-        sums.value += value[inverse_cdf_pick(rng.uniform(), cum, last - 1)];
-      }
-      return sums;
+    const auto last = static_cast<std::size_t>(slot[0]);
+    const double *cum = slot + 2, *value = slot + 2 + last;
+    SampleSums sums;
+    for (std::size_t i = 0; i < n; ++i) sums.reward += slot[1];
+    for (std::size_t i = 0; i < n; ++i) {
+      sums.value += value[inverse_cdf_pick(rng.uniform(), cum, last - 1)];
     }
+    return sums;
   }
-  const std::span<double> next(work.next, n * dim()), rewards(work.rewards, n);
   if (one_uniform) {
     sample_one_uniform(s, a, n, rng, next, rewards, *work.scratch);
   } else {
     sample(s, a, n, rng, next, rewards);
   }
-  SampleSums sums;
-  for (std::size_t i = 0; i < n; ++i) sums.reward += rewards[i];
-  max_rewards(next, n, rewards);
-  for (std::size_t i = 0; i < n; ++i) sums.value += rewards[i];
-  return sums;
+  return drawn();
 }
 
 std::optional<StepBounds> Model::step_bounds() const {

@@ -310,7 +310,7 @@ double SparseSamplingOracle::memory_bound(const Model& model, std::int64_t width
   if (one_uniform) {
     return walkers * (walker + detail::OutcomeCounts::transitions_bound(model.dim())) + 1024;
   }
-  if (!counts) return walker + 1024;
+  if (!counts) return walkers * walker + 1024;
   // With counts each walker also keeps its binomial tables and per level one list of the
   // model's outcomes.
   return walkers * (walker + detail::OutcomeCounts::table_bound(static_cast<std::size_t>(width)) +

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <stdexcept>
 #include <vector>
 
 namespace stablerl {
@@ -27,6 +28,21 @@ TEST(ValueMemo, FindsWhatWasClaimedUnderItsKeyAndNothingElse) {
   ValueMemo zeros;
   zeros.claim(std::vector<double>{0.0}, 0)[0] = 7;
   EXPECT_EQ(zeros.find(std::vector<double>{-0.0}, 0), nullptr);
+  // A state padded with zeros is another state, whichever slot it falls in (found by review:
+  // {11, 3, 0} once read {11, 3}'s values).
+  ValueMemo lengths;
+  lengths.claim(std::vector<double>{11, 3}, 0)[0] = 1;
+  EXPECT_EQ(lengths.find(std::vector<double>{11, 3, 0}, 0), nullptr);
+  for (double x = 0; x < 64; ++x) {
+    lengths.claim(std::vector<double>{x, 0}, 0)[0] = x;
+    EXPECT_EQ(lengths.find(std::vector<double>{x}, 0), nullptr) << x;
+    EXPECT_EQ(lengths.find(std::vector<double>{x, 0, 0}, 0), nullptr) << x;
+  }
+  // Past kMaxDim coordinates: never found, and a claim throws before it changes anything.
+  const std::vector<double> wide(ValueMemo::kMaxDim + 1, 1.0);
+  EXPECT_EQ(lengths.find(wide, 0), nullptr);
+  EXPECT_THROW(lengths.claim(wide, 0), std::length_error);
+  EXPECT_NE(lengths.find(std::vector<double>{11, 3}, 0), nullptr) << "nothing dropped";
   // Fill far more keys than slots: every key found holds its own values.
   std::size_t found = 0;
   for (int x = 0; x < 40; ++x) {

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <string>
 #include <vector>
@@ -30,7 +31,7 @@ class Listed final : public Model {
     for (std::size_t i = 0; i < n; ++i) next[i] = s[0], rewards[i] = 0;
   }
   bool deterministic_reward() const override { return true; }
-  double reward(State, std::size_t) const override { return 0; }
+  double reward(State s, std::size_t) const override { return -s[0]; }  // values the outcomes
   bool has_transitions() const override { return true; }
   bool transitions(State, std::size_t, Transitions& out) const override {
     out.clear();
@@ -117,6 +118,68 @@ TEST(ModelSampleOneUniform, RefusesTransitionsItCannotDrawFrom) {
     }
     return std::string();
   });
+}
+
+// The oracle's level above its leaves on the default one-uniform path: with a memo present the
+// law is refused as without one (nothing claimed), and whatever the memo holds the sums are
+// those of the drawn states, bit for bit: zero-mass outcomes inside and at the end, and more
+// outcomes than a memo slot holds (drawn from the sums checked once).
+TEST(ModelSampleOneUniform, ValueSumsWithAMemoAreThoseOfTheDrawnStates) {
+  expect_refuses_bad_laws([](const Listed::Fill& fill) {
+    Listed m(fill);
+    Transitions scratch;
+    std::vector<double> next(4, -1.0), rewards(4, -1.0);
+    ValueMemo memo;
+    Rng rng(1);
+    const std::vector<double> s{0};
+    try {
+      m.sample_value_sums(s, 0, 4, rng, true,
+                          SampleWork{next.data(), rewards.data(), &scratch, &memo});
+    } catch (const Error& e) {
+      EXPECT_EQ(memo.find(s, std::uint64_t{1} << 63), nullptr) << "nothing claimed";
+      return e.field() + ": " + e.what();
+    }
+    return std::string();
+  });
+  const auto law = [](std::size_t m, bool zeros) {
+    return [m, zeros](Transitions& t) {
+      t.prob.assign(m, 0.0);
+      double total = 0;
+      for (std::size_t j = 0; j < m; ++j) {
+        if (zeros && (j % 3 == 1 || j + 1 == m)) continue;  // zero mass inside and at the end
+        t.prob[j] = 1.0 + static_cast<double>(j % 5);
+        total += t.prob[j];
+      }
+      for (double& p : t.prob) p /= total;
+      t.states.resize(m);
+      for (std::size_t j = 0; j < m; ++j) t.states[j] = static_cast<double>(j * j % 17);
+      t.reward = -0.5;
+      return true;
+    };
+  };
+  for (std::size_t m : {5u, 30u, 31u, 40u}) {
+    for (bool zeros : {false, true}) {
+      Listed model(law(m, zeros));
+      ValueMemo memo;
+      for (int call = 0; call < 3; ++call) {
+        const std::size_t n = 37;
+        std::vector<double> next(n), rewards(n);
+        Transitions scratch;
+        Rng fast(m, call), slow(m, call);
+        const std::vector<double> s{2};
+        const SampleSums got = model.sample_value_sums(
+            s, 0, n, fast, true, SampleWork{next.data(), rewards.data(), &scratch, &memo});
+        const SampleSums want = model.Model::sample_value_sums(
+            s, 0, n, slow, true, SampleWork{next.data(), rewards.data(), &scratch});
+        ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
+            << m << " outcomes, call " << call << ": " << got.value << " against " << want.value;
+        ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
+        ASSERT_EQ(got.reward, -0.5 * static_cast<double>(n));
+        ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
+        ASSERT_LT(got.value, 0.0) << "the outcomes are valued";
+      }
+    }
+  }
 }
 
 // The default draws each outcome with its probability, a zero-mass outcome never (inside and

@@ -6,11 +6,13 @@
 // it draws spends as long on that as on the draws at C = 8. One memo belongs to one caller
 // (one thread) and one model.
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <stdexcept>
 #include <vector>
 
 namespace stablerl {
@@ -23,20 +25,23 @@ class ValueMemo {
   /// The memory the slots take once allocated (320 KiB).
   static constexpr std::size_t bytes();
 
-  /// The values stored for (state, tag), or nullptr; state.size() <= kMaxDim.
+  /// The values stored for (state, tag), or nullptr (always for more than kMaxDim coordinates).
   const double* find(std::span<const double> state, std::uint64_t tag) const {
-    if (slots_.empty()) return nullptr;
+    if (slots_.empty() || state.size() > kMaxDim) return nullptr;
     const Slot& slot = slots_[index(state, tag)];
     return slot.tag == tag && same(slot, state) ? slot.values.data() : nullptr;
   }
   /// The slot for (state, tag), claimed for it (whatever it held is dropped): the caller writes
   /// the values there before the next find. The first call allocates the slots (bytes()).
+  /// Throws std::length_error, changing nothing, for more than kMaxDim coordinates.
   double* claim(std::span<const double> state, std::uint64_t tag) {
+    if (state.size() > kMaxDim) throw std::length_error("ValueMemo: more than kMaxDim coordinates");
     if (slots_.empty()) slots_.resize(kSlots);
     Slot& slot = slots_[index(state, tag)];
     slot.tag = tag;
+    slot.dim = state.size();
     slot.state = {};
-    for (std::size_t k = 0; k < state.size(); ++k) slot.state.at(k) = state[k];  // <= kMaxDim
+    std::copy(state.begin(), state.end(), slot.state.begin());
     return slot.values.data();
   }
 
@@ -46,6 +51,7 @@ class ValueMemo {
   struct alignas(64) Slot {
     std::array<double, kMaxValues> values{};
     std::uint64_t tag = ~std::uint64_t{0};  // no model's tag
+    std::size_t dim = 0;
     std::array<double, kMaxDim> state{};
   };
   static std::size_t index(std::span<const double> state, std::uint64_t tag) {
@@ -54,7 +60,7 @@ class ValueMemo {
     return static_cast<std::size_t>(h >> 55);  // the top 9 bits: kSlots = 512
   }
   static bool same(const Slot& slot, std::span<const double> state) {
-    bool eq = true;
+    bool eq = slot.dim == state.size();
     // Bit for bit (a -0 is not a 0 here, so a hit is the very state the values were formed at).
     for (std::size_t k = 0; k < state.size(); ++k) {
       eq &= std::bit_cast<std::uint64_t>(slot.state[k]) == std::bit_cast<std::uint64_t>(state[k]);

@@ -50,7 +50,10 @@ class WorkConservingModel final : public Model {
   void max_rewards(std::span<const double> states, std::size_t n,
                    std::span<double> out) const override;
   /// The base's sums for the action `a` maps to at s (the same draws as sample()), where the
-  /// base's reward ignores the action; else Model's.
+  /// base's reward ignores the action; else Model's. With one_uniform this rests on the base's
+  /// sample_one_uniform being Model's default over its transitions, bit for bit, as the
+  /// Model contract asks of every override (the view's own one-uniform draws are the default
+  /// over the base's transitions).
   SampleSums sample_value_sums(State s, std::size_t a, std::size_t n, Rng& rng, bool one_uniform,
                                const SampleWork& work) const override;
   bool transitions(State s, std::size_t a, Transitions& out) const override;
