@@ -292,6 +292,36 @@ void Network::apply(State s, std::size_t a, const Outcome& o, double* out, doubl
   for (int k : routed_heap) add(k);
 }
 
+inline void Network::apply_slot(State s, const ServeDraw* serve, std::size_t serving, double* done,
+                                const int* target, const double* arrived, double cap,
+                                bool arrivals_first, double* out) const {
+  // apply()'s slot without a branch on an outcome (x - 0 is x, -0.0 included): arrivals (first,
+  // or after service), service from the counts at that point, routed jobs joining at the end in
+  // server order, each arrival or routed job only below the buffer.
+  std::copy(s.begin(), s.end(), out);
+  // A job joins as x - (0 - f) for f in {0, 1}: x + 0 would turn a -0.0 count into +0.0, and
+  // x - (+0.0) leaves it as it is, as the branch did.
+  const auto arrive = [&] {
+    for (std::size_t j = 0; j < arrival_draws_.size(); ++j) {
+      double& x = out[arrival_draws_[j].first];
+      x -= 0.0 - arrived[j] * one_if_less(x, cap);
+    }
+  };
+  if (arrivals_first) arrive();
+  for (std::size_t j = 0; j < serving; ++j) {
+    // Served unless the class holds at most 0 jobs (a NaN count is served, as in apply()).
+    double& x = out[serve[j].k];
+    done[j] *= one_unless_at_most(x, 0);
+    x -= done[j];
+  }
+  if (!arrivals_first) arrive();
+  for (std::size_t j = 0; j < serving; ++j) {
+    if (target[j] < 0) continue;  // fixed per action unless the route is drawn
+    double& x = out[target[j]];
+    x -= 0.0 - done[j] * one_if_less(x, cap);
+  }
+}
+
 void Network::sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, double* next) const {
   const double cap = cap_ > 0 ? static_cast<double>(cap_) : INFINITY;
   const bool arrivals_first = spec_.slot_order == SlotOrder::kArrivalsFirst;
@@ -318,32 +348,34 @@ void Network::sample_slotted(State s, std::size_t a, std::size_t n, Rng& rng, do
     for (std::size_t j = 0; j < arrivals; ++j) {
       arrived[j] = one_if_less(bits53(rng), arrival_draws_[j].second);
     }
-    // Then apply()'s slot without a branch on an outcome (x - 0 is x, -0.0 included):
-    // arrivals (first, or after service), service from the counts at that point, routed jobs
-    // joining at the end in server order, each arrival or routed job only below the buffer.
-    std::copy(s.begin(), s.end(), out);
-    // A job joins as x - (0 - f) for f in {0, 1}: x + 0 would turn a -0.0 count into +0.0,
-    // and x - (+0.0) leaves it as it is, as the branch did.
-    const auto arrive = [&] {
-      for (std::size_t j = 0; j < arrivals; ++j) {
-        double& x = out[arrival_draws_[j].first];
-        x -= 0.0 - arrived[j] * one_if_less(x, cap);
-      }
-    };
-    if (arrivals_first) arrive();
-    for (std::size_t j = 0; j < serving; ++j) {
-      // Served unless the class holds at most 0 jobs (a NaN count is served, as in apply()).
-      double& x = out[serve[j].k];
-      done[j] *= one_unless_at_most(x, 0);
-      x -= done[j];
-    }
-    if (!arrivals_first) arrive();
-    for (std::size_t j = 0; j < serving; ++j) {
-      if (target[j] < 0) continue;  // fixed per action unless the route is drawn
-      double& x = out[target[j]];
-      x -= 0.0 - done[j] * one_if_less(x, cap);
-    }
+    apply_slot(s, serve, serving, done.data(), target.data(), arrived.data(), cap, arrivals_first,
+               out);
   }
+}
+
+namespace {
+
+// The uniformized event a uniform u picks: upper_bound's index over the running sums cum[0,
+// kinds), the number at or below u, counted without a branch where they are few.
+std::size_t event_of(double u, const double* cum, std::size_t kinds) {
+  if (kinds > 32) return static_cast<std::size_t>(std::upper_bound(cum, cum + kinds, u) - cum);
+  std::size_t e = 0;
+  for (std::size_t j = 0; j < kinds; ++j) e += static_cast<std::size_t>(cum[j] <= u);
+  return e;
+}
+
+}  // namespace
+
+inline void Network::move_event(State s, const EventMove& m, int joins, double cap,
+                                double* q) const {
+  std::copy(s.begin(), s.end(), q);
+  q[k_] = 0;
+  // A job leaves if its class holds more than `above` (a NaN count does not, as in apply()),
+  // then joins below the buffer; x - (0 - f) keeps a -0.0 count's sign where f is 0.
+  const double moved = one_if_less(m.above, q[static_cast<std::size_t>(m.leaves)]);
+  q[static_cast<std::size_t>(m.leaves)] -= moved;
+  double& x = q[static_cast<std::size_t>(joins)];
+  x -= 0.0 - moved * one_if_less(x, cap);
 }
 
 void Network::sample_uniformized(State s, std::size_t a, std::size_t n, Rng& rng,
@@ -355,29 +387,13 @@ void Network::sample_uniformized(State s, std::size_t a, std::size_t n, Rng& rng
   const int none = static_cast<int>(k_);
   std::array<double, kFastDraws + 1> q;  // the classes, then a scratch slot
   for (std::size_t i = 0; i < n; ++i) {
-    // upper_bound's index: the number of running sums at or below u, counted without a branch
-    // where they are few.
-    const double u = rng.uniform();
-    std::size_t e = 0;
-    if (kinds <= 32) {
-      for (std::size_t j = 0; j < kinds; ++j) e += static_cast<std::size_t>(cum[j] <= u);
-    } else {
-      e = static_cast<std::size_t>(std::upper_bound(cum, cum + kinds, u) - cum);
-    }
-    const EventMove& m = moves[e];
+    const EventMove& m = moves[event_of(rng.uniform(), cum, kinds)];
     int joins = m.joins;
     if (m.route >= 0) {
       const int t = draw_route(static_cast<std::size_t>(m.route), rng);
       if (m.leaves != none) joins = t >= 0 ? t : none;
     }
-    std::copy(s.begin(), s.end(), q.begin());
-    q[k_] = 0;
-    // A job leaves if its class holds more than `above` (a NaN count does not, as in apply()),
-    // then joins below the buffer; x - (0 - f) keeps a -0.0 count's sign where f is 0.
-    const double moved = one_if_less(m.above, q[static_cast<std::size_t>(m.leaves)]);
-    q[static_cast<std::size_t>(m.leaves)] -= moved;
-    double& x = q[static_cast<std::size_t>(joins)];
-    x -= 0.0 - moved * one_if_less(x, cap);
+    move_event(s, m, joins, cap, q.data());
     std::copy(q.begin(), q.begin() + static_cast<std::ptrdiff_t>(k_), next + i * k_);
   }
 }
@@ -393,12 +409,7 @@ bool Network::event_values(State s, std::size_t a, double* value) const {
     // A route is set only where it is drawn: one more uniform, so the next state is not a
     // function of the event.
     if (m.route >= 0) return false;
-    std::copy(s.begin(), s.end(), q.begin());
-    q[k_] = 0;
-    const double moved = one_if_less(m.above, q[static_cast<std::size_t>(m.leaves)]);
-    q[static_cast<std::size_t>(m.leaves)] -= moved;
-    double& x = q[static_cast<std::size_t>(m.joins)];
-    x -= 0.0 - moved * one_if_less(x, cap);
+    move_event(s, m, m.joins, cap, q.data());
     value[e] = max_reward(State(q.data(), k_));
   }
   return true;
@@ -413,30 +424,20 @@ bool Network::slot_values(State s, std::size_t a, double* value) const {
   for (std::size_t j = 0; j < serving; ++j) {
     if (serve[j].next == -2) return false;  // a drawn route: one more uniform per sample
   }
-  std::array<double, kFastDraws + 1> out;
+  // At most 6 draws (a slot's 64 values): the routes are the fixed ones.
+  std::array<int, 6> target;
+  for (std::size_t j = 0; j < serving; ++j) target[j] = serve[j].next;
+  std::array<double, kFastDraws> out;
+  std::array<double, 6> done, arrived;
   for (std::size_t p = 0; p < (std::size_t{1} << (serving + arrivals)); ++p) {
     // sample_slotted's slot for the outcome whose completions are bits 0 to serving - 1 of p
-    // and whose arrivals are the bits above, the same operations in the same order.
-    std::copy(s.begin(), s.end(), out.begin());
-    const auto arrive = [&] {
-      for (std::size_t j = 0; j < arrivals; ++j) {
-        double& x = out[arrival_draws_[j].first];
-        x -= 0.0 - static_cast<double>((p >> (serving + j)) & 1) * one_if_less(x, cap);
-      }
-    };
-    if (arrivals_first) arrive();
-    std::array<double, ValueMemo::kMaxValues> done;
-    for (std::size_t j = 0; j < serving; ++j) {
-      double& x = out[serve[j].k];
-      done[j] = static_cast<double>((p >> j) & 1) * one_unless_at_most(x, 0);
-      x -= done[j];
+    // and whose arrivals are the bits above.
+    for (std::size_t j = 0; j < serving; ++j) done[j] = static_cast<double>((p >> j) & 1);
+    for (std::size_t j = 0; j < arrivals; ++j) {
+      arrived[j] = static_cast<double>((p >> (serving + j)) & 1);
     }
-    if (!arrivals_first) arrive();
-    for (std::size_t j = 0; j < serving; ++j) {
-      if (serve[j].next < 0) continue;
-      double& x = out[static_cast<std::size_t>(serve[j].next)];
-      x -= 0.0 - done[j] * one_if_less(x, cap);
-    }
+    apply_slot(s, serve, serving, done.data(), target.data(), arrived.data(), cap, arrivals_first,
+               out.data());
     value[p] = max_reward(State(out.data(), k_));
   }
   return true;
@@ -507,18 +508,9 @@ SampleSums Network::sample_value_sums(State s, std::size_t a, std::size_t n, Rng
   SampleSums sums;
   const double r = reward(s, a);
   for (std::size_t i = 0; i < n; ++i) sums.reward += r;
+  // sample_uniformized's event from the same uniform.
   const double* cum = event_cumulative_.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    // sample_uniformized's event from the same uniform.
-    const double u = rng.uniform();
-    std::size_t e = 0;
-    if (kinds <= 32) {
-      for (std::size_t j = 0; j < kinds; ++j) e += static_cast<std::size_t>(cum[j] <= u);
-    } else {
-      e = static_cast<std::size_t>(std::upper_bound(cum, cum + kinds, u) - cum);
-    }
-    sums.value += value[e];
-  }
+  for (std::size_t i = 0; i < n; ++i) sums.value += value[event_of(rng.uniform(), cum, kinds)];
   return sums;
 }
 

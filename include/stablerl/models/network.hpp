@@ -157,6 +157,15 @@ class Network final : public Model, public QueueingModel {
   std::vector<ServeDraw> serve_draws_;                 // per action, in server order
   std::vector<std::size_t> serve_first_;               // actions + 1 offsets
   std::vector<std::pair<int, double>> arrival_draws_;  // class with lambda > 0, threshold
+  // q = s (k_ + 1 entries, the last a scratch class) after event move m, its job joining `joins`
+  // below the buffer cap.
+  void move_event(State s, const EventMove& m, int joins, double cap, double* q) const;
+  // out = s after one slot whose working servers (serve[0, serving)) complete where done[j] is
+  // 1 (zeroed where the class was empty), their jobs joining target[j] (< 0: none), and arrival
+  // j arrives where arrived[j] is 1.
+  void apply_slot(State s, const ServeDraw* serve, std::size_t serving, double* done,
+                  const int* target, const double* arrived, double cap, bool arrivals_first,
+                  double* out) const;
 
   NetworkSpec spec_;
   std::string registry_name_;
