@@ -141,6 +141,21 @@ namespace {
 
 using detail::one_if_less;
 
+// One next-state coordinate q' of queue k, for sample_fixed, sample_one_fixed and the values of
+// their outcomes: service first, q - completes [q_a > 0] then the arrival if the queue has room;
+// arrivals first, the arrival if there is room, then the completion if the queue holds a job.
+template <bool ServiceFirst>
+double moved(double q, double completes, double busy, double served, double arrives, double room,
+             double cap) {
+  if constexpr (ServiceFirst) {
+    const double x = q - completes * busy * served;
+    return x + arrives * one_if_less(x, cap);
+  } else {
+    const double x = q + arrives * room;
+    return x - completes * served * one_if_less(0, x);
+  }
+}
+
 // One batch of samples of (s, a) for a fixed number K of queues, bit-identical to the general
 // loop in SingleServer::sample: the same uniforms in the same order (the service, then one per
 // queue) and the same double operations on every coordinate. What changes is what the compiler
@@ -172,14 +187,7 @@ void sample_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, doubl
     const double completes = below(bits[0], mu);
     for (std::size_t k = 0; k < K; ++k) {
       const double arrives = below(bits[k + 1], lambda[k]);
-      if constexpr (ServiceFirst) {
-        // q_a - completes [q_a > 0], then the arrival if the queue has room.
-        const double x = q[k] - completes * busy * served[k];
-        out[k] = x + arrives * one_if_less(x, cap);
-      } else {
-        const double x = q[k] + arrives * room[k];
-        out[k] = x - completes * served[k] * one_if_less(0, x);
-      }
+      out[k] = moved<ServiceFirst>(q[k], completes, busy, served[k], arrives, room[k], cap);
     }
   }
   g.store(rng);
@@ -234,13 +242,7 @@ void sample_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, d
     const double completes = completions[j];
     const double* arrives = arrivals + j * K;
     for (std::size_t k = 0; k < K; ++k) {
-      if constexpr (ServiceFirst) {
-        const double x = q[k] - completes * busy * served[k];
-        out[k] = x + arrives[k] * one_if_less(x, cap);
-      } else {
-        const double x = q[k] + arrives[k] * room[k];
-        out[k] = x - completes * served[k] * one_if_less(0, x);
-      }
+      out[k] = moved<ServiceFirst>(q[k], completes, busy, served[k], arrives[k], room[k], cap);
     }
   };
   // Four outputs at a time (independent multiplies), the same bits as one by one.
@@ -262,19 +264,6 @@ void sample_one_fixed(const double* s, std::size_t a, std::size_t n, Rng& rng, d
     sample_one_fixed<K, true>(s, a, n, rng, next, cap, sums, guide, arrivals, completions);
   } else {
     sample_one_fixed<K, false>(s, a, n, rng, next, cap, sums, guide, arrivals, completions);
-  }
-}
-
-// One next-state coordinate of queue k, as sample_fixed and sample_one_fixed form it.
-template <bool ServiceFirst>
-double moved(double q, double completes, double busy, double served, double arrives, double room,
-             double cap) {
-  if constexpr (ServiceFirst) {
-    const double x = q - completes * busy * served;
-    return x + arrives * one_if_less(x, cap);
-  } else {
-    const double x = q + arrives * room;
-    return x - completes * served * one_if_less(0, x);
   }
 }
 
