@@ -6,10 +6,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstring>
 #include <functional>
 #include <map>
 
+#include "models/value_sums_check.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
 
@@ -128,7 +128,7 @@ TEST_P(ModelConsistency, ValueSumsAreThoseOfTheDrawnStatesBitForBit) {
   auto m = builtin_models().create(GetParam().model, GetParam().params);
   if (!m->deterministic_reward()) GTEST_SKIP() << "a random reward";
   const std::size_t d = m->dim();
-  std::vector<double> s = m->initial_state(), next(20 * d), rewards(20);
+  std::vector<double> s = m->initial_state(), next(d);
   Rng path(5);
   ValueMemo memo;
   std::size_t checked = 0;
@@ -138,17 +138,9 @@ TEST_P(ModelConsistency, ValueSumsAreThoseOfTheDrawnStatesBitForBit) {
         if (one && !m->has_transitions()) continue;
         for (int pass = 0; pass < 3; ++pass) {
           const std::size_t n = pass == 0 ? 1 : 7 + 6 * static_cast<std::size_t>(pass);
-          Rng fast(t, a, pass), slow(t, a, pass);
-          Transitions scratch;
-          const SampleWork work{next.data(), rewards.data(), &scratch, pass == 0 ? nullptr : &memo};
-          const SampleSums got = m->sample_value_sums(s, a, n, fast, one, work);
-          const SampleSums want = m->Model::sample_value_sums(
-              s, a, n, slow, one, SampleWork{next.data(), rewards.data(), &scratch});
-          ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
-              << "t " << t << ", a " << a << ", one_uniform " << one << ": " << got.value
-              << " against " << want.value;
-          ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
-          ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
+          SCOPED_TRACE("step " + std::to_string(t) + ", pass " + std::to_string(pass));
+          ASSERT_NO_FATAL_FAILURE(test_support::expect_value_sums_as_drawn(
+              *m, *m, s, a, n, one, Rng(t, a, pass), pass == 0 ? nullptr : &memo));
           ++checked;
         }
       }

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "models/value_sums_check.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/report.hpp"
 #include "stablerl/models/network.hpp"
@@ -402,6 +403,18 @@ TEST(Network, SlottedSamplesAreTheDocumentedSlotDrawnFromTheSameUniforms) {
   EXPECT_GT(checked, 100);
 }
 
+// Empty, all at 1, all at -0.0, one NaN count among ones, and `busy` jobs in every class but
+// the last (empty).
+std::vector<std::vector<double>> probe_states(std::size_t dim, double busy) {
+  std::vector<std::vector<double>> states{
+      std::vector<double>(dim, 0.0), std::vector<double>(dim, 1.0), std::vector<double>(dim, -0.0)};
+  states.push_back(std::vector<double>(dim, 1.0));
+  states.back()[0] = NAN;
+  states.push_back(std::vector<double>(dim, busy));
+  states.back()[dim - 1] = 0;
+  return states;
+}
+
 // The uniformized sampler (a table per action and event) against that reference, bit for bit
 // and uniform for uniform: the uniformized built-ins and a network with drawn routes and two
 // servers on one class, with and without a buffer, at empty, -0.0, NaN and busy states.
@@ -419,14 +432,7 @@ TEST(Network, UniformizedSamplesAreTheDocumentedEventDrawnFromTheSameUniforms) {
     const auto& net = dynamic_cast<const Network&>(*m);
     const double cap = m.get() == models.back().get() ? 1 : INFINITY;
     const std::size_t dim = m->dim();
-    std::vector<std::vector<double>> states{std::vector<double>(dim, 0.0),
-                                            std::vector<double>(dim, 1.0),
-                                            std::vector<double>(dim, -0.0)};
-    states.push_back(std::vector<double>(dim, 1.0));
-    states.back()[0] = NAN;
-    states.push_back(std::vector<double>(dim, 1.0));
-    states.back()[dim - 1] = 0;
-    for (const std::vector<double>& s : states) {
+    for (const std::vector<double>& s : probe_states(dim, 1.0)) {
       for (std::size_t a = 0; a < m->num_actions(); ++a) {
         Rng fast(5, a), slow(5, a);
         const std::size_t n = 60;
@@ -471,30 +477,14 @@ TEST(Network, ValueSumsAreThoseOfTheSamplesBitForBit) {
       std::make_unique<Network>(load_network("criss_cross_bh"), "capped", ParamMap{}, 1));
   int checked = 0;
   for (const auto& m : models) {
-    const std::size_t dim = m->dim();
-    std::vector<std::vector<double>> states{std::vector<double>(dim, 0.0),
-                                            std::vector<double>(dim, 1.0),
-                                            std::vector<double>(dim, -0.0)};
-    states.push_back(std::vector<double>(dim, 1.0));
-    states.back()[0] = NAN;
-    states.push_back(std::vector<double>(dim, 3.0));
-    states.back()[dim - 1] = 0;
     ValueMemo memo;
     for (int pass = 0; pass < 3; ++pass) {
-      for (const std::vector<double>& s : states) {
+      for (const std::vector<double>& s : probe_states(m->dim(), 3.0)) {
         for (std::size_t a = 0; a < m->num_actions(); ++a) {
-          Rng fast(7, a, pass), slow(7, a, pass);
           const std::size_t n = 5 + 11 * static_cast<std::size_t>(pass);
-          std::vector<double> next(n * dim), rewards(n);
-          Transitions scratch;
-          const SampleWork work{next.data(), rewards.data(), &scratch, pass == 0 ? nullptr : &memo};
-          const SampleSums got = m->sample_value_sums(s, a, n, fast, false, work);
-          const SampleSums want = m->Model::sample_value_sums(
-              s, a, n, slow, false, SampleWork{next.data(), rewards.data(), &scratch});
-          ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
-              << m->name() << " action " << a << ": " << got.value << " against " << want.value;
-          ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
-          ASSERT_EQ(fast.next_u64(), slow.next_u64()) << m->name() << ": the same uniforms";
+          SCOPED_TRACE(m->name() + ", pass " + std::to_string(pass));
+          ASSERT_NO_FATAL_FAILURE(test_support::expect_value_sums_as_drawn(
+              *m, *m, s, a, n, false, Rng(7, a, pass), pass == 0 ? nullptr : &memo));
           ++checked;
         }
       }

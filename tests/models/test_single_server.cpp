@@ -5,6 +5,7 @@
 #include <cstring>
 #include <set>
 
+#include "models/value_sums_check.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
 #include "stablerl/models/single_server.hpp"
@@ -224,19 +225,10 @@ TEST(SingleServer, ValueSumsAreThoseOfTheDrawnStatesBitForBit) {
       for (int pass = 0; pass < 6; ++pass) {
         // Without a memo, then with one filled at its first call of each kind and read after.
         const bool one = pass % 2 == 1;
-        Rng fast(trial + 7 + pass), slow(trial + 7 + pass);
-        Transitions scratch_fast, scratch_default;
-        std::vector<double> next(n * s.size()), rewards(n);
-        const SampleWork work{next.data(), rewards.data(), &scratch_fast,
-                              pass < 2 ? nullptr : &memo};
-        const SampleSums got = m.sample_value_sums(s, a, n, fast, one, work);
-        const SampleSums want = m.Model::sample_value_sums(
-            s, a, n, slow, one, SampleWork{next.data(), rewards.data(), &scratch_default});
-        ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
-            << s.size() << " queues, a = " << a << ", trial " << trial << ", one_uniform " << one
-            << ": " << got.value << " against " << want.value;
-        ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
-        ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
+        SCOPED_TRACE(std::to_string(s.size()) + " queues, trial " + std::to_string(trial));
+        SampleSums got;
+        ASSERT_NO_FATAL_FAILURE(test_support::expect_value_sums_as_drawn(
+            m, m, s, a, n, one, Rng(trial + 7 + pass), pass < 2 ? nullptr : &memo, &got));
         values.insert(got.value / static_cast<double>(n) - m.reward(s, a));
       }
     }

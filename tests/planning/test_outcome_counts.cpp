@@ -4,11 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstring>
 #include <functional>
 #include <string>
 #include <vector>
 
+#include "models/value_sums_check.hpp"
 #include "planning/outcome_counts.hpp"
 #include "stablerl/core/error.hpp"
 
@@ -163,19 +163,12 @@ TEST(ModelSampleOneUniform, ValueSumsWithAMemoAreThoseOfTheDrawnStates) {
       ValueMemo memo;
       for (int call = 0; call < 3; ++call) {
         const std::size_t n = 37;
-        std::vector<double> next(n), rewards(n);
-        Transitions scratch;
-        Rng fast(m, call), slow(m, call);
         const std::vector<double> s{2};
-        const SampleSums got = model.sample_value_sums(
-            s, 0, n, fast, true, SampleWork{next.data(), rewards.data(), &scratch, &memo});
-        const SampleSums want = model.Model::sample_value_sums(
-            s, 0, n, slow, true, SampleWork{next.data(), rewards.data(), &scratch});
-        ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
-            << m << " outcomes, call " << call << ": " << got.value << " against " << want.value;
-        ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
+        SCOPED_TRACE(std::to_string(m) + " outcomes, call " + std::to_string(call));
+        SampleSums got;
+        ASSERT_NO_FATAL_FAILURE(test_support::expect_value_sums_as_drawn(
+            model, model, s, 0, n, true, Rng(m, call), &memo, &got));
         ASSERT_EQ(got.reward, -0.5 * static_cast<double>(n));
-        ASSERT_EQ(fast.next_u64(), slow.next_u64()) << "the same uniforms consumed";
         ASSERT_LT(got.value, 0.0) << "the outcomes are valued";
       }
     }

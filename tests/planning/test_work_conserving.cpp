@@ -5,8 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstring>
 
+#include "models/value_sums_check.hpp"
 #include "planning/wasted_capacity.hpp"
 #include "stablerl/models/network.hpp"
 #include "stablerl/models/network_spec.hpp"
@@ -196,19 +196,9 @@ TEST(WorkConserving, TheViewsValueSumsAreThoseOfItsDrawnStates) {
       for (double& x : s) x = static_cast<double>(states.below(3));  // empty classes often
       for (std::size_t a = 0; a < model->num_actions(); ++a) {
         for (bool one : {false, true}) {
-          const std::size_t n = 9;
-          std::vector<double> next(n * d), rewards(n);
-          Transitions scratch;
-          Rng fast(trial, a, one), slow(trial, a, one);
-          const SampleWork work{next.data(), rewards.data(), &scratch, trial % 2 ? &memo : nullptr};
-          const SampleSums got = view.sample_value_sums(s, a, n, fast, one, work);
-          const SampleSums want = reference.sample_value_sums(
-              s, a, n, slow, one, SampleWork{next.data(), rewards.data(), &scratch});
-          ASSERT_EQ(std::memcmp(&got.value, &want.value, sizeof(double)), 0)
-              << name << " action " << a << " one_uniform " << one << ": " << got.value
-              << " against " << want.value;
-          ASSERT_EQ(std::memcmp(&got.reward, &want.reward, sizeof(double)), 0);
-          ASSERT_EQ(fast.next_u64(), slow.next_u64()) << name << ": the same uniforms";
+          SCOPED_TRACE(std::string(name) + ", trial " + std::to_string(trial));
+          ASSERT_NO_FATAL_FAILURE(test_support::expect_value_sums_as_drawn(
+              view, reference, s, a, 9, one, Rng(trial, a, one), trial % 2 ? &memo : nullptr));
           ++checked;
         }
       }
