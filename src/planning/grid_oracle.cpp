@@ -8,7 +8,6 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <utility>
 
@@ -89,7 +88,8 @@ struct GridOracle::Index {
   absl::flat_hash_set<std::uint32_t, Hash, Eq> set;
 };
 
-struct GridOracle::Worker {
+// Aligned to a cache line: two workers' vectors side by side on the heap would share one.
+struct alignas(64) GridOracle::Worker {
   detail::GridSampler sampler;
   std::unique_ptr<LeafValue> leaf;
   detail::GridDraw draw = {};
@@ -100,6 +100,10 @@ struct GridOracle::Worker {
   // array: shared flags made every store a cache-line transfer between the cores).
   std::vector<std::uint8_t> flags = {};
   std::vector<std::uint32_t> flagged = {};  // the ids whose flag this thread set
+  // Per task: its first node's position in the level and its first entry in miss_edges. A
+  // task's misses are in edge order and tasks cover disjoint runs of nodes, so ordering the
+  // tasks orders every miss, without sorting the misses themselves.
+  std::vector<std::pair<std::size_t, std::size_t>> tasks = {};
 };
 
 GridOracle::~GridOracle() = default;
@@ -366,9 +370,20 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   node_pairs_[nodes.size()] = pairs;
   ensure_workers();
   for (auto& w : workers_) {
+    if (!w) continue;
     w->miss_edges.clear();
     w->miss_keys.clear();
+    w->tasks.clear();
     if (collect) w->flags.resize(stored_states(), 0);
+  }
+  // The level's draws are known before any is made: refuse here, with the count at which the
+  // sequential path's per-draw check would have stopped, instead of counting every draw on one
+  // atomic shared by the threads (its cache line moving between the cores on each pair cost a
+  // quarter of a two-thread level on lu_kumar).
+  const std::uint64_t level_samples = static_cast<std::uint64_t>(pairs) * width_;
+  if (static_cast<double>(result_.samples + level_samples) > sample_limit()) {
+    const double room = std::max(0.0, sample_limit() - static_cast<double>(result_.samples));
+    check_samples(result_.samples + (static_cast<std::uint64_t>(room) / width_ + 1) * width_);
   }
   // Each new (x, a) draws on the stream keyed by the call, the node and the action (the node
   // alone under common random numbers) and writes its children straight into its own run of C
@@ -379,12 +394,12 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   // children with ids are flagged for the next level here, the new ones below.
   const std::size_t base = edges_.size();
   edges_.resize(base + pairs * width_);
-  std::atomic<std::uint64_t> drawn{0};
   tbb::this_task_arena::isolate([&] {
     tbb::parallel_for(
         tbb::blocked_range<std::size_t>(0, nodes.size(), 16),
         [&](const tbb::blocked_range<std::size_t>& range) {
           Worker& w = worker();
+          w.tasks.emplace_back(range.begin(), w.miss_edges.size());
           for (std::size_t i = range.begin(); i < range.end(); ++i) {
             poll_stop();
             const std::size_t node = nodes[i];
@@ -392,10 +407,6 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
             for (std::size_t a = 0; a < actions_; ++a) {
               const std::size_t slot = node * actions_ + a;
               if (!expanded_[slot]) {
-                // The budget per draw, as on the sequential path (a model breaking the cost
-                // bound stops within one draw of the limit, not one level).
-                check_samples(result_.samples + drawn.fetch_add(width_, std::memory_order_relaxed) +
-                              width_);
                 Rng stream(call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
                 w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
                 const std::size_t run = base + p++ * width_;
@@ -426,21 +437,27 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
           }
         });
   });
-  result_.samples += static_cast<std::uint64_t>(pairs) * width_;
-  check_samples(result_.samples);
-  misses_.clear();
+  result_.samples += level_samples;
   next_ids_.clear();
+  task_misses_.clear();
   for (std::size_t i = 0; i < workers_.size(); ++i) {
-    for (std::size_t m = 0; m < workers_[i]->miss_edges.size(); ++m) misses_.emplace_back(i, m);
-  }
-  std::sort(misses_.begin(), misses_.end(), [&](const auto& x, const auto& y) {
-    return workers_[x.first]->miss_edges[x.second] < workers_[y.first]->miss_edges[y.second];
-  });
-  for (const auto& [i, m] : misses_) {
+    if (!workers_[i]) continue;
     const Worker& w = *workers_[i];
-    const std::uint32_t child = find_or_add(w.miss_keys.data() + m * dim_);
-    edges_[w.miss_edges[m]].child = child;
-    if (collect) next_ids_.push_back(child);
+    for (std::size_t t = 0; t < w.tasks.size(); ++t) {
+      const std::size_t end = t + 1 < w.tasks.size() ? w.tasks[t + 1].second : w.miss_edges.size();
+      if (w.tasks[t].second < end)
+        task_misses_.push_back({w.tasks[t].first, i, w.tasks[t].second, end});
+    }
+  }
+  std::sort(task_misses_.begin(), task_misses_.end(),
+            [](const TaskMisses& x, const TaskMisses& y) { return x.first_node < y.first_node; });
+  for (const TaskMisses& t : task_misses_) {
+    const Worker& w = *workers_[t.worker];
+    for (std::size_t m = t.begin; m < t.end; ++m) {
+      const std::uint32_t child = find_or_add(w.miss_keys.data() + m * dim_);
+      edges_[w.miss_edges[m]].child = child;
+      if (collect) next_ids_.push_back(child);
+    }
   }
   // The runs hold C slots each and a draw fills only its distinct entries (a handful on the
   // counts path): move each new pair's entries down behind the previous pair's, in pair order,
@@ -470,6 +487,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   if (marked_.size() < stored) marked_.resize(stored, 0);
   for (std::uint32_t id : next_ids_) marked_[id] = 1;
   for (auto& w : workers_) {
+    if (!w) continue;
     for (std::uint32_t id : w->flagged) {
       marked_[id] = 1;
       w->flags[id] = 0;
@@ -503,16 +521,25 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
 }
 
 void GridOracle::ensure_workers() {
-  while (workers_.size() < detail::arena_slots()) {
-    counts_bytes_ += tables_bytes_;
-    workers_.push_back(std::make_unique<Worker>(
-        Worker{detail::GridSampler(model_, width_, config_.eps, config_.counts),
-               leaf_ ? leaf_->clone() : nullptr}));
-  }
+  const std::size_t slots = detail::arena_slots();
+  if (workers_.size() >= slots) return;
+  counts_bytes_ += tables_bytes_ * static_cast<double>(slots - workers_.size());
+  workers_.resize(slots);
 }
 
 GridOracle::Worker& GridOracle::worker() {
-  return *workers_[detail::arena_slot(workers_.size())];
+  // Made by the thread that uses it, the first time it does: its scratch then comes from that
+  // thread's heap. Workers made one after another by the calling thread had their small
+  // scratch arrays side by side, and every draw wrote lines the other core was using (the
+  // two-thread level on lu_kumar ran at 0.85x the per-draw speed of one thread).
+  std::unique_ptr<Worker>& w = workers_[detail::arena_slot(workers_.size())];
+  if (!w) {
+    w = std::make_unique<Worker>(
+        Worker{detail::GridSampler(model_, width_, config_.eps, config_.counts),
+               leaf_ ? leaf_->clone() : nullptr});
+    w->flags.resize(stored_states(), 0);
+  }
+  return *w;
 }
 
 void GridOracle::expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key) {
@@ -565,6 +592,7 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
     // it too).
     reset_tables();
     for (auto& w : workers_) {
+      if (!w) continue;
       for (std::uint32_t id : w->flagged) w->flags[id] = 0;
       w->flagged.clear();
     }

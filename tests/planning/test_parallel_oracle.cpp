@@ -97,6 +97,9 @@ TEST(ParallelOracle, GridIsIdenticalForAnyThreadCount) {
                         Case{"two_queue", 20, 12, 1.0, true, true, false, false},
                         Case{"lu_kumar", 6, 6, 1.0, false, true, false, false},
                         Case{"lu_kumar", 4, 4, 1.0, true, false, true, false},
+                        // Levels of thousands of nodes, so that threads steal and split the
+                        // tasks differently on each run.
+                        Case{"lu_kumar", 20, 9, 1.0, false, true, false, false},
                         Case{"criss_cross_ih", 8, 5, 2.0, false, false, false, false},
                         Case{"two_queue", 10, 8, 1.0, false, false, false, true}}) {
     auto m = builtin_models().create(k.model);
@@ -171,6 +174,48 @@ TEST(ParallelOracle, AGridCallThatThrowsLeavesNoHalfExpandedLevel) {
     EXPECT_EQ(a.samples, b.samples);
     EXPECT_EQ(a.distinct_states, b.distinct_states);
   });
+}
+
+// The sample budget on a parallel level is checked before its draws, and it refuses at the
+// count where drawing one (x, a) after another would have: every draw takes C samples, so the
+// first count past a limit L is (floor(L / C) + 1) C, on any thread count and sequentially.
+TEST(ParallelOracle, AGridCallPastItsBudgetStopsAtTheFirstCountPastIt) {
+  auto m = builtin_models().create("lu_kumar");
+  GridOracleConfig g;
+  g.width = 6;
+  g.depth = 6;
+  g.counts = true;
+  const std::vector<double> s{3, 2, 3, 1};
+  for (const bool parallel : {false, true}) {
+    g.parallel = parallel;
+    for (int threads : {1, 2}) {
+      GridOracle oracle(*m, g);
+      tbb::task_arena arena(threads);
+      arena.execute([&] {
+        Rng rng(5);
+        const std::uint64_t total = oracle.estimate(s, rng).samples;
+        ASSERT_GT(total, 600u);
+        // Inside a level (past the root's 54 samples), and a limit that is not a multiple of C.
+        for (const double limit : {total / 2 + 0.5, total - 7.0}) {
+          oracle.set_sample_limit(limit);
+          const std::uint64_t first = (static_cast<std::uint64_t>(limit) / 6 + 1) * 6;
+          Rng again(5);
+          try {
+            oracle.estimate(s, again);
+            ADD_FAILURE() << "no refusal at limit " << limit;
+          } catch (const Error& e) {
+            EXPECT_NE(std::string(e.what()).find("at least the " + std::to_string(first) + " "),
+                      std::string::npos)
+                << e.what() << " (parallel " << parallel << ", " << threads << " threads)";
+          }
+        }
+        // At its own count the call goes through, and gives what it gave.
+        oracle.set_sample_limit(static_cast<double>(total));
+        Rng same(5);
+        EXPECT_EQ(oracle.estimate(s, same).samples, total);
+      });
+    }
+  }
 }
 
 }  // namespace

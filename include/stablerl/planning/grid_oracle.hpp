@@ -178,7 +178,7 @@ class GridOracle final : public Oracle {
   void expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect);
   struct Worker;
   void ensure_workers();
-  Worker& worker();  // the calling thread's
+  Worker& worker();  // the calling thread's, made on its first use
   // crn_key: the node's common stream (0: draw from rng_).
   void expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key);
   void visit(std::uint32_t node, std::size_t level);
@@ -237,7 +237,12 @@ class GridOracle final : public Oracle {
   // level node's first new (node, action) pair; the children not yet stored, in edge order.
   std::vector<std::unique_ptr<Worker>> workers_;
   std::vector<std::size_t> node_pairs_;
-  std::vector<std::pair<std::size_t, std::size_t>> misses_;  // (edge, worker) in edge order
+  // A parallel level's misses, by task: the task's first node in the level, its worker and
+  // its entries [begin, end) in that worker's miss lists.
+  struct TaskMisses {
+    std::size_t first_node, worker, begin, end;
+  };
+  std::vector<TaskMisses> task_misses_;
   std::vector<std::uint32_t> next_ids_;  // the next level (new children, then all in id order)
   std::vector<std::uint8_t> marked_;     // per stored state: on next_ids_ (zero between levels)
 };
