@@ -88,6 +88,15 @@ struct GridOracle::Index {
   absl::flat_hash_set<std::uint32_t, Hash, Eq> set;
 };
 
+namespace {
+// Below these sizes a parallel call does a level's draws, or its backups, on the calling thread:
+// measured with `build/bench/stablerl_bench --benchmark_filter='BM_GridOracleParallel/.*/2/'`
+// on 2 cores, thresholds from 2,000 to 131,072 samples and 512 to 65,536 backups, the values
+// that served two_queue (50, 30) and (200, 40) and lu_kumar (20, 10) and (20, 20) together.
+constexpr std::uint64_t kMinParallelSamples = 16384;
+constexpr std::size_t kMinParallelBackups = 4096;  // (node, action) pairs
+}  // namespace
+
 // Aligned to a cache line: two workers' vectors side by side on the heap would share one.
 struct alignas(64) GridOracle::Worker {
   detail::GridSampler sampler;
@@ -394,49 +403,57 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   // children with ids are flagged for the next level here, the new ones below.
   const std::size_t base = edges_.size();
   edges_.resize(base + pairs * width_);
-  tbb::this_task_arena::isolate([&] {
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, nodes.size(), 16),
-        [&](const tbb::blocked_range<std::size_t>& range) {
-          Worker& w = worker();
-          w.tasks.emplace_back(range.begin(), w.miss_edges.size());
-          for (std::size_t i = range.begin(); i < range.end(); ++i) {
-            poll_stop();
-            const std::size_t node = nodes[i];
-            std::size_t p = node_pairs_[i];
-            for (std::size_t a = 0; a < actions_; ++a) {
-              const std::size_t slot = node * actions_ + a;
-              if (!expanded_[slot]) {
-                Rng stream(call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
-                w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
-                const std::size_t run = base + p++ * width_;
-                for (std::size_t e = 0; e < w.draw.size(); ++e) {
-                  const std::int64_t* key = w.draw.keys.data() + e * dim_;
-                  const std::uint32_t id = find(key);
-                  edges_[run + e] = {id, w.draw.counts[e]};
-                  if (id == kNoNode) {
-                    w.miss_edges.push_back(run + e);
-                    w.miss_keys.insert(w.miss_keys.end(), key, key + dim_);
-                  }
-                }
-                edge_begin_[slot] = run;
-                edge_end_[slot] = run + w.draw.size();
-                edge_reward_[slot] = w.draw.reward;
-                expanded_[slot] = 1;
-              }
-              if (!collect) continue;
-              for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
-                const std::uint32_t child = edges_[e].child;
-                if (child != kNoNode && !w.flags[child] &&
-                    !(nested && seen_level_[child] >= chain)) {
-                  w.flags[child] = 1;
-                  w.flagged.push_back(child);
-                }
-              }
+  auto expand_nodes = [&](std::size_t begin, std::size_t end) {
+    Worker& w = worker();
+    w.tasks.emplace_back(begin, w.miss_edges.size());
+    for (std::size_t i = begin; i < end; ++i) {
+      poll_stop();
+      const std::size_t node = nodes[i];
+      std::size_t p = node_pairs_[i];
+      for (std::size_t a = 0; a < actions_; ++a) {
+        const std::size_t slot = node * actions_ + a;
+        if (!expanded_[slot]) {
+          Rng stream(call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
+          w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
+          const std::size_t run = base + p++ * width_;
+          for (std::size_t e = 0; e < w.draw.size(); ++e) {
+            const std::int64_t* key = w.draw.keys.data() + e * dim_;
+            const std::uint32_t id = find(key);
+            edges_[run + e] = {id, w.draw.counts[e]};
+            if (id == kNoNode) {
+              w.miss_edges.push_back(run + e);
+              w.miss_keys.insert(w.miss_keys.end(), key, key + dim_);
             }
           }
-        });
-  });
+          edge_begin_[slot] = run;
+          edge_end_[slot] = run + w.draw.size();
+          edge_reward_[slot] = w.draw.reward;
+          expanded_[slot] = 1;
+        }
+        if (!collect) continue;
+        for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
+          const std::uint32_t child = edges_[e].child;
+          if (child != kNoNode && !w.flags[child] && !(nested && seen_level_[child] >= chain)) {
+            w.flags[child] = 1;
+            w.flagged.push_back(child);
+          }
+        }
+      }
+    }
+  };
+  // A level of fewer samples than kMinParallelSamples costs less on this thread than handed in
+  // part to the other core (the tables it reads then move between the caches): it runs as one
+  // task here, with the same ids and estimate as any split.
+  if (level_samples < kMinParallelSamples) {
+    expand_nodes(0, nodes.size());
+  } else {
+    tbb::this_task_arena::isolate([&] {
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 16),
+                        [&](const tbb::blocked_range<std::size_t>& range) {
+                          expand_nodes(range.begin(), range.end());
+                        });
+    });
+  }
   result_.samples += level_samples;
   next_ids_.clear();
   task_misses_.clear();
@@ -713,7 +730,7 @@ const OracleEstimate& GridOracle::estimate_tables(State s, Rng& rng) {
       }
       v_cur_[node] = best;
     };
-    if (parallel && nodes.size() >= 512) {
+    if (parallel && nodes.size() * actions_ >= kMinParallelBackups) {
       tbb::this_task_arena::isolate([&] {
         tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 128),
                           [&](const tbb::blocked_range<std::size_t>& range) {

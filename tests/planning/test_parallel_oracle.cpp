@@ -97,9 +97,11 @@ TEST(ParallelOracle, GridIsIdenticalForAnyThreadCount) {
                         Case{"two_queue", 20, 12, 1.0, true, true, false, false},
                         Case{"lu_kumar", 6, 6, 1.0, false, true, false, false},
                         Case{"lu_kumar", 4, 4, 1.0, true, false, true, false},
-                        // Levels of thousands of nodes, so that threads steal and split the
-                        // tasks differently on each run.
+                        // Levels of thousands of nodes (past kMinParallelSamples, below which a
+                        // level runs on one thread), so that threads steal and split the tasks
+                        // differently on each run.
                         Case{"lu_kumar", 20, 9, 1.0, false, true, false, false},
+                        Case{"lu_kumar", 20, 8, 1.0, true, false, false, false},
                         Case{"criss_cross_ih", 8, 5, 2.0, false, false, false, false},
                         Case{"two_queue", 10, 8, 1.0, false, false, false, true}}) {
     auto m = builtin_models().create(k.model);
