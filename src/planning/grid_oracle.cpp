@@ -89,11 +89,11 @@ struct GridOracle::Index {
 };
 
 namespace {
-// Below these sizes a parallel call does a level's draws, or its backups, on the calling thread:
-// measured with `build/bench/stablerl_bench --benchmark_filter='BM_GridOracleParallel/.*/2/'`
-// on 2 cores, thresholds from 2,000 to 131,072 samples and 512 to 65,536 backups, the values
-// that served two_queue (50, 30) and (200, 40) and lu_kumar (20, 10) and (20, 20) together.
-constexpr std::uint64_t kMinParallelSamples = 16384;
+// Below this size a parallel call does a level's backups on the calling thread, and below
+// GridOracleConfig::parallel_min_samples (16,384 by default) its draws: measured with
+// `build/bench/stablerl_bench --benchmark_filter='BM_GridOracleParallel/.*/2/'` on 2 cores,
+// thresholds from 2,000 to 131,072 samples and 512 to 65,536 backups, the values that served
+// two_queue (50, 30) and (200, 40) and lu_kumar (20, 10) and (20, 20) together.
 constexpr std::size_t kMinParallelBackups = 4096;  // (node, action) pairs
 }  // namespace
 
@@ -403,7 +403,13 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   // children with ids are flagged for the next level here, the new ones below.
   const std::size_t base = edges_.size();
   edges_.resize(base + pairs * width_);
-  auto expand_nodes = [&](std::size_t begin, std::size_t end) {
+  // One task over the whole level (`whole`) links each child as it is drawn, in edge order,
+  // and writes the edges packed: the ids and edges a split level reaches after its misses and
+  // its packing below, without either. Children new to this level then go to next_ids_ here.
+  const std::size_t stored_before = stored_states();
+  next_ids_.clear();
+  std::size_t cursor = base;
+  auto expand_nodes = [&](std::size_t begin, std::size_t end, bool whole) {
     Worker& w = worker();
     w.tasks.emplace_back(begin, w.miss_edges.size());
     for (std::size_t i = begin; i < end; ++i) {
@@ -415,9 +421,13 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
         if (!expanded_[slot]) {
           Rng stream(call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
           w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
-          const std::size_t run = base + p++ * width_;
+          const std::size_t run = whole ? cursor : base + p++ * width_;
           for (std::size_t e = 0; e < w.draw.size(); ++e) {
             const std::int64_t* key = w.draw.keys.data() + e * dim_;
+            if (whole) {
+              edges_[run + e] = {find_or_add(key), w.draw.counts[e]};
+              continue;
+            }
             const std::uint32_t id = find(key);
             edges_[run + e] = {id, w.draw.counts[e]};
             if (id == kNoNode) {
@@ -425,6 +435,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
               w.miss_keys.insert(w.miss_keys.end(), key, key + dim_);
             }
           }
+          if (whole) cursor += w.draw.size();
           edge_begin_[slot] = run;
           edge_end_[slot] = run + w.draw.size();
           edge_reward_[slot] = w.draw.reward;
@@ -433,6 +444,10 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
         if (!collect) continue;
         for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
           const std::uint32_t child = edges_[e].child;
+          if (child >= stored_before && child != kNoNode) {
+            next_ids_.push_back(child);  // whole: new to this level
+            continue;
+          }
           if (child != kNoNode && !w.flags[child] && !(nested && seen_level_[child] >= chain)) {
             w.flags[child] = 1;
             w.flagged.push_back(child);
@@ -441,21 +456,21 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
       }
     }
   };
-  // A level of fewer samples than kMinParallelSamples costs less on this thread than handed in
+  // A level of fewer samples than parallel_min_samples costs less on this thread than handed in
   // part to the other core (the tables it reads then move between the caches): it runs as one
-  // task here, with the same ids and estimate as any split.
-  if (level_samples < kMinParallelSamples) {
-    expand_nodes(0, nodes.size());
+  // task here, with the same ids and estimate as any split; so does any level on one thread.
+  const bool whole = level_samples < config_.parallel_min_samples || detail::arena_slots() == 1;
+  if (whole) {
+    expand_nodes(0, nodes.size(), true);
   } else {
     tbb::this_task_arena::isolate([&] {
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 16),
                         [&](const tbb::blocked_range<std::size_t>& range) {
-                          expand_nodes(range.begin(), range.end());
+                          expand_nodes(range.begin(), range.end(), false);
                         });
     });
   }
   result_.samples += level_samples;
-  next_ids_.clear();
   task_misses_.clear();
   for (std::size_t i = 0; i < workers_.size(); ++i) {
     if (!workers_[i]) continue;
@@ -480,18 +495,20 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
   // counts path): move each new pair's entries down behind the previous pair's, in pair order,
   // so that the backward pass reads the level's edges contiguously, as on the sequential path.
   // The order of edges, and so every sum over them, is unchanged.
-  std::size_t packed = base;
-  for (const std::uint32_t node : nodes) {
-    for (std::size_t a = 0; a < actions_; ++a) {
-      const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
-      const std::size_t begin = edge_begin_[slot], end = edge_end_[slot];
-      if (begin < base) continue;  // expanded at an earlier level
-      std::copy(edges_.begin() + static_cast<std::ptrdiff_t>(begin),
-                edges_.begin() + static_cast<std::ptrdiff_t>(end),
-                edges_.begin() + static_cast<std::ptrdiff_t>(packed));
-      edge_begin_[slot] = packed;
-      packed += end - begin;
-      edge_end_[slot] = packed;
+  std::size_t packed = whole ? cursor : base;
+  if (!whole) {  // else packed as drawn
+    for (const std::uint32_t node : nodes) {
+      for (std::size_t a = 0; a < actions_; ++a) {
+        const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
+        const std::size_t begin = edge_begin_[slot], end = edge_end_[slot];
+        if (begin < base) continue;  // expanded at an earlier level
+        std::copy(edges_.begin() + static_cast<std::ptrdiff_t>(begin),
+                  edges_.begin() + static_cast<std::ptrdiff_t>(end),
+                  edges_.begin() + static_cast<std::ptrdiff_t>(packed));
+        edge_begin_[slot] = packed;
+        packed += end - begin;
+        edge_end_[slot] = packed;
+      }
     }
   }
   edges_.resize(packed);

@@ -7,6 +7,7 @@
 #include <tbb/task_arena.h>
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -125,6 +126,46 @@ TEST(ParallelOracle, GridIsIdenticalForAnyThreadCount) {
     const auto one = estimates(a, 1, states);
     expect_same(one, estimates(b, 2, states), what);
     expect_same(one, estimates(c, 4, states), what + " (4 threads)");
+  }
+}
+
+// A level run as one task (fewer draws than parallel_min_samples) links its children as it
+// draws them and writes its edges packed; a split level links them after its tasks and packs
+// them after. Both give the same ids, so the same estimate, on every kind of grid.
+TEST(ParallelOracle, AGridLevelInOneTaskIsASplitLevel) {
+  struct Case {
+    const char* model;
+    std::int64_t c, h;
+    double eps;
+    bool crn, counts, leaf, reuse;
+  };
+  for (const Case& k : {Case{"two_queue", 20, 12, 1.0, false, false, false, false},
+                        Case{"two_queue", 20, 12, 1.0, true, true, false, false},
+                        Case{"lu_kumar", 6, 6, 1.0, false, true, false, false},
+                        Case{"lu_kumar", 4, 4, 1.0, true, false, true, false},
+                        Case{"criss_cross_ih", 8, 5, 2.0, false, false, false, false},
+                        Case{"two_queue", 10, 8, 1.0, false, false, false, true}}) {
+    auto m = builtin_models().create(k.model);
+    GridOracleConfig cfg;
+    cfg.width = k.c;
+    cfg.depth = k.h;
+    cfg.eps = k.eps;
+    cfg.crn = k.crn;
+    cfg.counts = k.counts;
+    cfg.reuse_across_steps = k.reuse;
+    cfg.parallel = true;
+    if (k.leaf) cfg.leaf = rollout_leaf(*m, cfg.gamma);
+    const std::string what = std::string(k.model) + " C=" + std::to_string(k.c) +
+                             " H=" + std::to_string(k.h) + (k.crn ? " crn" : "") +
+                             (k.counts ? " counts" : "") + (k.leaf ? " leaf" : "") +
+                             (k.reuse ? " reuse" : "");
+    std::vector<std::vector<double>> states = {m->initial_state()};
+    for (double x : {2.0, 5.0}) states.emplace_back(m->dim(), x);
+    cfg.parallel_min_samples = 0;
+    GridOracle split(*m, cfg);
+    cfg.parallel_min_samples = std::numeric_limits<std::uint64_t>::max();
+    GridOracle whole(*m, cfg);
+    expect_same(estimates(split, 2, states), estimates(whole, 2, states), what);
   }
 }
 

@@ -63,6 +63,11 @@ struct GridOracleConfig {
   /// estimate is identical for any thread count. The same distribution as the sequential
   /// oracle, a different use of the stream.
   bool parallel = false;
+  /// parallel: a level of fewer draws than this (samples, C per (x, a)) runs as one task on
+  /// the calling thread, as handing part of it to another core costs more than it saves
+  /// (measured on two_queue and lu_kumar, see grid_oracle.cpp). The estimate does not
+  /// depend on it.
+  std::uint64_t parallel_min_samples = 16384;
   std::uint64_t max_nodes = std::uint64_t{1} << 24;  ///< memory guard on stored grid states
   void validate() const;
 };
