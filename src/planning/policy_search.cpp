@@ -5,7 +5,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <numbers>
 #include <numeric>
@@ -79,6 +78,7 @@ bool all_finite(const std::vector<double>& c) {
 
 // Streams: round r's candidates share Rng(seed, r + 1) (common random numbers); the
 // validation stream is Rng(seed, 0); candidate i of round r is drawn from Rng(seed, r + 1, i + 1).
+// Restart k runs its rounds with seed + k in place of seed and is validated on Rng(seed, 0).
 constexpr Task kSearch = Task::kTest;
 
 }  // namespace
@@ -102,13 +102,22 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   if (!(config.spread > 0) || !std::isfinite(config.spread)) {
     throw Error("spread", format_double(config.spread), "a finite number > 0");
   }
+  if (config.restarts < 1 || config.restarts > PolicySearchConfig::kMaxRestarts) {
+    throw Error("restarts", std::to_string(config.restarts),
+                "an integer in [1, " + std::to_string(PolicySearchConfig::kMaxRestarts) + "]");
+  }
+  if (config.validation_steps != 0 && config.validation_steps < 10) {
+    throw Error("validation_steps", std::to_string(config.validation_steps),
+                "0 (4 x train_steps) or at least 10");
+  }
   const std::size_t d = model.dim();
   const std::vector<double> start_c = start.coefficients();
   if (start_c.size() != QuadraticValue::num_coefficients(d)) {
     throw Error("start", std::to_string(start_c.size()) + " coefficients",
                 std::to_string(QuadraticValue::num_coefficients(d)));
   }
-  const std::uint64_t validation_steps = 4 * config.train_steps;
+  const std::uint64_t validation_steps =
+      config.validation_steps != 0 ? config.validation_steps : 4 * config.train_steps;
   PolicySearchResult result;
   const Score base =
       simulate(model, view, start, std::nullopt, validation_steps, Rng(config.seed, 0, 0, kSearch),
@@ -124,98 +133,110 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
     result.outside = OutsideValue{start, config.fallback_scale * base.max_l1};
   }
 
-  std::vector<double> mean = start_c, sd(start_c.size());
-  double diag = 0;
-  for (std::size_t i = 0, k = d; i < d; k += d - i, ++i) {
-    diag = std::max(diag, std::fabs(start_c[k]));
-  }
-  if (diag == 0) {  // a linear start: its scale per job of the mean level
-    for (std::size_t i = 0; i < d; ++i) diag = std::max(diag, std::fabs(start_c[i]));
-    diag /= std::max(1.0, base.mean_l1);
-  }
-  if (diag == 0) diag = 1;
-  for (std::size_t i = 0; i < d; ++i) {
-    sd[i] = config.spread * std::max(1.0, base.mean_l1) * diag;
-  }
-  for (std::size_t i = d; i < sd.size(); ++i) {
-    sd[i] = config.spread * std::max(std::fabs(start_c[i]), diag);
-  }
+  // One cross-entropy search from the start on the streams of `seed`; its finalists are the
+  // last mean and the last round's best candidate.
+  std::vector<std::vector<double>> finalists;
+  auto run_rounds = [&](std::uint64_t seed) {
+    std::vector<double> mean = start_c, sd(start_c.size());
+    double diag = 0;
+    for (std::size_t i = 0, k = d; i < d; k += d - i, ++i) {
+      diag = std::max(diag, std::fabs(start_c[k]));
+    }
+    if (diag == 0) {  // a linear start: its scale per job of the mean level
+      for (std::size_t i = 0; i < d; ++i) diag = std::max(diag, std::fabs(start_c[i]));
+      diag /= std::max(1.0, base.mean_l1);
+    }
+    if (diag == 0) diag = 1;
+    for (std::size_t i = 0; i < d; ++i) {
+      sd[i] = config.spread * std::max(1.0, base.mean_l1) * diag;
+    }
+    for (std::size_t i = d; i < sd.size(); ++i) {
+      sd[i] = config.spread * std::max(std::fabs(start_c[i]), diag);
+    }
 
-  const auto pop = static_cast<std::size_t>(config.population);
-  const std::size_t elite = std::max<std::size_t>(2, pop / 5);
-  const std::size_t n = mean.size();
-  // The Gaussian's covariance, full: the good policies of a network lie along ridges (one
-  // server's switching curve is a linear combination of several coefficients), which a
-  // diagonal Gaussian can only cross, never follow.
-  std::vector<double> cov(n * n, 0.0), chol(n * n);
-  for (std::size_t k = 0; k < n; ++k) cov[k * n + k] = sd[k] * sd[k];
-  std::vector<std::vector<double>> members(pop, std::vector<double>(n));
-  std::vector<double> scores(pop), z(n);
-  std::vector<std::size_t> order(pop);
-  for (std::int64_t round = 0; round < config.rounds; ++round) {
-    const auto r = static_cast<std::uint64_t>(round) + 1;
-    cholesky_lower(cov, n, chol);
-    for (std::size_t i = 0; i < pop; ++i) {
-      Rng draw(config.seed, r, i + 1, kSearch);
-      for (double& x : z) x = normal(draw);
-      for (std::size_t k = 0; k < n; ++k) {
-        double x = mean[k];
-        for (std::size_t j = 0; j <= k; ++j) x += chol[k * n + j] * z[j];
-        members[i][k] = x;
-      }
-    }
-    tbb::parallel_for(
-        tbb::blocked_range<std::size_t>(0, pop, 1),
-        [&](const tbb::blocked_range<std::size_t>& range) {
-          for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            // A Gaussian grown past the double range would act on NaN
-            // comparisons: such a candidate loses instead.
-            if (!all_finite(members[i])) {
-              scores[i] = -INFINITY;
-              continue;
-            }
-            scores[i] = simulate(model, view, QuadraticValue::from_coefficients(d, members[i]),
-                                 result.outside, config.train_steps,
-                                 Rng(config.seed, r, 0, kSearch), limit, config.stop, config.shadow)
-                            .reward;
-          }
-        });
-    result.evaluations += config.population;
-    std::iota(order.begin(), order.end(), std::size_t{0});
-    // Stable, so equal scores keep the drawing order: the same result on any thread count.
-    std::stable_sort(order.begin(), order.end(),
-                     [&](std::size_t a, std::size_t b) { return scores[a] > scores[b]; });
-    if (!std::isfinite(scores[order[elite - 1]])) continue;  // too few survivors to refit
-    ++result.refits;
-    // The elite's spread is measured from the old mean (CMA-ES's rank-mu update), so a step
-    // along a ridge keeps its variance in that direction instead of collapsing onto the elite.
-    std::vector<double> m(n, 0.0);
-    for (std::size_t e = 0; e < elite; ++e) {
-      for (std::size_t k = 0; k < n; ++k) m[k] += members[order[e]][k];
-    }
-    for (double& x : m) x /= static_cast<double>(elite);
-    for (std::size_t k = 0; k < n; ++k) {
-      for (std::size_t j = 0; j <= k; ++j) {
-        double c = 0;
-        for (std::size_t e = 0; e < elite; ++e) {
-          c += (members[order[e]][k] - mean[k]) * (members[order[e]][j] - mean[j]);
+    const auto pop = static_cast<std::size_t>(config.population);
+    const std::size_t elite = std::max<std::size_t>(2, pop / 5);
+    const std::size_t n = mean.size();
+    // The Gaussian's covariance, full: the good policies of a network lie along ridges (one
+    // server's switching curve is a linear combination of several coefficients), which a
+    // diagonal Gaussian can only cross, never follow.
+    std::vector<double> cov(n * n, 0.0), chol(n * n);
+    for (std::size_t k = 0; k < n; ++k) cov[k * n + k] = sd[k] * sd[k];
+    std::vector<std::vector<double>> members(pop, std::vector<double>(n));
+    std::vector<double> scores(pop), z(n);
+    std::vector<std::size_t> order(pop);
+    for (std::int64_t round = 0; round < config.rounds; ++round) {
+      const auto r = static_cast<std::uint64_t>(round) + 1;
+      cholesky_lower(cov, n, chol);
+      for (std::size_t i = 0; i < pop; ++i) {
+        Rng draw(seed, r, i + 1, kSearch);
+        for (double& x : z) x = normal(draw);
+        for (std::size_t k = 0; k < n; ++k) {
+          double x = mean[k];
+          for (std::size_t j = 0; j <= k; ++j) x += chol[k * n + j] * z[j];
+          members[i][k] = x;
         }
-        // Smoothing (0.7 new, 0.3 old) keeps one lucky round from collapsing the Gaussian.
-        cov[k * n + j] = cov[j * n + k] =
-            0.7 * c / static_cast<double>(elite) + 0.3 * cov[k * n + j];
       }
+      tbb::parallel_for(
+          tbb::blocked_range<std::size_t>(0, pop, 1),
+          [&](const tbb::blocked_range<std::size_t>& range) {
+            for (std::size_t i = range.begin(); i != range.end(); ++i) {
+              // A Gaussian grown past the double range would act on NaN
+              // comparisons: such a candidate loses instead.
+              if (!all_finite(members[i])) {
+                scores[i] = -INFINITY;
+                continue;
+              }
+              scores[i] = simulate(model, view, QuadraticValue::from_coefficients(d, members[i]),
+                                   result.outside, config.train_steps, Rng(seed, r, 0, kSearch),
+                                   limit, config.stop, config.shadow)
+                              .reward;
+            }
+          });
+      result.evaluations += config.population;
+      std::iota(order.begin(), order.end(), std::size_t{0});
+      // Stable, so equal scores keep the drawing order: the same result on any thread count.
+      std::stable_sort(order.begin(), order.end(),
+                       [&](std::size_t a, std::size_t b) { return scores[a] > scores[b]; });
+      if (!std::isfinite(scores[order[elite - 1]])) continue;  // too few survivors to refit
+      ++result.refits;
+      // The elite's spread is measured from the old mean (CMA-ES's rank-mu update), so a step
+      // along a ridge keeps its variance in that direction instead of collapsing onto the elite.
+      std::vector<double> m(n, 0.0);
+      for (std::size_t e = 0; e < elite; ++e) {
+        for (std::size_t k = 0; k < n; ++k) m[k] += members[order[e]][k];
+      }
+      for (double& x : m) x /= static_cast<double>(elite);
+      for (std::size_t k = 0; k < n; ++k) {
+        for (std::size_t j = 0; j <= k; ++j) {
+          double c = 0;
+          for (std::size_t e = 0; e < elite; ++e) {
+            c += (members[order[e]][k] - mean[k]) * (members[order[e]][j] - mean[j]);
+          }
+          // Smoothing (0.7 new, 0.3 old) keeps one lucky round from collapsing the Gaussian.
+          cov[k * n + j] = cov[j * n + k] =
+              0.7 * c / static_cast<double>(elite) + 0.3 * cov[k * n + j];
+        }
+      }
+      for (std::size_t k = 0; k < n; ++k) mean[k] = 0.7 * m[k] + 0.3 * mean[k];
     }
-    for (std::size_t k = 0; k < n; ++k) mean[k] = 0.7 * m[k] + 0.3 * mean[k];
+    finalists.push_back(mean);
+    finalists.push_back(members[order[0]]);
+  };
+  // Restarts: the same search on the streams of seed + k. A search's end depends on its
+  // streams (on dg_reentrant_6 the long-run costs of single searches spread over 3%), and every
+  // finalist is valued on the one validation stream below, so the best of several is chosen on
+  // the same events.
+  for (std::int64_t k = 0; k < config.restarts; ++k) {
+    run_rounds(config.seed + static_cast<std::uint64_t>(k));
   }
 
   result.value = start;
   result.final_reward = base.reward;
-  const std::vector<double> best_member = members[order[0]];
-  const std::array<const std::vector<double>*, 2> finalists{&mean, &best_member};
-  for (const std::vector<double>* c : finalists) {
+  for (const std::vector<double>& c : finalists) {
     // A last round with no survivors leaves its best as drawn, possibly past the double range.
-    if (!all_finite(*c)) continue;
-    const QuadraticValue h = QuadraticValue::from_coefficients(d, *c);
+    if (!all_finite(c)) continue;
+    const QuadraticValue h = QuadraticValue::from_coefficients(d, c);
     const double v = simulate(model, view, h, result.outside, validation_steps,
                               Rng(config.seed, 0, 0, kSearch), limit, config.stop, config.shadow)
                          .reward;

@@ -94,14 +94,18 @@ double outcomes_per_decision(const Model& m) {
   return std::max(1.0, n);
 }
 
-// The search's simulated steps (every candidate, then three validation runs of 4 x T, each
-// with its warm-up of a tenth), times the outcomes each step evaluates.
+// The search's simulated steps (every candidate of every restart, then the start's and two
+// finalists per restart validation runs of V = validation_steps, or 4 x T, each with its
+// warm-up of a tenth), times the outcomes each step evaluates.
 double search_work(const Params& p, double outcomes_per_step) {
-  const double steps = static_cast<double>(p.count("train_steps")) * 1.1;
-  const double runs =
-      static_cast<double>(p.integer("rounds")) * static_cast<double>(p.integer("population")) +
-      3 * 4;
-  return runs * steps * outcomes_per_step;
+  const double train = static_cast<double>(p.count("train_steps"));
+  const double given = static_cast<double>(p.count("validation_steps"));
+  const double restarts = static_cast<double>(p.integer("restarts"));
+  const double candidates = restarts * static_cast<double>(p.integer("rounds")) *
+                            static_cast<double>(p.integer("population"));
+  const double validations = 1 + 2 * restarts;
+  return 1.1 * (candidates * train + validations * (given > 0 ? given : 4 * train)) *
+         outcomes_per_step;
 }
 
 // Above this the search would run for hours (about 1e9 outcomes per second on this machine's
@@ -121,11 +125,17 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
                             format_double(per_decision), m.name()));
   }
   if (search) {
+    const std::uint64_t validation = p.count("validation_steps");
+    if (validation != 0 && validation < 10) {
+      throw Error("validation_steps", p.texts().at("validation_steps"),
+                  "0 (4 x train_steps) or at least 10");
+    }
     const double work = search_work(p, per_decision);
     if (work > kSearchWorkLimit) {
       throw Error("train_steps", p.texts().at("train_steps"),
-                  fmt::format("a search of at most {} outcome evaluations: rounds x population "
-                              "+ 12 validation runs, x 1.1 x train_steps, x {} outcomes per "
+                  fmt::format("a search of at most {} outcome evaluations: (restarts x "
+                              "rounds x population x train_steps + (1 + 2 restarts) x "
+                              "validation_steps (4 x train_steps)) x 1.1, x {} outcomes per "
                               "decision on {} is {:.3g}",
                               format_double(kSearchWorkLimit), format_double(per_decision),
                               m.name(), work));
@@ -155,6 +165,8 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   c.shadow = p.flag("shadow");
   c.fallback = p.flag("fallback");
   c.fallback_scale = p.real("fallback_scale");
+  c.restarts = p.integer("restarts");
+  c.validation_steps = p.count("validation_steps");
   c.stop = context.stop;
   const QuadraticValue start = given_or_default(m, p);
   auto view = work_conserving_view(m, p);
@@ -239,7 +251,17 @@ void add_quadratic_policies(PolicyRegistry& r) {
           .def(d.spread)
           .open_range(0, 100)
           .doc("policy-search: the initial standard deviation of each coefficient, relative "
-               "to the start's scale")};
+               "to the start's scale"),
+      ParamDef("restarts", ParamType::kInt)
+          .def(d.restarts)
+          .range(1, PolicySearchConfig::kMaxRestarts)
+          .doc("policy-search: independent searches (search k on the streams of train_seed + "
+               "k), the best of all their finalists on the one validation stream kept"),
+      ParamDef("validation_steps", ParamType::kUInt)
+          .def(std::to_string(d.validation_steps))
+          .range(0, 1e10)
+          .doc("policy-search: steps of each validation run, after a warm-up of a tenth (0: 4 x "
+               "train_steps)")};
   for (const std::string name : {"policy-search", "planner"}) {
     r.add({name,
            name == "planner"

@@ -276,6 +276,45 @@ TEST(PolicySearch, IsTheSameOnAnyThreadCount) {
             r[0].start_reward);
 }
 
+// Restarts: search k runs on the streams of seed + k and every finalist is valued on seed's
+// validation stream, so k = 0 is the single search, the start is the same run, and the result
+// is the best finalist of all of them: never below the single search on that stream, and where
+// it differs from it, strictly above. validation_steps = 4 x train_steps is the default.
+TEST(PolicySearch, RestartsKeepTheBestFinalistOfEverySearchOnOneValidationStream) {
+  auto m = builtin_models().create("n_model_harrison");
+  auto view = std::make_shared<const WorkConservingModel>(*m);
+  const QuadraticValue start = QuadraticValue::diagonal({3, 1});
+  PolicySearchConfig config = small_search();
+  const PolicySearchResult one = search_quadratic(*m, start, config, view);
+  config.validation_steps = 4 * config.train_steps;
+  const PolicySearchResult same = search_quadratic(*m, start, config, view);
+  EXPECT_EQ(same.value.coefficients(), one.value.coefficients());
+  EXPECT_EQ(same.final_reward, one.final_reward);
+  config.validation_steps = 0;
+  bool moved = false;
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    config.seed = seed;
+    config.restarts = 1;
+    const PolicySearchResult single = search_quadratic(*m, start, config, view);
+    config.restarts = 3;
+    const PolicySearchResult best = search_quadratic(*m, start, config, view);
+    EXPECT_EQ(best.start_reward, single.start_reward) << "seed " << seed;
+    EXPECT_EQ(best.evaluations, 1 + 3 * config.rounds * config.population + 3 * 2);
+    EXPECT_GE(best.final_reward, single.final_reward) << "seed " << seed;
+    if (best.value.coefficients() != single.value.coefficients()) {
+      moved = true;
+      EXPECT_GT(best.final_reward, single.final_reward) << "seed " << seed;
+    }
+    EXPECT_GE(best.refits, single.refits);  // the refits of all three searches
+  }
+  EXPECT_TRUE(moved) << "no restart found a better finalist than the first search";
+  // A longer validation is another run of the start, so another reading of it.
+  config.seed = 1;
+  config.restarts = 1;
+  config.validation_steps = 8 * config.train_steps;
+  EXPECT_NE(search_quadratic(*m, start, config, view).start_reward, one.start_reward);
+}
+
 // A stop request (SIGINT in a sweep or experiment) ends the search with Interrupted, through the
 // library call and through the registry's PolicyContext.
 TEST(PolicySearch, StopsWhenAskedTo) {
@@ -385,6 +424,29 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
     FAIL() << "a fallback level of 0 x the start's peak was accepted";
   } catch (const Error& e) {
     EXPECT_EQ(e.field(), "fallback_scale");
+  }
+  EXPECT_EQ(resolve_field(*m, "planner(restarts=0)"), "restarts");
+  EXPECT_EQ(resolve_field(*m, "planner(restarts=65)"), "restarts");
+  EXPECT_EQ(resolve_field(*m, "planner(validation_steps=9)"), "validation_steps");
+  EXPECT_EQ(resolve_field(*m, "planner(validation_steps=-1)"), "validation_steps");
+  EXPECT_EQ(resolve_field(*m, "planner(validation_steps=0,restarts=2)"), "accepted");
+  for (const std::int64_t restarts : {std::int64_t{0}, PolicySearchConfig::kMaxRestarts + 1}) {
+    bad = {};
+    bad.restarts = restarts;
+    try {
+      (void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad);
+      FAIL() << restarts << " restarts were accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.field(), "restarts");
+    }
+  }
+  bad = {};
+  bad.validation_steps = 9;
+  try {
+    (void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad);
+    FAIL() << "9 validation steps were accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.field(), "validation_steps");
   }
   EXPECT_EQ(resolve_field(*m, "planner(fallback_scale=0)"), "fallback_scale");
   EXPECT_EQ(resolve_field(*m, "planner(fallback_scale=nan)"), "fallback_scale");

@@ -126,6 +126,16 @@ struct PolicySearchConfig {
   /// (for a linear start, max_k |a_k| / max(1, m), m the start's mean ||s||_1): spread x
   /// max(|coefficient|, S) for the quadratic part, spread x max(1, m) x S for the linear part.
   double spread = 0.3;
+  /// Independent searches from the start, search k on the streams of seed + k (its candidates
+  /// and rounds; k = 0 is the search of `seed`), every one's finalists valued on the one
+  /// validation stream of `seed`: the result is the best of all of them and the start. Costs
+  /// restarts times the rounds.
+  std::int64_t restarts = 1;
+  static constexpr std::int64_t kMaxRestarts = 64;
+  /// Steps of each validation run (the start's, each finalist's), after a warm-up of a tenth;
+  /// 0: 4 x train_steps. Longer runs read a network that fills slowly from empty closer to its
+  /// steady state, which is what the choice among restarts needs.
+  std::uint64_t validation_steps = 0;
   /// Polled every 1024 steps of every simulation: once set, the search throws
   /// stablerl::Interrupted.
   const std::atomic<bool>* stop = nullptr;
