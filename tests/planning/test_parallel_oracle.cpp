@@ -87,45 +87,63 @@ TEST(ParallelOracle, VanillaIsIdenticalForAnyThreadCountAndHasTheSequentialShape
   }
 }
 
+// A parallel grid oracle's case: the model, C, H, eps and options.
+struct GridCase {
+  const char* model;
+  std::int64_t c, h;
+  double eps;
+  bool crn, counts, leaf, reuse;
+};
+
+const std::vector<GridCase>& grid_cases() {
+  static const std::vector<GridCase> cases = {
+      {"two_queue", 20, 12, 1.0, false, false, false, false},
+      {"two_queue", 20, 12, 1.0, true, true, false, false},
+      {"lu_kumar", 6, 6, 1.0, false, true, false, false},
+      {"lu_kumar", 4, 4, 1.0, true, false, true, false},
+      {"criss_cross_ih", 8, 5, 2.0, false, false, false, false},
+      {"two_queue", 10, 8, 1.0, false, false, false, true}};
+  return cases;
+}
+
+// Runs check(model, config, states, what) for the case: its parallel config, the model's
+// initial state and two more, and a name for the messages.
+template <class Check>
+void with_grid_case(const GridCase& k, Check check) {
+  auto m = builtin_models().create(k.model);
+  GridOracleConfig cfg;
+  cfg.width = k.c;
+  cfg.depth = k.h;
+  cfg.eps = k.eps;
+  cfg.crn = k.crn;
+  cfg.counts = k.counts;
+  cfg.reuse_across_steps = k.reuse;
+  cfg.parallel = true;
+  if (k.leaf) cfg.leaf = rollout_leaf(*m, cfg.gamma);
+  const std::string what = std::string(k.model) + " C=" + std::to_string(k.c) +
+                           " H=" + std::to_string(k.h) + (k.crn ? " crn" : "") +
+                           (k.counts ? " counts" : "") + (k.leaf ? " leaf" : "") +
+                           (k.reuse ? " reuse" : "");
+  std::vector<std::vector<double>> states = {m->initial_state()};
+  for (double x : {2.0, 5.0}) states.emplace_back(m->dim(), x);
+  check(*m, cfg, states, what);
+}
+
 TEST(ParallelOracle, GridIsIdenticalForAnyThreadCount) {
-  struct Case {
-    const char* model;
-    std::int64_t c, h;
-    double eps;
-    bool crn, counts, leaf, reuse;
-  };
-  for (const Case& k : {Case{"two_queue", 20, 12, 1.0, false, false, false, false},
-                        Case{"two_queue", 20, 12, 1.0, true, true, false, false},
-                        Case{"lu_kumar", 6, 6, 1.0, false, true, false, false},
-                        Case{"lu_kumar", 4, 4, 1.0, true, false, true, false},
-                        // Levels of thousands of nodes (past kMinParallelSamples, below which a
-                        // level runs on one thread), so that threads steal and split the tasks
-                        // differently on each run.
-                        Case{"lu_kumar", 20, 9, 1.0, false, true, false, false},
-                        Case{"lu_kumar", 20, 8, 1.0, true, false, false, false},
-                        Case{"criss_cross_ih", 8, 5, 2.0, false, false, false, false},
-                        Case{"two_queue", 10, 8, 1.0, false, false, false, true}}) {
-    auto m = builtin_models().create(k.model);
-    GridOracleConfig cfg;
-    cfg.width = k.c;
-    cfg.depth = k.h;
-    cfg.eps = k.eps;
-    cfg.crn = k.crn;
-    cfg.counts = k.counts;
-    cfg.reuse_across_steps = k.reuse;
-    cfg.parallel = true;
-    if (k.leaf) cfg.leaf = rollout_leaf(*m, cfg.gamma);
-    const std::string what = std::string(k.model) + " C=" + std::to_string(k.c) +
-                             " H=" + std::to_string(k.h) + (k.crn ? " crn" : "") +
-                             (k.counts ? " counts" : "") + (k.leaf ? " leaf" : "") +
-                             (k.reuse ? " reuse" : "");
-    std::vector<std::vector<double>> states = {m->initial_state()};
-    for (double x : {2.0, 5.0}) states.emplace_back(m->dim(), x);
-    // Fresh oracles, so that reuse_across_steps sees the same sequence of calls.
-    GridOracle a(*m, cfg), b(*m, cfg), c(*m, cfg);
-    const auto one = estimates(a, 1, states);
-    expect_same(one, estimates(b, 2, states), what);
-    expect_same(one, estimates(c, 4, states), what + " (4 threads)");
+  std::vector<GridCase> cases = grid_cases();
+  // Levels of thousands of nodes (past parallel_min_samples, below which a level runs on one
+  // thread), so that threads steal and split the tasks differently on each run.
+  cases.push_back({"lu_kumar", 20, 9, 1.0, false, true, false, false});
+  cases.push_back({"lu_kumar", 20, 8, 1.0, true, false, false, false});
+  for (const GridCase& k : cases) {
+    with_grid_case(k, [](const Model& m, const GridOracleConfig& cfg,
+                         const std::vector<std::vector<double>>& states, const std::string& what) {
+      // Fresh oracles, so that reuse_across_steps sees the same sequence of calls.
+      GridOracle a(m, cfg), b(m, cfg), c(m, cfg);
+      const auto one = estimates(a, 1, states);
+      expect_same(one, estimates(b, 2, states), what);
+      expect_same(one, estimates(c, 4, states), what + " (4 threads)");
+    });
   }
 }
 
@@ -133,39 +151,15 @@ TEST(ParallelOracle, GridIsIdenticalForAnyThreadCount) {
 // draws them and writes its edges packed; a split level links them after its tasks and packs
 // them after. Both give the same ids, so the same estimate, on every kind of grid.
 TEST(ParallelOracle, AGridLevelInOneTaskIsASplitLevel) {
-  struct Case {
-    const char* model;
-    std::int64_t c, h;
-    double eps;
-    bool crn, counts, leaf, reuse;
-  };
-  for (const Case& k : {Case{"two_queue", 20, 12, 1.0, false, false, false, false},
-                        Case{"two_queue", 20, 12, 1.0, true, true, false, false},
-                        Case{"lu_kumar", 6, 6, 1.0, false, true, false, false},
-                        Case{"lu_kumar", 4, 4, 1.0, true, false, true, false},
-                        Case{"criss_cross_ih", 8, 5, 2.0, false, false, false, false},
-                        Case{"two_queue", 10, 8, 1.0, false, false, false, true}}) {
-    auto m = builtin_models().create(k.model);
-    GridOracleConfig cfg;
-    cfg.width = k.c;
-    cfg.depth = k.h;
-    cfg.eps = k.eps;
-    cfg.crn = k.crn;
-    cfg.counts = k.counts;
-    cfg.reuse_across_steps = k.reuse;
-    cfg.parallel = true;
-    if (k.leaf) cfg.leaf = rollout_leaf(*m, cfg.gamma);
-    const std::string what = std::string(k.model) + " C=" + std::to_string(k.c) +
-                             " H=" + std::to_string(k.h) + (k.crn ? " crn" : "") +
-                             (k.counts ? " counts" : "") + (k.leaf ? " leaf" : "") +
-                             (k.reuse ? " reuse" : "");
-    std::vector<std::vector<double>> states = {m->initial_state()};
-    for (double x : {2.0, 5.0}) states.emplace_back(m->dim(), x);
-    cfg.parallel_min_samples = 0;
-    GridOracle split(*m, cfg);
-    cfg.parallel_min_samples = std::numeric_limits<std::uint64_t>::max();
-    GridOracle whole(*m, cfg);
-    expect_same(estimates(split, 2, states), estimates(whole, 2, states), what);
+  for (const GridCase& k : grid_cases()) {
+    with_grid_case(k, [](const Model& m, GridOracleConfig cfg,
+                         const std::vector<std::vector<double>>& states, const std::string& what) {
+      cfg.parallel_min_samples = 0;
+      GridOracle split(m, cfg);
+      cfg.parallel_min_samples = std::numeric_limits<std::uint64_t>::max();
+      GridOracle whole(m, cfg);
+      expect_same(estimates(split, 2, states), estimates(whole, 2, states), what);
+    });
   }
 }
 
