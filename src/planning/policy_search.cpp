@@ -83,33 +83,37 @@ constexpr Task kSearch = Task::kTest;
 
 }  // namespace
 
+void PolicySearchConfig::validate() const {
+  if (rounds < 1) {
+    throw Error("rounds", std::to_string(rounds), "at least 1");
+  }
+  if (population < 5) {
+    throw Error("population", std::to_string(population),
+                "at least 5 (the best fifth refits the Gaussian)");
+  }
+  if (train_steps < 10) {
+    throw Error("train_steps", std::to_string(train_steps), "at least 10");
+  }
+  if (!(fallback_scale > 0) || !std::isfinite(fallback_scale)) {
+    throw Error("fallback_scale", format_double(fallback_scale), "a finite number > 0");
+  }
+  if (!(spread > 0) || !std::isfinite(spread)) {
+    throw Error("spread", format_double(spread), "a finite number > 0");
+  }
+  if (restarts < 1 || restarts > kMaxRestarts) {
+    throw Error("restarts", std::to_string(restarts),
+                "an integer in [1, " + std::to_string(kMaxRestarts) + "]");
+  }
+  if (validation_steps != 0 && validation_steps < 10) {
+    throw Error("validation_steps", std::to_string(validation_steps),
+                "0 (4 x train_steps) or at least 10");
+  }
+}
+
 PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
                                     const PolicySearchConfig& config,
                                     std::shared_ptr<const WorkConservingModel> view) {
-  if (config.rounds < 1) {
-    throw Error("rounds", std::to_string(config.rounds), "at least 1");
-  }
-  if (config.population < 5) {
-    throw Error("population", std::to_string(config.population),
-                "at least 5 (the best fifth refits the Gaussian)");
-  }
-  if (config.train_steps < 10) {
-    throw Error("train_steps", std::to_string(config.train_steps), "at least 10");
-  }
-  if (!(config.fallback_scale > 0) || !std::isfinite(config.fallback_scale)) {
-    throw Error("fallback_scale", format_double(config.fallback_scale), "a finite number > 0");
-  }
-  if (!(config.spread > 0) || !std::isfinite(config.spread)) {
-    throw Error("spread", format_double(config.spread), "a finite number > 0");
-  }
-  if (config.restarts < 1 || config.restarts > PolicySearchConfig::kMaxRestarts) {
-    throw Error("restarts", std::to_string(config.restarts),
-                "an integer in [1, " + std::to_string(PolicySearchConfig::kMaxRestarts) + "]");
-  }
-  if (config.validation_steps != 0 && config.validation_steps < 10) {
-    throw Error("validation_steps", std::to_string(config.validation_steps),
-                "0 (4 x train_steps) or at least 10");
-  }
+  config.validate();
   const std::size_t d = model.dim();
   const std::vector<double> start_c = start.coefficients();
   if (start_c.size() != QuadraticValue::num_coefficients(d)) {
@@ -136,24 +140,26 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   // One cross-entropy search from the start on the streams of `seed`; its finalists are the
   // last mean and the last round's best candidate.
   std::vector<std::vector<double>> finalists;
-  auto run_rounds = [&](std::uint64_t seed) {
-    std::vector<double> mean = start_c, sd(start_c.size());
-    double diag = 0;
-    for (std::size_t i = 0, k = d; i < d; k += d - i, ++i) {
-      diag = std::max(diag, std::fabs(start_c[k]));
-    }
-    if (diag == 0) {  // a linear start: its scale per job of the mean level
-      for (std::size_t i = 0; i < d; ++i) diag = std::max(diag, std::fabs(start_c[i]));
-      diag /= std::max(1.0, base.mean_l1);
-    }
-    if (diag == 0) diag = 1;
-    for (std::size_t i = 0; i < d; ++i) {
-      sd[i] = config.spread * std::max(1.0, base.mean_l1) * diag;
-    }
-    for (std::size_t i = d; i < sd.size(); ++i) {
-      sd[i] = config.spread * std::max(std::fabs(start_c[i]), diag);
-    }
+  // The Gaussian's initial spread, the same for every restart.
+  std::vector<double> sd(start_c.size());
+  double diag = 0;
+  for (std::size_t i = 0, k = d; i < d; k += d - i, ++i) {
+    diag = std::max(diag, std::fabs(start_c[k]));
+  }
+  if (diag == 0) {  // a linear start: its scale per job of the mean level
+    for (std::size_t i = 0; i < d; ++i) diag = std::max(diag, std::fabs(start_c[i]));
+    diag /= std::max(1.0, base.mean_l1);
+  }
+  if (diag == 0) diag = 1;
+  for (std::size_t i = 0; i < d; ++i) {
+    sd[i] = config.spread * std::max(1.0, base.mean_l1) * diag;
+  }
+  for (std::size_t i = d; i < sd.size(); ++i) {
+    sd[i] = config.spread * std::max(std::fabs(start_c[i]), diag);
+  }
 
+  auto run_rounds = [&](std::uint64_t seed) {
+    std::vector<double> mean = start_c;
     const auto pop = static_cast<std::size_t>(config.population);
     const std::size_t elite = std::max<std::size_t>(2, pop / 5);
     const std::size_t n = mean.size();

@@ -108,6 +108,22 @@ double search_work(const Params& p, double outcomes_per_step) {
          outcomes_per_step;
 }
 
+// The search's settings as given (the registry's ranges checked, not the config's own rules).
+PolicySearchConfig search_config(const Params& p) {
+  PolicySearchConfig c;
+  c.rounds = p.integer("rounds");
+  c.population = p.integer("population");
+  c.train_steps = p.count("train_steps");
+  c.seed = p.count("train_seed");
+  c.spread = p.real("spread");
+  c.shadow = p.flag("shadow");
+  c.fallback = p.flag("fallback");
+  c.fallback_scale = p.real("fallback_scale");
+  c.restarts = p.integer("restarts");
+  c.validation_steps = p.count("validation_steps");
+  return c;
+}
+
 // Above this the search would run for hours (about 1e9 outcomes per second on this machine's
 // two cores); refused before it starts.
 constexpr double kSearchWorkLimit = 1e11;
@@ -125,11 +141,7 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
                             format_double(per_decision), m.name()));
   }
   if (search) {
-    const std::uint64_t validation = p.count("validation_steps");
-    if (validation != 0 && validation < 10) {
-      throw Error("validation_steps", p.texts().at("validation_steps"),
-                  "0 (4 x train_steps) or at least 10");
-    }
+    search_config(p).validate();
     const double work = search_work(p, per_decision);
     if (work > kSearchWorkLimit) {
       throw Error("train_steps", p.texts().at("train_steps"),
@@ -156,17 +168,7 @@ std::unique_ptr<Policy> make_quadratic(const Model& m, const Params& p, const Po
 
 std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, const Params& p,
                                     const PolicyContext& context) {
-  PolicySearchConfig c;
-  c.rounds = p.integer("rounds");
-  c.population = p.integer("population");
-  c.train_steps = p.count("train_steps");
-  c.seed = p.count("train_seed");
-  c.spread = p.real("spread");
-  c.shadow = p.flag("shadow");
-  c.fallback = p.flag("fallback");
-  c.fallback_scale = p.real("fallback_scale");
-  c.restarts = p.integer("restarts");
-  c.validation_steps = p.count("validation_steps");
+  PolicySearchConfig c = search_config(p);
   c.stop = context.stop;
   const QuadraticValue start = given_or_default(m, p);
   auto view = work_conserving_view(m, p);

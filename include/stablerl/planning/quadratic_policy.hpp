@@ -136,6 +136,8 @@ struct PolicySearchConfig {
   /// 0: 4 x train_steps. Longer runs read a network that fills slowly from empty closer to its
   /// steady state, which is what the choice among restarts needs.
   std::uint64_t validation_steps = 0;
+  /// Throws stablerl::Error naming the first setting out of its range.
+  void validate() const;
   /// Polled every 1024 steps of every simulation: once set, the search throws
   /// stablerl::Interrupted.
   const std::atomic<bool>* stop = nullptr;
