@@ -79,10 +79,6 @@ std::size_t running_sums(const Model& m, State s, std::size_t a, Transitions& sc
   return last;
 }
 
-}  // namespace
-
-namespace {
-
 // n picks from running_sums's sums in t (the outcome's state and reward written per pick).
 void draw_picks(const Transitions& t, std::size_t last, std::size_t d, std::size_t n, Rng& rng,
                 std::span<double> next, std::span<double> rewards) {
@@ -145,7 +141,7 @@ SampleSums Model::sample_value_sums(State s, std::size_t a, std::size_t n, Rng& 
     const auto last = static_cast<std::size_t>(slot[0]);
     const double *cum = slot + 2, *value = slot + 2 + last;
     SampleSums sums;
-    for (std::size_t i = 0; i < n; ++i) sums.reward += slot[1];
+    sums.reward = SampleSums::repeated(slot[1], n);
     for (std::size_t i = 0; i < n; ++i) {
       sums.value += value[inverse_cdf_pick(rng.uniform(), cum, last - 1)];
     }

@@ -464,8 +464,7 @@ SampleSums Network::slotted_value_sums(State s, std::size_t a, std::size_t n, Rn
     value = out;
   }
   SampleSums sums;
-  const double r = reward(s, a);
-  for (std::size_t i = 0; i < n; ++i) sums.reward += r;
+  sums.reward = SampleSums::repeated(reward(s, a), n);
   const auto bits53 = [](Rng& g) {
     return static_cast<double>(static_cast<std::int64_t>(g.next_u64() >> 11));
   };
@@ -506,8 +505,7 @@ SampleSums Network::sample_value_sums(State s, std::size_t a, std::size_t n, Rng
     value = local.data();
   }
   SampleSums sums;
-  const double r = reward(s, a);
-  for (std::size_t i = 0; i < n; ++i) sums.reward += r;
+  sums.reward = SampleSums::repeated(reward(s, a), n);
   // sample_uniformized's event from the same uniform.
   const double* cum = event_cumulative_.data();
   for (std::size_t i = 0; i < n; ++i) sums.value += value[event_of(rng.uniform(), cum, kinds)];

@@ -394,8 +394,7 @@ SampleSums SingleServer::sample_value_sums(State s, std::size_t a, std::size_t n
     return Model::sample_value_sums(s, a, n, rng, one_uniform, work);
   }
   SampleSums sums;
-  const double r = reward(s, a);
-  for (std::size_t i = 0; i < n; ++i) sums.reward += r;
+  sums.reward = SampleSums::repeated(reward(s, a), n);
   // The values of (s, a)'s outcomes: from the memo where it holds them, else formed (there).
   static_assert(ValueMemo::kMaxDim >= 4 && ValueMemo::kMaxValues >= (std::size_t{2} << 4));
   const std::uint64_t tag = a * 2 + (one_uniform ? 1 : 0);

@@ -53,6 +53,13 @@ struct Transitions {
 struct SampleSums {
   double reward = 0.0;
   double value = 0.0;
+  /// n rewards r added one by one, in draw order: what the default sums of n drawn rewards of
+  /// R(s, a) = r come to, bit for bit (n * r may differ in its last bit).
+  static double repeated(double r, std::size_t n) {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < n; ++i) sum += r;
+    return sum;
+  }
 };
 
 /// Work space for n draws (Model::sample_value_sums): next[0, n * dim()), rewards[0, n) and a
