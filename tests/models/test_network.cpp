@@ -451,18 +451,25 @@ TEST(Network, UniformizedSamplesAreTheDocumentedEventDrawnFromTheSameUniforms) {
   EXPECT_GT(checked, 100);
 }
 
-// The oracle's level above its leaves reads each draw's outcome into the values of the
-// outcomes' next states (Network::sample_value_sums): the same sums as the drawn states' values,
-// bit for bit and uniform for uniform, with and without a memo, on the built-ins (uniformized
-// and slotted) and on networks with drawn routes (where it takes the default), with and without
-// a buffer, at empty, -0.0, NaN and busy states.
-TEST(Network, ValueSumsAreThoseOfTheSamplesBitForBit) {
+// Ten built-in networks covering both time models (the criss-cross regimes differ only in
+// their rates, so two of them stand for the six).
+std::vector<std::unique_ptr<Model>> some_builtin_networks() {
   std::vector<std::unique_ptr<Model>> models;
   for (const char* name :
        {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison", "lu_kumar",
         "rybko_stolyar", "n_model", "reentrant_line", "switch_2x2", "tandem"}) {
     models.push_back(builtin_models().create(name));
   }
+  return models;
+}
+
+// The oracle's level above its leaves reads each draw's outcome into the values of the
+// outcomes' next states (Network::sample_value_sums): the same sums as the drawn states' values,
+// bit for bit and uniform for uniform, with and without a memo, on the built-ins (uniformized
+// and slotted) and on networks with drawn routes (where it takes the default), with and without
+// a buffer, at empty, -0.0, NaN and busy states.
+TEST(Network, ValueSumsAreThoseOfTheSamplesBitForBit) {
+  std::vector<std::unique_ptr<Model>> models = some_builtin_networks();
   // Slotted with drawn routes (the default), with and without a buffer.
   models.push_back(std::make_unique<Network>(parse_network_toml(kDrawnRoutes, "custom"),
                                              "drawn_routes", ParamMap{}, 0));
@@ -498,12 +505,7 @@ TEST(Network, ValueSumsAreThoseOfTheSamplesBitForBit) {
 // The two must agree bit for bit on the built-ins and on a network with drawn routes, two
 // servers on a class and arrivals first, at states with empty classes, for every action.
 TEST(Network, TransitionsWithoutABufferAreThoseOfABufferNeverReached) {
-  std::vector<std::unique_ptr<Model>> models;
-  for (const char* name :
-       {"criss_cross_bh", "criss_cross_ih", "dg_reentrant_6", "n_model_harrison", "lu_kumar",
-        "rybko_stolyar", "n_model", "reentrant_line", "switch_2x2", "tandem"}) {
-    models.push_back(builtin_models().create(name));
-  }
+  std::vector<std::unique_ptr<Model>> models = some_builtin_networks();
   models.push_back(std::make_unique<Network>(parse_network_toml(kDrawnRoutes, "custom"),
                                              "drawn_routes", ParamMap{}, 0));
   // Uniformized with drawn routes: a service token is one entry per next class, and one for

@@ -7,6 +7,7 @@
 #include <functional>
 #include <set>
 
+#include "models/forwarding_model.hpp"
 #include "planning/multinomial.hpp"
 #include "planning/outcome_counts.hpp"
 #include "stablerl/core/error.hpp"
@@ -464,28 +465,15 @@ namespace {
 
 // A model that forwards everything to another but states its own step bounds (none, or bounds
 // the model breaks), so that the grid oracle's dense index is off or misses keys.
-class Rebounded final : public Model {
+class Rebounded final : public test_support::ForwardingModel {
  public:
   Rebounded(const Model& inner, std::optional<StepBounds> bounds)
-      : inner_(inner), bounds_(std::move(bounds)) {}
-  std::string name() const override { return inner_.name(); }
-  ParamMap params() const override { return inner_.params(); }
-  std::size_t dim() const override { return inner_.dim(); }
-  std::size_t num_actions() const override { return inner_.num_actions(); }
-  std::string action_name(std::size_t a) const override { return inner_.action_name(a); }
-  RewardBounds reward_bounds() const override { return inner_.reward_bounds(); }
-  void sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
-              std::span<double> rewards) const override {
-    inner_.sample(s, a, n, rng, next, rewards);
-  }
-  bool deterministic_reward() const override { return inner_.deterministic_reward(); }
-  double reward(State s, std::size_t a) const override { return inner_.reward(s, a); }
-  double max_reward(State s) const override { return inner_.max_reward(s); }
-  bool integer_states() const override { return inner_.integer_states(); }
+      : ForwardingModel(inner), bounds_(std::move(bounds)) {}
+  double max_reward(State s) const override { return inner().max_reward(s); }
+  bool integer_states() const override { return inner().integer_states(); }
   std::optional<StepBounds> step_bounds() const override { return bounds_; }
 
  private:
-  const Model& inner_;
   std::optional<StepBounds> bounds_;
 };
 

@@ -417,14 +417,18 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   bad = {};
   bad.spread = 0;
   EXPECT_THROW((void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad), Error);
+  // The field a library call refuses `config` for ("accepted" if it runs).
+  const auto search_field = [&](const PolicySearchConfig& config) {
+    try {
+      (void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), config);
+    } catch (const Error& e) {
+      return e.field();
+    }
+    return std::string("accepted");
+  };
   bad = {};
-  bad.fallback_scale = 0;
-  try {
-    (void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad);
-    FAIL() << "a fallback level of 0 x the start's peak was accepted";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.field(), "fallback_scale");
-  }
+  bad.fallback_scale = 0;  // a fallback level of 0 x the start's peak
+  EXPECT_EQ(search_field(bad), "fallback_scale");
   EXPECT_EQ(resolve_field(*m, "planner(restarts=0)"), "restarts");
   EXPECT_EQ(resolve_field(*m, "planner(restarts=65)"), "restarts");
   EXPECT_EQ(resolve_field(*m, "planner(validation_steps=9)"), "validation_steps");
@@ -433,21 +437,11 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   for (const std::int64_t restarts : {std::int64_t{0}, PolicySearchConfig::kMaxRestarts + 1}) {
     bad = {};
     bad.restarts = restarts;
-    try {
-      (void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad);
-      FAIL() << restarts << " restarts were accepted";
-    } catch (const Error& e) {
-      EXPECT_EQ(e.field(), "restarts");
-    }
+    EXPECT_EQ(search_field(bad), "restarts") << restarts;
   }
   bad = {};
   bad.validation_steps = 9;
-  try {
-    (void)search_quadratic(*m, QuadraticValue::diagonal({1, 1}), bad);
-    FAIL() << "9 validation steps were accepted";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.field(), "validation_steps");
-  }
+  EXPECT_EQ(search_field(bad), "validation_steps");
   EXPECT_EQ(resolve_field(*m, "planner(fallback_scale=0)"), "fallback_scale");
   EXPECT_EQ(resolve_field(*m, "planner(fallback_scale=nan)"), "fallback_scale");
 }

@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "models/forwarding_model.hpp"
 #include "models/value_sums_check.hpp"
 #include "planning/wasted_capacity.hpp"
 #include "stablerl/models/network.hpp"
@@ -163,26 +164,14 @@ TEST(WorkConserving, TheViewSamplesTheMappedAction) {
 // two_queue, at states with empty classes.
 TEST(WorkConserving, TheViewsValueSumsAreThoseOfItsDrawnStates) {
   // Model's own max_reward (the loop over the view's rewards), not the view's override.
-  struct Unforwarded final : Model {
-    explicit Unforwarded(const WorkConservingModel& v) : view(v) {}
-    const WorkConservingModel& view;
-    std::string name() const override { return view.name(); }
-    ParamMap params() const override { return view.params(); }
-    std::size_t dim() const override { return view.dim(); }
-    std::size_t num_actions() const override { return view.num_actions(); }
-    std::string action_name(std::size_t a) const override { return view.action_name(a); }
-    RewardBounds reward_bounds() const override { return view.reward_bounds(); }
-    void sample(State s, std::size_t a, std::size_t n, Rng& rng, std::span<double> next,
-                std::span<double> rewards) const override {
-      view.sample(s, a, n, rng, next, rewards);
-    }
-    bool deterministic_reward() const override { return true; }
-    double reward(State s, std::size_t a) const override { return view.reward(s, a); }
+  struct Unforwarded final : test_support::ForwardingModel {
+    explicit Unforwarded(const WorkConservingModel& view) : ForwardingModel(view) {}
     bool transitions(State s, std::size_t a, Transitions& out) const override {
-      return view.transitions(s, a, out);
+      return inner().transitions(s, a, out);
     }
-    bool has_transitions() const override { return view.has_transitions(); }
+    bool has_transitions() const override { return inner().has_transitions(); }
   };
+
   int checked = 0;
   for (const char* name : {"lu_kumar", "criss_cross_bh", "dg_reentrant_6", "two_queue"}) {
     auto model = builtin_models().create(name);
