@@ -6,6 +6,11 @@
 
 #include <benchmark/benchmark.h>
 
+#include <pthread.h>
+
+#include <atomic>
+#include <cstdint>
+#include <thread>
 #include <vector>
 
 #include <tbb/task_arena.h>
@@ -278,6 +283,55 @@ BENCHMARK(BM_GridOracleParallel)
     ->Args({20, 20, 2, 2})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
+
+// The floor of the parallel oracles' sharing: one cache line passed back and forth between a
+// thread on CPU 0 and one on CPU 1 (an item is a round trip, two transfers). A parallel grid
+// level pays about one transfer for each line the calling thread stored and a worker then
+// reads (index cells, points, flags), and for each line a worker wrote that the calling
+// thread then stores to; on this machine a transfer costs 170 ns.
+void pin_to_cpu(int cpu) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  CPU_SET(cpu, &set);
+  (void)pthread_setaffinity_np(pthread_self(), sizeof set, &set);
+}
+
+void BM_LineBetweenCores(benchmark::State& state) {
+  cpu_set_t saved;
+  if (pthread_getaffinity_np(pthread_self(), sizeof saved, &saved) != 0 || !CPU_ISSET(0, &saved) ||
+      !CPU_ISSET(1, &saved)) {
+    state.SkipWithError("needs CPUs 0 and 1 (run without taskset)");
+    return;
+  }
+  pin_to_cpu(0);
+  struct alignas(64) Line {
+    std::atomic<std::uint64_t> value{0};
+  } line;
+  std::atomic<bool> done{false};
+  // The partner answers every odd value with the next even one.
+  std::thread partner([&] {
+    pin_to_cpu(1);
+    for (;;) {
+      std::uint64_t v;
+      while (((v = line.value.load(std::memory_order_acquire)) & 1) == 0) {
+        if (done.load(std::memory_order_relaxed)) return;
+      }
+      line.value.store(v + 1, std::memory_order_release);
+    }
+  });
+  std::uint64_t v = 0;
+  for (auto _ : state) {
+    line.value.store(++v, std::memory_order_release);
+    while (line.value.load(std::memory_order_acquire) != v + 1) {
+    }
+    ++v;
+  }
+  done.store(true, std::memory_order_relaxed);
+  partner.join();
+  (void)pthread_setaffinity_np(pthread_self(), sizeof saved, &saved);
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_LineBetweenCores)->UseRealTime();
 
 }  // namespace
 
