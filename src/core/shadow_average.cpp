@@ -40,8 +40,9 @@ void ShadowAverage::Sums::add(double reward, const std::vector<double>& z) {
   }
 }
 
-ShadowAverage::ShadowAverage(std::size_t d, std::uint64_t steps, bool clip)
-    : d_(d),
+ShadowAverage::ShadowAverage(std::size_t d, std::uint64_t steps, bool clip, RewardBounds bounds)
+    : bounds_(bounds),
+      d_(d),
       degree_(degree_for(d)),
       m_(count_features(d, degree_)),
       clip_(clip),
@@ -229,8 +230,7 @@ double ShadowAverage::estimate() const {
       controlled += half_[i].sum_r;
       for (std::size_t k = 0; k < m_; ++k) controlled -= beta[i][k] * half_[i].sum_z[k];
     }
-    controlled /= static_cast<double>(n_);
-    return std::isfinite(controlled) ? controlled : plain_mean();
+    return checked(controlled / static_cast<double>(n_));
   }
   // Until a block past t_1 has begun, only fits that include the steps they weigh exist.
   if (n_ <= first_block_) return plain_mean();
@@ -238,8 +238,11 @@ double ShadowAverage::estimate() const {
   if (beta.empty()) return plain_mean();
   double controlled = sum_r_ - controlled_;
   for (std::size_t k = 0; k < m_; ++k) controlled -= beta[k] * sum_z0_[k];
-  controlled /= static_cast<double>(n_);
-  return std::isfinite(controlled) ? controlled : plain_mean();
+  return checked(controlled / static_cast<double>(n_));
+}
+
+double ShadowAverage::checked(double controlled) const {
+  return controlled >= bounds_.lo && controlled <= bounds_.hi ? controlled : plain_mean();
 }
 
 }  // namespace stablerl

@@ -74,7 +74,8 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
     out.lyapunov.reserve(cfg.steps);
   }
 
-  ShadowAverage controlled(d, cfg.control_variates ? cfg.steps - cfg.warmup : 0);
+  ShadowAverage controlled(d, cfg.control_variates ? cfg.steps - cfg.warmup : 0, true,
+                           model.reward_bounds());
   Transitions next_law;
   auto start = Clock::now();
   std::uint64_t t = 0;

@@ -38,7 +38,7 @@ Score simulate(const Model& model, const std::shared_ptr<const WorkConservingMod
   double sum = 0, l1 = 0, peak = 0;
   // The two halves read as fitted (clip = false): the forward, clipped estimator of runs made
   // the search's choices worse on n_model_harrison (README), so the search stays as built.
-  ShadowAverage average(d, shadow ? steps : 0, false);
+  ShadowAverage average(d, shadow ? steps : 0, false, model.reward_bounds());
   Transitions next_law;
   for (std::uint64_t t = 0; t < warmup + steps; ++t) {
     if ((t & 1023) == 0 && stop && stop->load(std::memory_order_relaxed)) throw Interrupted{};

@@ -229,5 +229,44 @@ TEST(ShadowAverage, CountsAnExcursionBeyondTwiceItsFitsRangeAtItsPlainCost) {
   }
 }
 
+// A fit read far from the states it was made on can put the controlled mean anywhere. Here the
+// first half's rewards carry 10 x the cubic feature's Z (less 10, so that every reward stays
+// below 0, R's bound), so its fit weighs that Z by about 10, and the second half sits at 200
+// jobs, where that Z is -0.3 x 3 x 200^2 per step: read there, the fit would move the mean by
+// about +1.8e5, a positive average on a chain with only costs. The estimate is then the plain
+// mean. (A possible average that lies outside the path's own rewards is kept: from 3,000 jobs
+// the estimate is the long-run average near empty, LeavesOutADirectionThatNeverVaried.)
+TEST(ShadowAverage, NeverReportsAnAverageOutsideTheRewardsItWasGiven) {
+  const auto m = builtin_models().create(
+      "single_server", {{"lambda", "0.4"}, {"mu", "0.7"}, {"cost", "2"}, {"reward", "linear"}});
+  const std::uint64_t steps = 16000;
+  for (const bool clip : {false, true}) {
+    ShadowAverage average(1, steps, clip, m->reward_bounds());
+    Transitions t;
+    std::vector<double> s = {0}, next(1);
+    double reward = 0, hi = -INFINITY;
+    Rng rng(5, 0, 0);
+    for (std::uint64_t i = 0; i < steps; ++i) {
+      const bool far = i >= steps / 2;
+      if (far) s = {200};
+      ASSERT_TRUE(m->transitions(s, 0, t));
+      double z3 = 0;
+      for (std::size_t o = 0; o < t.size(); ++o) {
+        const double x = t.states[o];
+        z3 += t.prob[o] * (x * x * x - s[0] * s[0] * s[0]);
+      }
+      const double r = m->reward(s, 0) + (far ? 0.0 : 10 * z3 - 10);
+      hi = std::max(hi, r);
+      average.add(s, r, t);
+      m->sample(s, 0, 1, rng, next, std::span<double>(&reward, 1));
+      s.swap(next);
+    }
+    ASSERT_LT(hi, 0) << "the path's rewards are within R's bound";
+    const double e = average.estimate();
+    EXPECT_LE(e, 0) << "clip " << clip;
+    if (!clip) EXPECT_EQ(e, average.plain_mean());  // the halves read the far fit as it is
+  }
+}
+
 }  // namespace
 }  // namespace stablerl

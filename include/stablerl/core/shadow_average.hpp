@@ -12,6 +12,7 @@
 // dimension; beta is a least-squares fit on the path, cross-fitted (below), which biases the
 // estimate by O(1 / T) only.
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -47,11 +48,18 @@ class ShadowAverage {
   /// forward block; more steps may be added): the features are the monomials of degree 1 to 3 while
   /// d <= 6 (83 of them at d = 6), 1 and 2 while d <= 12, s_i and s_i^2 above (the covariance costs
   /// features^2 / 2 per fitted step).
-  ShadowAverage(std::size_t d, std::uint64_t steps, bool clip = true);
+  /// `bounds`: the range of R(s, a) over every state (Model::reward_bounds()).
+  ShadowAverage(std::size_t d, std::uint64_t steps, bool clip = true,
+                RewardBounds bounds = {-INFINITY, INFINITY});
   /// One step from s: its reward and the explicit distribution of the next state (entries equal
   /// to s add nothing to Z and are skipped).
   void add(State s, double reward, const Transitions& next);
-  /// The controlled mean reward. The plain mean where the estimate is not finite, and: forward,
+  /// The controlled mean reward. The plain mean where the estimate is not finite or lies
+  /// outside `bounds`, the range of R (no average reward can: a fit read far from the states it
+  /// was made on, as the halves are, gave a validation run of the search on dg_reentrant_6 a
+  /// mean reward of +3.6e9 on a chain with only costs, and the search chose it; the range of
+  /// the path's own rewards would be wrong, as the estimate is the long-run average, which a
+  /// path from far out never comes near), and: forward,
   /// until the path passes t_1 (before that only the whole path's fit, which includes those
   /// steps, could weigh them); with halves, until each half's fit has more than twice as many
   /// fitted steps as features (so also where fewer than steps / 2 were added). A Z_k that
@@ -92,6 +100,9 @@ class ShadowAverage {
   static constexpr std::uint64_t kFitStride = 8;
   static constexpr std::uint64_t kFitPerFeature = 16, kMinFit = 512;
   static constexpr double kClipMargin = 2;
+  // The controlled mean where it is a possible average reward, else the plain mean.
+  double checked(double controlled) const;
+  RewardBounds bounds_;
   std::size_t d_, degree_, m_;
   bool clip_;
   std::uint64_t n_ = 0;
