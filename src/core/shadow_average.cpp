@@ -221,10 +221,10 @@ std::vector<double> ShadowAverage::fit(const Sums& h) const {
   return beta;
 }
 
-double ShadowAverage::estimate() const {
+ShadowAverage::Reading ShadowAverage::reading() const {
   if (!clip_) {
     const std::vector<double> beta[2] = {fit(half_[1].fit), fit(half_[0].fit)};
-    if (beta[0].empty() || beta[1].empty()) return plain_mean();
+    if (beta[0].empty() || beta[1].empty()) return {plain_mean(), false};
     double controlled = 0;
     for (int i = 0; i < 2; ++i) {
       controlled += half_[i].sum_r;
@@ -233,16 +233,17 @@ double ShadowAverage::estimate() const {
     return checked(controlled / static_cast<double>(n_));
   }
   // Until a block past t_1 has begun, only fits that include the steps they weigh exist.
-  if (n_ <= first_block_) return plain_mean();
+  if (n_ <= first_block_) return {plain_mean(), false};
   const std::vector<double> beta = fit(all_);
-  if (beta.empty()) return plain_mean();
+  if (beta.empty()) return {plain_mean(), false};
   double controlled = sum_r_ - controlled_;
   for (std::size_t k = 0; k < m_; ++k) controlled -= beta[k] * sum_z0_[k];
   return checked(controlled / static_cast<double>(n_));
 }
 
-double ShadowAverage::checked(double controlled) const {
-  return controlled >= bounds_.lo && controlled <= bounds_.hi ? controlled : plain_mean();
+ShadowAverage::Reading ShadowAverage::checked(double controlled) const {
+  if (controlled >= bounds_.lo && controlled <= bounds_.hi) return {controlled, false};
+  return {plain_mean(), true};
 }
 
 }  // namespace stablerl

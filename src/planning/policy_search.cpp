@@ -63,7 +63,14 @@ Score simulate(const Model& model, const std::shared_ptr<const WorkConservingMod
     }
   }
   const double n = static_cast<double>(steps);
-  return {shadow ? average.estimate() : sum / n, l1 / n, peak};
+  // A failed fit leaves the plain mean, which on a network that fills slowly from empty reads
+  // better than the controlled means it would be ranked against: such a path loses instead.
+  double score = sum / n;
+  if (shadow) {
+    const ShadowAverage::Reading r = average.reading();
+    score = r.failed ? -INFINITY : r.value;
+  }
+  return {score, l1 / n, peak};
 }
 
 // Standard normal by Box-Muller from two uniforms of rng (1 - u keeps the log finite).

@@ -264,8 +264,25 @@ TEST(ShadowAverage, NeverReportsAnAverageOutsideTheRewardsItWasGiven) {
     ASSERT_LT(hi, 0) << "the path's rewards are within R's bound";
     const double e = average.estimate();
     EXPECT_LE(e, 0) << "clip " << clip;
-    if (!clip) EXPECT_EQ(e, average.plain_mean());  // the halves read the far fit as it is
+    if (!clip) {  // the halves read the far fit as it is
+      EXPECT_EQ(e, average.plain_mean());
+      EXPECT_TRUE(average.reading().failed);
+    }
   }
+  // A path whose fit holds is read controlled, and not as failed.
+  ShadowAverage near(1, steps, false, m->reward_bounds());
+  Transitions t;
+  std::vector<double> s = {0}, next(1);
+  double reward = 0;
+  Rng rng(5, 0, 0);
+  for (std::uint64_t i = 0; i < steps; ++i) {
+    ASSERT_TRUE(m->transitions(s, 0, t));
+    near.add(s, m->reward(s, 0), t);
+    m->sample(s, 0, 1, rng, next, std::span<double>(&reward, 1));
+    s.swap(next);
+  }
+  EXPECT_FALSE(near.reading().failed);
+  EXPECT_NE(near.estimate(), near.plain_mean());
 }
 
 }  // namespace

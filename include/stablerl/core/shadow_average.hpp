@@ -64,7 +64,14 @@ class ShadowAverage {
   /// steps, could weigh them); with halves, until each half's fit has more than twice as many
   /// fitted steps as features (so also where fewer than steps / 2 were added). A Z_k that
   /// never varied gets weight 0.
-  double estimate() const;
+  double estimate() const { return reading().value; }
+  /// estimate() and whether it is the plain mean because the fit failed (its controlled mean
+  /// not finite or outside `bounds`), as opposed to a controlled mean or a path too short to fit.
+  struct Reading {
+    double value = 0;
+    bool failed = false;
+  };
+  Reading reading() const;
   /// The plain mean of the rewards.
   double plain_mean() const;
   std::size_t steps() const { return static_cast<std::size_t>(n_); }
@@ -101,7 +108,7 @@ class ShadowAverage {
   static constexpr std::uint64_t kFitPerFeature = 16, kMinFit = 512;
   static constexpr double kClipMargin = 2;
   // The controlled mean where it is a possible average reward, else the plain mean.
-  double checked(double controlled) const;
+  Reading checked(double controlled) const;
   RewardBounds bounds_;
   std::size_t d_, degree_, m_;
   bool clip_;

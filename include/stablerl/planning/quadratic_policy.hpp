@@ -160,8 +160,9 @@ struct PolicySearchResult {
 /// the trained policy will);
 /// each candidate's average reward over config.train_steps (after a warm-up of a tenth, with
 /// control variates where config.shadow is set) is its score, candidates whose ||s||_1 passes a
-/// divergence limit (20 x the start's mean level, at least 1000 and twice the initial state's) or
-/// with a coefficient that is not finite score -infinity. The result is whichever of the start, the
+/// divergence limit (20 x the start's mean level, at least 1000 and twice the initial state's),
+/// with a coefficient that is not finite, or (with shadow) whose control variates' fit failed
+/// (ShadowAverage::Reading) score -infinity. The result is whichever of the start, the
 /// last Gaussian's mean and the last round's best scores higher on a validation stream of 4 x
 /// train_steps, so it is never worse than the start there. Deterministic for any thread count;
 /// throws stablerl::Error naming the setting for a bad config.
