@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <string>
 
+#include "models/forwarding_model.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/interrupted.hpp"
 #include "stablerl/eval/simulate.hpp"
@@ -313,6 +314,38 @@ TEST(PolicySearch, RestartsKeepTheBestFinalistOfEverySearchOnOneValidationStream
   config.restarts = 1;
   config.validation_steps = 8 * config.train_steps;
   EXPECT_NE(search_quadratic(*m, start, config, view).start_reward, one.start_reward);
+}
+
+// n_model_harrison claiming that R lies in [-1, 0]: every controlled mean (near -47) is then
+// outside R's range, a failed fit, and a failed fit scores -infinity (its plain mean would be
+// ranked against controlled means). So the start, every candidate and every finalist score
+// -infinity, no round refits and the result is the start; with plain scores the same model
+// searches as usual.
+class MisboundedModel : public test_support::ForwardingModel {
+ public:
+  using ForwardingModel::ForwardingModel;
+  RewardBounds reward_bounds() const override { return {-1, 0}; }
+  bool transitions(State s, std::size_t a, Transitions& out) const override {
+    return inner().transitions(s, a, out);
+  }
+  bool has_transitions() const override { return inner().has_transitions(); }
+  std::vector<double> initial_state() const override { return inner().initial_state(); }
+};
+
+TEST(PolicySearch, APathWhoseControlVariatesFitFailedLoses) {
+  auto inner = builtin_models().create("n_model_harrison");
+  const MisboundedModel m(*inner);
+  const QuadraticValue start = QuadraticValue::diagonal({3, 1});
+  PolicySearchConfig config = small_search();
+  const PolicySearchResult failed = search_quadratic(m, start, config);
+  EXPECT_EQ(failed.start_reward, -INFINITY);
+  EXPECT_EQ(failed.final_reward, -INFINITY);
+  EXPECT_EQ(failed.refits, 0);
+  EXPECT_EQ(failed.value.coefficients(), start.coefficients());
+  config.shadow = false;
+  const PolicySearchResult plain = search_quadratic(m, start, config);
+  EXPECT_TRUE(std::isfinite(plain.start_reward));
+  EXPECT_GT(plain.refits, 0);
 }
 
 // A stop request (SIGINT in a sweep or experiment) ends the search with Interrupted, through the
