@@ -288,7 +288,7 @@ BENCHMARK(BM_GridOracleParallel)
 // thread on CPU 0 and one on CPU 1 (an item is a round trip, two transfers). A parallel grid
 // level pays about one transfer for each line the calling thread stored and a worker then
 // reads (index cells, points, flags), and for each line a worker wrote that the calling
-// thread then stores to; on this machine a transfer costs 170 ns.
+// thread then stores to; on this machine a transfer costs 130 to 210 ns (README).
 void pin_to_cpu(int cpu) {
   cpu_set_t set;
   CPU_ZERO(&set);

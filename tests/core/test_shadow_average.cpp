@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <utility>
 #include <vector>
 
 #include "stablerl/core/rng.hpp"
@@ -240,27 +241,32 @@ TEST(ShadowAverage, NeverReportsAnAverageOutsideTheRewardsItWasGiven) {
   const auto m = builtin_models().create(
       "single_server", {{"lambda", "0.4"}, {"mu", "0.7"}, {"cost", "2"}, {"reward", "linear"}});
   const std::uint64_t steps = 16000;
-  for (const bool clip : {false, true}) {
+  // The path above (`far`) or the plain birth-death path from empty, and its largest reward.
+  const auto path = [&](bool clip, bool far) {
     ShadowAverage average(1, steps, clip, m->reward_bounds());
     Transitions t;
     std::vector<double> s = {0}, next(1);
     double reward = 0, hi = -INFINITY;
     Rng rng(5, 0, 0);
     for (std::uint64_t i = 0; i < steps; ++i) {
-      const bool far = i >= steps / 2;
-      if (far) s = {200};
-      ASSERT_TRUE(m->transitions(s, 0, t));
+      const bool second = far && i >= steps / 2;
+      if (second) s = {200};
+      EXPECT_TRUE(m->transitions(s, 0, t));
       double z3 = 0;
       for (std::size_t o = 0; o < t.size(); ++o) {
         const double x = t.states[o];
         z3 += t.prob[o] * (x * x * x - s[0] * s[0] * s[0]);
       }
-      const double r = m->reward(s, 0) + (far ? 0.0 : 10 * z3 - 10);
+      const double r = m->reward(s, 0) + (far && !second ? 10 * z3 - 10 : 0.0);
       hi = std::max(hi, r);
       average.add(s, r, t);
       m->sample(s, 0, 1, rng, next, std::span<double>(&reward, 1));
       s.swap(next);
     }
+    return std::pair{average, hi};
+  };
+  for (const bool clip : {false, true}) {
+    const auto [average, hi] = path(clip, true);
     ASSERT_LT(hi, 0) << "the path's rewards are within R's bound";
     const double e = average.estimate();
     EXPECT_LE(e, 0) << "clip " << clip;
@@ -270,17 +276,7 @@ TEST(ShadowAverage, NeverReportsAnAverageOutsideTheRewardsItWasGiven) {
     }
   }
   // A path whose fit holds is read controlled, and not as failed.
-  ShadowAverage near(1, steps, false, m->reward_bounds());
-  Transitions t;
-  std::vector<double> s = {0}, next(1);
-  double reward = 0;
-  Rng rng(5, 0, 0);
-  for (std::uint64_t i = 0; i < steps; ++i) {
-    ASSERT_TRUE(m->transitions(s, 0, t));
-    near.add(s, m->reward(s, 0), t);
-    m->sample(s, 0, 1, rng, next, std::span<double>(&reward, 1));
-    s.swap(next);
-  }
+  const ShadowAverage near = path(false, false).first;
   EXPECT_FALSE(near.reading().failed);
   EXPECT_NE(near.estimate(), near.plain_mean());
 }

@@ -35,4 +35,14 @@ class ForwardingModel : public Model {
   const Model& inner_;
 };
 
+/// A ForwardingModel that also forwards the explicit transitions.
+class ExplicitForwardingModel : public ForwardingModel {
+ public:
+  using ForwardingModel::ForwardingModel;
+  bool transitions(State s, std::size_t a, Transitions& out) const override {
+    return inner().transitions(s, a, out);
+  }
+  bool has_transitions() const override { return inner().has_transitions(); }
+};
+
 }  // namespace stablerl::test_support

@@ -321,14 +321,10 @@ TEST(PolicySearch, RestartsKeepTheBestFinalistOfEverySearchOnOneValidationStream
 // ranked against controlled means). So the start, every candidate and every finalist score
 // -infinity, no round refits and the result is the start; with plain scores the same model
 // searches as usual.
-class MisboundedModel : public test_support::ForwardingModel {
+class MisboundedModel : public test_support::ExplicitForwardingModel {
  public:
-  using ForwardingModel::ForwardingModel;
+  using ExplicitForwardingModel::ExplicitForwardingModel;
   RewardBounds reward_bounds() const override { return {-1, 0}; }
-  bool transitions(State s, std::size_t a, Transitions& out) const override {
-    return inner().transitions(s, a, out);
-  }
-  bool has_transitions() const override { return inner().has_transitions(); }
   std::vector<double> initial_state() const override { return inner().initial_state(); }
 };
 

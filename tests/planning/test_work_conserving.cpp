@@ -164,12 +164,8 @@ TEST(WorkConserving, TheViewSamplesTheMappedAction) {
 // two_queue, at states with empty classes.
 TEST(WorkConserving, TheViewsValueSumsAreThoseOfItsDrawnStates) {
   // Model's own max_reward (the loop over the view's rewards), not the view's override.
-  struct Unforwarded final : test_support::ForwardingModel {
-    explicit Unforwarded(const WorkConservingModel& view) : ForwardingModel(view) {}
-    bool transitions(State s, std::size_t a, Transitions& out) const override {
-      return inner().transitions(s, a, out);
-    }
-    bool has_transitions() const override { return inner().has_transitions(); }
+  struct Unforwarded final : test_support::ExplicitForwardingModel {
+    explicit Unforwarded(const WorkConservingModel& view) : ExplicitForwardingModel(view) {}
   };
 
   int checked = 0;

@@ -65,8 +65,9 @@ class ShadowAverage {
   /// fitted steps as features (so also where fewer than steps / 2 were added). A Z_k that
   /// never varied gets weight 0.
   double estimate() const { return reading().value; }
-  /// estimate() and whether it is the plain mean because the fit failed (its controlled mean
-  /// not finite or outside `bounds`), as opposed to a controlled mean or a path too short to fit.
+  /// estimate() (value) and whether it is the plain mean because the fit failed (its controlled
+  /// mean not finite or outside `bounds`), as opposed to a controlled mean or a path too short
+  /// to fit.
   struct Reading {
     double value = 0;
     bool failed = false;
