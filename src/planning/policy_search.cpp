@@ -211,7 +211,13 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
       // Stable, so equal scores keep the drawing order: the same result on any thread count.
       std::stable_sort(order.begin(), order.end(),
                        [&](std::size_t a, std::size_t b) { return scores[a] > scores[b]; });
-      if (!std::isfinite(scores[order[elite - 1]])) continue;  // too few survivors to refit
+      result.round_best.push_back(scores[order[0]]);
+      result.round_median.push_back(scores[order[pop / 2]]);
+      if (!std::isfinite(scores[order[elite - 1]])) {  // too few survivors to refit
+        result.round_spread.push_back(result.round_spread.empty() ? 1.0
+                                                                  : result.round_spread.back());
+        continue;
+      }
       ++result.refits;
       // The elite's spread is measured from the old mean (CMA-ES's rank-mu update), so a step
       // along a ridge keeps its variance in that direction instead of collapsing onto the elite.
@@ -232,6 +238,9 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
         }
       }
       for (std::size_t k = 0; k < n; ++k) mean[k] = 0.7 * m[k] + 0.3 * mean[k];
+      double spread = 0;
+      for (std::size_t k = 0; k < n; ++k) spread += cov[k * n + k] / (sd[k] * sd[k]);
+      result.round_spread.push_back(std::sqrt(spread / static_cast<double>(n)));
     }
     finalists.push_back(mean);
     finalists.push_back(members[order[0]]);
@@ -248,12 +257,16 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   result.final_reward = base.reward;
   for (const std::vector<double>& c : finalists) {
     // A last round with no survivors leaves its best as drawn, possibly past the double range.
-    if (!all_finite(c)) continue;
+    if (!all_finite(c)) {
+      result.finalist_rewards.push_back(-INFINITY);
+      continue;
+    }
     const QuadraticValue h = QuadraticValue::from_coefficients(d, c);
     const double v = simulate(model, view, h, result.outside, validation_steps,
                               Rng(config.seed, 0, 0, kSearch), limit, config.stop, config.shadow)
                          .reward;
     ++result.evaluations;
+    result.finalist_rewards.push_back(v);
     if (v > result.final_reward) {
       result.final_reward = v;
       result.value = h;

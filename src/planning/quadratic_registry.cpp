@@ -181,6 +181,10 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   recorded["train_final_reward"] = format_double(r.final_reward);
   recorded["train_evaluations"] = std::to_string(r.evaluations);
   recorded["train_refits"] = std::to_string(r.refits);
+  recorded["train_round_best"] = format_double_list(r.round_best);
+  recorded["train_round_median"] = format_double_list(r.round_median);
+  recorded["train_round_spread"] = format_double_list(r.round_spread);
+  recorded["train_finalist_rewards"] = format_double_list(r.finalist_rewards);
   if (r.outside) {
     recorded["outside"] = format_double_list(r.outside->h.coefficients());
     recorded["outside_level"] = format_double(r.outside->level);

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -307,6 +308,24 @@ TEST(PolicySearch, RestartsKeepTheBestFinalistOfEverySearchOnOneValidationStream
       EXPECT_GT(best.final_reward, single.final_reward) << "seed " << seed;
     }
     EXPECT_GE(best.refits, single.refits);  // the refits of all three searches
+    // The record: every round of the three searches, every finalist's validation reading (the
+    // first search's two are the single search's, on the same stream), and the result's reward
+    // the best of those and the start's.
+    const auto rounds = static_cast<std::size_t>(3 * config.rounds);
+    ASSERT_EQ(best.round_best.size(), rounds);
+    ASSERT_EQ(best.round_median.size(), rounds);
+    ASSERT_EQ(best.round_spread.size(), rounds);
+    for (std::size_t i = 0; i < rounds; ++i) {
+      EXPECT_GE(best.round_best[i], best.round_median[i]) << "round " << i;
+      EXPECT_TRUE(std::isfinite(best.round_spread[i]) && best.round_spread[i] > 0);
+    }
+    ASSERT_EQ(best.finalist_rewards.size(), 6u);
+    ASSERT_EQ(single.finalist_rewards.size(), 2u);
+    EXPECT_EQ(best.finalist_rewards[0], single.finalist_rewards[0]);
+    EXPECT_EQ(best.finalist_rewards[1], single.finalist_rewards[1]);
+    const double top =
+        *std::max_element(best.finalist_rewards.begin(), best.finalist_rewards.end());
+    EXPECT_EQ(best.final_reward, std::max(best.start_reward, top));
   }
   EXPECT_TRUE(moved) << "no restart found a better finalist than the first search";
   // A longer validation is another run of the start, so another reading of it.
@@ -338,6 +357,13 @@ TEST(PolicySearch, APathWhoseControlVariatesFitFailedLoses) {
   EXPECT_EQ(failed.final_reward, -INFINITY);
   EXPECT_EQ(failed.refits, 0);
   EXPECT_EQ(failed.value.coefficients(), start.coefficients());
+  // Nothing refitted, so the Gaussian kept its starting spread; every reading is -infinity.
+  ASSERT_EQ(failed.round_spread.size(), static_cast<std::size_t>(config.rounds));
+  for (std::size_t i = 0; i < failed.round_spread.size(); ++i) {
+    EXPECT_EQ(failed.round_spread[i], 1.0);
+    EXPECT_EQ(failed.round_best[i], -INFINITY);
+  }
+  EXPECT_EQ(failed.finalist_rewards, std::vector<double>(2, -INFINITY));
   config.shadow = false;
   const PolicySearchResult plain = search_quadratic(m, start, config);
   EXPECT_TRUE(std::isfinite(plain.start_reward));

@@ -154,6 +154,14 @@ struct PolicySearchResult {
   /// Rounds whose best fifth all finished (below the divergence limit) and refitted the
   /// Gaussian; 0 means the search never moved from its start.
   std::int64_t refits = 0;
+  /// One entry per round of every search, restart 0's rounds first: the round's best and
+  /// median score (-infinity for a candidate that diverged) and the Gaussian's spread after the
+  /// round, the root mean square over the coefficients of sd_k / sd_k at the start (it stays
+  /// near 1 while the elite is chosen mostly by noise, and falls as the search converges).
+  std::vector<double> round_best, round_median, round_spread;
+  /// Each finalist's validation reward, in order: restart k's last mean, then its last round's
+  /// best (-infinity for one that is not finite). The result is the best of these and the start.
+  std::vector<double> finalist_rewards;
 };
 
 /// Cross-entropy search over h from `start` on `model`, acting through `view` where given (as
