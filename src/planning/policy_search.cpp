@@ -85,7 +85,8 @@ bool all_finite(const std::vector<double>& c) {
 
 // Streams: round r's candidates share Rng(seed, r + 1) (common random numbers); the
 // validation stream is Rng(seed, 0); candidate i of round r is drawn from Rng(seed, r + 1, i + 1).
-// Restart k runs its rounds with seed + k in place of seed and is validated on Rng(seed, 0).
+// Restart k runs its rounds with seed + k in place of seed and is validated on Rng(seed, 0);
+// validation rerun j (1-based) of a finalist is Rng(seed, 0, j), a key no round uses.
 constexpr Task kSearch = Task::kTest;
 
 }  // namespace
@@ -110,6 +111,10 @@ void PolicySearchConfig::validate() const {
   if (restarts < 1 || restarts > kMaxRestarts) {
     throw Error("restarts", std::to_string(restarts),
                 "an integer in [1, " + std::to_string(kMaxRestarts) + "]");
+  }
+  if (validation_reruns < 0 || validation_reruns > kMaxValidationReruns) {
+    throw Error("validation_reruns", std::to_string(validation_reruns),
+                "an integer in [0, " + std::to_string(kMaxValidationReruns) + "]");
   }
   if (validation_steps != 0 && validation_steps < 10) {
     throw Error("validation_steps", std::to_string(validation_steps),
@@ -253,25 +258,68 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
     run_rounds(config.seed + static_cast<std::uint64_t>(k));
   }
 
-  result.value = start;
-  result.final_reward = base.reward;
-  for (const std::vector<double>& c : finalists) {
-    // A last round with no survivors leaves its best as drawn, possibly past the double range.
-    if (!all_finite(c)) {
-      result.finalist_rewards.push_back(-INFINITY);
-      continue;
-    }
-    const QuadraticValue h = QuadraticValue::from_coefficients(d, c);
-    const double v = simulate(model, view, h, result.outside, validation_steps,
-                              Rng(config.seed, 0, 0, kSearch), limit, config.stop, config.shadow)
-                         .reward;
-    ++result.evaluations;
-    result.finalist_rewards.push_back(v);
-    if (v > result.final_reward) {
-      result.final_reward = v;
-      result.value = h;
-    }
+  // Every finalist on the one validation stream, as parallel tasks (each reading in its slot,
+  // so the same on any thread count). A last round with no survivors leaves its best as drawn,
+  // possibly past the double range: it reads -infinity unrun.
+  const QuadraticValue start_h = start;
+  auto value_of = [&](std::int64_t k) {
+    return k < 0 ? start_h : QuadraticValue::from_coefficients(d, finalists[k]);
+  };
+  auto validate = [&](std::int64_t k, std::uint64_t stream) {
+    return simulate(model, view, value_of(k), result.outside, validation_steps,
+                    Rng(config.seed, 0, stream, kSearch), limit, config.stop, config.shadow)
+        .reward;
+  };
+  result.finalist_rewards.assign(finalists.size(), -INFINITY);
+  tbb::parallel_for(std::size_t{0}, finalists.size(), [&](std::size_t k) {
+    if (all_finite(finalists[k])) result.finalist_rewards[k] = validate(std::int64_t(k), 0);
+  });
+  for (const std::vector<double>& c : finalists) result.evaluations += all_finite(c);
+  // The start (-1) and the finalists by their reading, best first; a tie keeps the earlier,
+  // so the start wins ties as it did when the finalists were read one by one.
+  std::vector<std::int64_t> ranked{-1};
+  std::vector<double> reading{base.reward};
+  for (std::size_t k = 0; k < finalists.size(); ++k) {
+    ranked.push_back(std::int64_t(k));
+    // (NaN, which no comparison orders, loses as -infinity does.)
+    const double v = result.finalist_rewards[k];
+    reading.push_back(std::isnan(v) ? -INFINITY : v);
   }
+  if (std::isnan(reading[0])) reading[0] = -INFINITY;
+  std::stable_sort(ranked.begin(), ranked.end(), [&](std::int64_t a, std::int64_t b) {
+    return reading[std::size_t(a + 1)] > reading[std::size_t(b + 1)];
+  });
+  std::int64_t chosen = ranked[0];
+  result.final_reward = reading[std::size_t(chosen + 1)];
+  if (config.validation_reruns > 0) {
+    // The best few again, each on streams 1..R of its own events; a rerun that diverges or
+    // whose fit fails makes its finalist's mean -infinity.
+    std::size_t top = 0;
+    while (top < ranked.size() && top < PolicySearchConfig::kRerunFinalists &&
+           std::isfinite(reading[std::size_t(ranked[top] + 1)])) {
+      ++top;
+    }
+    const auto reruns = static_cast<std::size_t>(config.validation_reruns);
+    std::vector<double> runs(top * reruns);
+    tbb::parallel_for(std::size_t{0}, runs.size(), [&](std::size_t i) {
+      runs[i] = validate(ranked[i / reruns], i % reruns + 1);
+    });
+    result.evaluations += static_cast<std::int64_t>(runs.size());
+    double best = -INFINITY;
+    for (std::size_t t = 0; t < top; ++t) {
+      double sum = reading[std::size_t(ranked[t] + 1)];
+      for (std::size_t j = 0; j < reruns; ++j) sum += runs[t * reruns + j];
+      const double mean = sum / static_cast<double>(reruns + 1);
+      result.reran.push_back(ranked[t]);
+      result.reran_rewards.push_back(mean);
+      if (mean > best) {
+        best = mean;
+        chosen = ranked[t];
+      }
+    }
+    if (top > 0) result.final_reward = best;
+  }
+  result.value = value_of(chosen);
   return result;
 }
 

@@ -96,14 +96,17 @@ double outcomes_per_decision(const Model& m) {
 
 // The search's simulated steps (every candidate of every restart, then the start's and two
 // finalists per restart validation runs of V = validation_steps, or 4 x T, each with its
-// warm-up of a tenth), times the outcomes each step evaluates.
+// warm-up of a tenth, and at most 3 x validation_reruns more), times the outcomes each step
+// evaluates.
 double search_work(const Params& p, double outcomes_per_step) {
   const double train = static_cast<double>(p.count("train_steps"));
   const double given = static_cast<double>(p.count("validation_steps"));
   const double restarts = static_cast<double>(p.integer("restarts"));
   const double candidates = restarts * static_cast<double>(p.integer("rounds")) *
                             static_cast<double>(p.integer("population"));
-  const double validations = 1 + 2 * restarts;
+  const double validations =
+      1 + 2 * restarts +
+      static_cast<double>(PolicySearchConfig::kRerunFinalists * p.integer("validation_reruns"));
   return 1.1 * (candidates * train + validations * (given > 0 ? given : 4 * train)) *
          outcomes_per_step;
 }
@@ -121,6 +124,7 @@ PolicySearchConfig search_config(const Params& p) {
   c.fallback_scale = p.real("fallback_scale");
   c.restarts = p.integer("restarts");
   c.validation_steps = p.count("validation_steps");
+  c.validation_reruns = p.integer("validation_reruns");
   return c;
 }
 
@@ -146,8 +150,9 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
     if (work > kSearchWorkLimit) {
       throw Error("train_steps", p.texts().at("train_steps"),
                   fmt::format("a search of at most {} outcome evaluations: (restarts x "
-                              "rounds x population x train_steps + (1 + 2 restarts) x "
-                              "validation_steps (4 x train_steps)) x 1.1, x {} outcomes per "
+                              "rounds x population x train_steps + (1 + 2 restarts + 3 "
+                              "validation_reruns) x validation_steps (4 x train_steps)) x 1.1, "
+                              "x {} outcomes per "
                               "decision on {} is {:.3g}",
                               format_double(kSearchWorkLimit), format_double(per_decision),
                               m.name(), work));
@@ -185,6 +190,11 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   recorded["train_round_median"] = format_double_list(r.round_median);
   recorded["train_round_spread"] = format_double_list(r.round_spread);
   recorded["train_finalist_rewards"] = format_double_list(r.finalist_rewards);
+  if (!r.reran.empty()) {
+    std::vector<double> reran(r.reran.begin(), r.reran.end());
+    recorded["train_reran"] = format_double_list(reran);
+    recorded["train_reran_rewards"] = format_double_list(r.reran_rewards);
+  }
   if (r.outside) {
     recorded["outside"] = format_double_list(r.outside->h.coefficients());
     recorded["outside_level"] = format_double(r.outside->level);
@@ -267,7 +277,12 @@ void add_quadratic_policies(PolicyRegistry& r) {
           .def(std::to_string(d.validation_steps))
           .range(0, 1e10)
           .doc("policy-search: steps of each validation run, after a warm-up of a tenth (0: 4 x "
-               "train_steps)")};
+               "train_steps)"),
+      ParamDef("validation_reruns", ParamType::kInt)
+          .def(d.validation_reruns)
+          .range(0, PolicySearchConfig::kMaxValidationReruns)
+          .doc("policy-search: validation runs more, each on a stream of its own, for the 3 best "
+               "of the start and the finalists; the best mean over its runs is kept")};
   for (const std::string name : {"policy-search", "planner"}) {
     r.add({name,
            name == "planner"
