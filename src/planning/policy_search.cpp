@@ -86,7 +86,8 @@ bool all_finite(const std::vector<double>& c) {
 // Streams: round r's candidates share Rng(seed, r + 1) (common random numbers); the
 // validation stream is Rng(seed, 0); candidate i of round r is drawn from Rng(seed, r + 1, i + 1).
 // Restart k runs its rounds with seed + k in place of seed and is validated on Rng(seed, 0);
-// validation rerun j (1-based) of a finalist is Rng(seed, 0, j), a key no round uses.
+// validation rerun j (1-based) of the start and of every finalist is Rng(seed, 0, j), a key no
+// round uses.
 constexpr Task kSearch = Task::kTest;
 
 }  // namespace
@@ -275,50 +276,35 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
     if (all_finite(finalists[k])) result.finalist_rewards[k] = validate(std::int64_t(k), 0);
   });
   for (const std::vector<double>& c : finalists) result.evaluations += all_finite(c);
-  // The start (-1) and the finalists by their reading, best first; a tie keeps the earlier,
-  // so the start wins ties as it did when the finalists were read one by one.
-  std::vector<std::int64_t> ranked{-1};
+  // Candidate 0 is the start, k + 1 finalist k; each reads its mean over every validation
+  // stream, and the best is kept, the earlier on a tie (so the start wins ties). NaN, which no
+  // comparison orders, loses as -infinity does.
   std::vector<double> reading{base.reward};
-  for (std::size_t k = 0; k < finalists.size(); ++k) {
-    ranked.push_back(std::int64_t(k));
-    // (NaN, which no comparison orders, loses as -infinity does.)
-    const double v = result.finalist_rewards[k];
-    reading.push_back(std::isnan(v) ? -INFINITY : v);
-  }
-  if (std::isnan(reading[0])) reading[0] = -INFINITY;
-  std::stable_sort(ranked.begin(), ranked.end(), [&](std::int64_t a, std::int64_t b) {
-    return reading[std::size_t(a + 1)] > reading[std::size_t(b + 1)];
-  });
-  std::int64_t chosen = ranked[0];
-  result.final_reward = reading[std::size_t(chosen + 1)];
+  reading.insert(reading.end(), result.finalist_rewards.begin(), result.finalist_rewards.end());
   if (config.validation_reruns > 0) {
-    // The best few again, each on streams 1..R of its own events; a rerun that diverges or
-    // whose fit fails makes its finalist's mean -infinity.
-    std::size_t top = 0;
-    while (top < ranked.size() && top < PolicySearchConfig::kRerunFinalists &&
-           std::isfinite(reading[std::size_t(ranked[top] + 1)])) {
-      ++top;
-    }
     const auto reruns = static_cast<std::size_t>(config.validation_reruns);
-    std::vector<double> runs(top * reruns);
+    std::vector<double> runs(reading.size() * reruns, -INFINITY);
     tbb::parallel_for(std::size_t{0}, runs.size(), [&](std::size_t i) {
-      runs[i] = validate(ranked[i / reruns], i % reruns + 1);
-    });
-    result.evaluations += static_cast<std::int64_t>(runs.size());
-    double best = -INFINITY;
-    for (std::size_t t = 0; t < top; ++t) {
-      double sum = reading[std::size_t(ranked[t] + 1)];
-      for (std::size_t j = 0; j < reruns; ++j) sum += runs[t * reruns + j];
-      const double mean = sum / static_cast<double>(reruns + 1);
-      result.reran.push_back(ranked[t]);
-      result.reran_rewards.push_back(mean);
-      if (mean > best) {
-        best = mean;
-        chosen = ranked[t];
+      const std::size_t c = i / reruns;
+      if (c == 0 || all_finite(finalists[c - 1])) {
+        runs[i] = validate(std::int64_t(c) - 1, i % reruns + 1);
       }
+    });
+    for (std::size_t c = 0; c < reading.size(); ++c) {
+      if (c > 0 && !all_finite(finalists[c - 1])) continue;
+      result.evaluations += static_cast<std::int64_t>(reruns);
+      for (std::size_t j = 0; j < reruns; ++j) reading[c] += runs[c * reruns + j];
+      reading[c] /= static_cast<double>(reruns + 1);
     }
-    if (top > 0) result.final_reward = best;
+    result.start_mean = reading[0];
+    result.finalist_means.assign(reading.begin() + 1, reading.end());
   }
+  std::size_t best = 0;
+  for (std::size_t c = 1; c < reading.size(); ++c) {
+    if (reading[c] > reading[best] || std::isnan(reading[best])) best = c;
+  }
+  const std::int64_t chosen = std::int64_t(best) - 1;
+  result.final_reward = reading[best];
   result.value = value_of(chosen);
   return result;
 }

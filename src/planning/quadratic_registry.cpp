@@ -96,7 +96,7 @@ double outcomes_per_decision(const Model& m) {
 
 // The search's simulated steps (every candidate of every restart, then the start's and two
 // finalists per restart validation runs of V = validation_steps, or 4 x T, each with its
-// warm-up of a tenth, and at most 3 x validation_reruns more), times the outcomes each step
+// warm-up of a tenth, each validation_reruns times more), times the outcomes each step
 // evaluates.
 double search_work(const Params& p, double outcomes_per_step) {
   const double train = static_cast<double>(p.count("train_steps"));
@@ -105,8 +105,7 @@ double search_work(const Params& p, double outcomes_per_step) {
   const double candidates = restarts * static_cast<double>(p.integer("rounds")) *
                             static_cast<double>(p.integer("population"));
   const double validations =
-      1 + 2 * restarts +
-      static_cast<double>(PolicySearchConfig::kRerunFinalists * p.integer("validation_reruns"));
+      1 + 2 * restarts + (1 + 2 * restarts) * static_cast<double>(p.integer("validation_reruns"));
   return 1.1 * (candidates * train + validations * (given > 0 ? given : 4 * train)) *
          outcomes_per_step;
 }
@@ -150,8 +149,8 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
     if (work > kSearchWorkLimit) {
       throw Error("train_steps", p.texts().at("train_steps"),
                   fmt::format("a search of at most {} outcome evaluations: (restarts x "
-                              "rounds x population x train_steps + (1 + 2 restarts + 3 "
-                              "validation_reruns) x validation_steps (4 x train_steps)) x 1.1, "
+                              "rounds x population x train_steps + (1 + 2 restarts x (1 "
+                              "+ validation_reruns)) x validation_steps (4 x train_steps)) x 1.1, "
                               "x {} outcomes per "
                               "decision on {} is {:.3g}",
                               format_double(kSearchWorkLimit), format_double(per_decision),
@@ -190,10 +189,9 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   recorded["train_round_median"] = format_double_list(r.round_median);
   recorded["train_round_spread"] = format_double_list(r.round_spread);
   recorded["train_finalist_rewards"] = format_double_list(r.finalist_rewards);
-  if (!r.reran.empty()) {
-    std::vector<double> reran(r.reran.begin(), r.reran.end());
-    recorded["train_reran"] = format_double_list(reran);
-    recorded["train_reran_rewards"] = format_double_list(r.reran_rewards);
+  if (c.validation_reruns > 0) {
+    recorded["train_start_mean"] = format_double(r.start_mean);
+    recorded["train_finalist_means"] = format_double_list(r.finalist_means);
   }
   if (r.outside) {
     recorded["outside"] = format_double_list(r.outside->h.coefficients());
@@ -281,8 +279,8 @@ void add_quadratic_policies(PolicyRegistry& r) {
       ParamDef("validation_reruns", ParamType::kInt)
           .def(d.validation_reruns)
           .range(0, PolicySearchConfig::kMaxValidationReruns)
-          .doc("policy-search: validation runs more, each on a stream of its own, for the 3 best "
-               "of the start and the finalists; the best mean over its runs is kept")};
+          .doc("policy-search: validation runs more of the start and of every finalist, each on "
+               "a stream of its own; the best mean over the runs is kept")};
   for (const std::string name : {"policy-search", "planner"}) {
     r.add({name,
            name == "planner"

@@ -335,20 +335,20 @@ TEST(PolicySearch, RestartsKeepTheBestFinalistOfEverySearchOnOneValidationStream
   EXPECT_NE(search_quadratic(*m, start, config, view).start_reward, one.start_reward);
 }
 
-// Validation reruns: the three best of the start and the finalists on the first validation
-// stream are run again on streams of their own, and the result is the best mean over its runs.
-// Nothing before that changes (the same finalists and readings), the reran are the first
-// stream's top three in order, each mean differs from its first reading (so the reruns ran on
-// other events), the result's reward is the best mean, and all of it is the same on 1 and on 2
-// threads.
-TEST(PolicySearch, ValidationRerunsValueTheBestThreeAgainOnStreamsOfTheirOwn) {
+// Validation reruns: the start and every finalist run again on streams of their own, and the
+// result is the best mean over its runs. Nothing before that changes (the same finalists and
+// first readings), each mean differs from its first reading (so the reruns ran on other
+// events), the result's reward is the best mean, all of it is the same on 1 and on 2 threads,
+// and on some seed the means choose another finalist than the first stream does.
+TEST(PolicySearch, ValidationRerunsChooseByTheMeanOverStreamsOfTheirOwn) {
   auto m = builtin_models().create("n_model_harrison");
   auto view = std::make_shared<const WorkConservingModel>(*m);
   const QuadraticValue start = QuadraticValue::diagonal({3, 1});
   PolicySearchConfig config = small_search();
   config.restarts = 2;
   const PolicySearchResult once = search_quadratic(*m, start, config, view);
-  EXPECT_TRUE(once.reran.empty());
+  EXPECT_TRUE(std::isnan(once.start_mean));
+  EXPECT_TRUE(once.finalist_means.empty());
   config.validation_reruns = 2;
   PolicySearchResult r[2];
   for (int t = 0; t < 2; ++t) {
@@ -356,44 +356,46 @@ TEST(PolicySearch, ValidationRerunsValueTheBestThreeAgainOnStreamsOfTheirOwn) {
     arena.execute([&] { r[t] = search_quadratic(*m, start, config, view); });
   }
   EXPECT_EQ(r[0].value.coefficients(), r[1].value.coefficients());
-  EXPECT_EQ(r[0].reran_rewards, r[1].reran_rewards);
+  EXPECT_EQ(r[0].finalist_means, r[1].finalist_means);
   const PolicySearchResult& again = r[0];
   EXPECT_EQ(again.start_reward, once.start_reward);
   EXPECT_EQ(again.finalist_rewards, once.finalist_rewards);
-  EXPECT_EQ(again.evaluations, once.evaluations + 3 * 2);
-  ASSERT_EQ(again.finalist_rewards.size(), 4u);
-  auto first = [&](std::int64_t k) {
-    return k < 0 ? again.start_reward : again.finalist_rewards[static_cast<std::size_t>(k)];
-  };
-  ASSERT_EQ(again.reran.size(), 3u);
-  ASSERT_EQ(again.reran_rewards.size(), 3u);
-  EXPECT_EQ(first(again.reran[0]), once.final_reward) << "the first stream's best was not reran";
-  std::vector<double> readings{again.start_reward};
-  readings.insert(readings.end(), again.finalist_rewards.begin(), again.finalist_rewards.end());
-  std::sort(readings.rbegin(), readings.rend());
-  for (std::size_t t = 0; t < 3; ++t) {
-    EXPECT_EQ(first(again.reran[t]), readings[t]) << t;
-    EXPECT_TRUE(std::isfinite(again.reran_rewards[t]));
-    EXPECT_NE(again.reran_rewards[t], first(again.reran[t])) << "no rerun on another stream";
+  EXPECT_EQ(again.evaluations, once.evaluations + 5 * 2);
+  ASSERT_EQ(again.finalist_means.size(), 4u);
+  EXPECT_TRUE(std::isfinite(again.start_mean));
+  EXPECT_NE(again.start_mean, again.start_reward) << "no rerun on another stream";
+  for (std::size_t k = 0; k < 4; ++k) {
+    EXPECT_TRUE(std::isfinite(again.finalist_means[k]));
+    EXPECT_NE(again.finalist_means[k], again.finalist_rewards[k]) << "no rerun on another stream";
   }
-  const auto best = std::max_element(again.reran_rewards.begin(), again.reran_rewards.end());
-  EXPECT_EQ(again.final_reward, *best);
-  const std::int64_t chosen =
-      again.reran[static_cast<std::size_t>(best - again.reran_rewards.begin())];
+  // The index of the best of the start (-1) and the finalists, the earlier on a tie.
+  auto best_of = [](double start_value, const std::vector<double>& finalist_values) {
+    std::int64_t best = -1;
+    double value = start_value;
+    for (std::size_t k = 0; k < finalist_values.size(); ++k) {
+      if (finalist_values[k] > value) {
+        value = finalist_values[k];
+        best = static_cast<std::int64_t>(k);
+      }
+    }
+    return std::pair{best, value};
+  };
+  const auto [chosen, mean] = best_of(again.start_mean, again.finalist_means);
+  EXPECT_EQ(again.final_reward, mean);
+  const std::int64_t first = best_of(once.start_reward, once.finalist_rewards).first;
   if (chosen < 0) {
     EXPECT_EQ(again.value.coefficients(), start.coefficients());
-  } else if (chosen == again.reran[0]) {
+  } else if (chosen == first) {
     EXPECT_EQ(again.value.coefficients(), once.value.coefficients());
   } else {
     EXPECT_NE(again.value.coefficients(), once.value.coefficients());
   }
-  // The reruns are what chooses: on some seed the best mean is not the first stream's best.
-  bool moved = false;
+  bool moved = chosen != first;
   for (std::uint64_t seed = 2; seed <= 8 && !moved; ++seed) {
     config.seed = seed;
     const PolicySearchResult s = search_quadratic(*m, start, config, view);
-    ASSERT_FALSE(s.reran.empty());
-    moved = s.final_reward != s.reran_rewards[0];
+    moved = best_of(s.start_mean, s.finalist_means).first !=
+            best_of(s.start_reward, s.finalist_rewards).first;
   }
   EXPECT_TRUE(moved) << "the reruns never changed the choice";
 }

@@ -136,14 +136,13 @@ struct PolicySearchConfig {
   /// 0: 4 x train_steps. Longer runs read a network that fills slowly from empty closer to its
   /// steady state, which is what the choice among restarts needs.
   std::uint64_t validation_steps = 0;
-  /// Further validation runs, each of validation_steps on a stream of its own, for the
-  /// kRerunFinalists best of the start and the finalists as the first validation ranks them;
-  /// the result is the one with the best mean over its runs. One validation stream replays
-  /// one set of events for every finalist, so on a network whose cost rests on rare bursts of
-  /// arrivals it ranks them by how they meet that stream's bursts (dg_reentrant_6, README).
+  /// Further validation runs of the start and of every finalist, each of validation_steps on
+  /// streams 1..R of their own (stream 0 is the first), and the result is the one with the
+  /// best mean over its runs. One validation stream replays one set of events for every
+  /// finalist, so on a network whose cost rests on rare bursts of arrivals it ranks them by how
+  /// they meet that stream's bursts (dg_reentrant_6, README).
   std::int64_t validation_reruns = 0;
   static constexpr std::int64_t kMaxValidationReruns = 64;
-  static constexpr std::size_t kRerunFinalists = 3;
   /// Throws stablerl::Error naming the first setting out of its range.
   void validate() const;
   /// Polled every 1024 steps of every simulation: once set, the search throws
@@ -171,10 +170,10 @@ struct PolicySearchResult {
   /// Each finalist's validation reward, in order: restart k's last mean, then its last round's
   /// best (-infinity for one that is not finite). The result is the best of these and the start.
   std::vector<double> finalist_rewards;
-  /// With validation_reruns: the mean over every validation run of each of the reran (the
-  /// start is -1, finalist k is k as in finalist_rewards), best first by the first run.
-  std::vector<std::int64_t> reran;
-  std::vector<double> reran_rewards;
+  /// With validation_reruns: the start's and each finalist's mean over all its validation
+  /// runs (NaN where there are none, -infinity for a finalist that is not finite).
+  double start_mean = NAN;
+  std::vector<double> finalist_means;
 };
 
 /// Cross-entropy search over h from `start` on `model`, acting through `view` where given (as
@@ -186,9 +185,9 @@ struct PolicySearchResult {
 /// (ShadowAverage::Reading) score -infinity. The result is whichever of the start, the
 /// last Gaussian's mean and the last round's best (of every restart) scores higher on a
 /// validation stream of validation_steps (4 x train_steps by default), so it is never worse
-/// than the start there; with validation_reruns, the best mean over its runs of the three that
-/// read best there. Deterministic for any thread count; throws stablerl::Error naming the
-/// setting for a bad config.
+/// than the start there; with validation_reruns, the best mean over the validation streams,
+/// never worse than the start's. Deterministic for any thread count; throws stablerl::Error naming
+/// the setting for a bad config.
 PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
                                     const PolicySearchConfig& config,
                                     std::shared_ptr<const WorkConservingModel> view = nullptr);
