@@ -138,9 +138,8 @@ struct PolicySearchConfig {
   std::uint64_t validation_steps = 0;
   /// Further validation runs of the start and of every finalist, each of validation_steps on
   /// streams 1..R of their own (stream 0 is the first), and the result is the one with the
-  /// best mean over its runs. One validation stream replays one set of events for every
-  /// finalist, so on a network whose cost rests on rare bursts of arrivals it ranks them by how
-  /// they meet that stream's bursts (dg_reentrant_6, README).
+  /// best mean over its runs. One stream's reading of a finalist can be off by more than the
+  /// gaps between finalists (on dg_reentrant_6 by 0.64 over 2,000,000 steps, README).
   std::int64_t validation_reruns = 0;
   static constexpr std::int64_t kMaxValidationReruns = 64;
   /// Throws stablerl::Error naming the first setting out of its range.
@@ -168,7 +167,8 @@ struct PolicySearchResult {
   /// near 1 while the elite is chosen mostly by noise, and falls as the search converges).
   std::vector<double> round_best, round_median, round_spread;
   /// Each finalist's validation reward, in order: restart k's last mean, then its last round's
-  /// best (-infinity for one that is not finite). The result is the best of these and the start.
+  /// best (-infinity for one that is not finite). Without validation_reruns the result is the
+  /// best of these and the start.
   std::vector<double> finalist_rewards;
   /// With validation_reruns: the start's and each finalist's mean over all its validation
   /// runs (NaN where there are none, -infinity for a finalist that is not finite).
