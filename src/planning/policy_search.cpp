@@ -183,6 +183,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
     for (std::size_t k = 0; k < n; ++k) cov[k * n + k] = sd[k] * sd[k];
     std::vector<std::vector<double>> members(pop, std::vector<double>(n));
     std::vector<double> scores(pop), z(n);
+    double last_spread = 1.0;  // the spread recorded for a round that could not refit
     std::vector<std::size_t> order(pop);
     for (std::int64_t round = 0; round < config.rounds; ++round) {
       const auto r = static_cast<std::uint64_t>(round) + 1;
@@ -220,8 +221,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
       result.round_best.push_back(scores[order[0]]);
       result.round_median.push_back(scores[order[pop / 2]]);
       if (!std::isfinite(scores[order[elite - 1]])) {  // too few survivors to refit
-        result.round_spread.push_back(result.round_spread.empty() ? 1.0
-                                                                  : result.round_spread.back());
+        result.round_spread.push_back(last_spread);
         continue;
       }
       ++result.refits;
@@ -246,7 +246,8 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
       for (std::size_t k = 0; k < n; ++k) mean[k] = 0.7 * m[k] + 0.3 * mean[k];
       double spread = 0;
       for (std::size_t k = 0; k < n; ++k) spread += cov[k * n + k] / (sd[k] * sd[k]);
-      result.round_spread.push_back(std::sqrt(spread / static_cast<double>(n)));
+      last_spread = std::sqrt(spread / static_cast<double>(n));
+      result.round_spread.push_back(last_spread);
     }
     finalists.push_back(mean);
     finalists.push_back(members[order[0]]);
@@ -266,9 +267,12 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   auto value_of = [&](std::int64_t k) {
     return k < 0 ? start_h : QuadraticValue::from_coefficients(d, finalists[k]);
   };
+  // The start's reruns run as its first run did: no divergence limit, nothing outside.
+  const std::optional<OutsideValue> none;
   auto validate = [&](std::int64_t k, std::uint64_t stream) {
-    return simulate(model, view, value_of(k), result.outside, validation_steps,
-                    Rng(config.seed, 0, stream, kSearch), limit, config.stop, config.shadow)
+    return simulate(model, view, value_of(k), k < 0 ? none : result.outside, validation_steps,
+                    Rng(config.seed, 0, stream, kSearch), k < 0 ? INFINITY : limit, config.stop,
+                    config.shadow)
         .reward;
   };
   result.finalist_rewards.assign(finalists.size(), -INFINITY);
@@ -277,8 +281,8 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   });
   for (const std::vector<double>& c : finalists) result.evaluations += all_finite(c);
   // Candidate 0 is the start, k + 1 finalist k; each reads its mean over every validation
-  // stream, and the best is kept, the earlier on a tie (so the start wins ties). NaN, which no
-  // comparison orders, loses as -infinity does.
+  // stream, and the best is kept, the earlier on a tie (so the start wins ties; a NaN reading
+  // is never chosen and, for the start, never beaten).
   std::vector<double> reading{base.reward};
   reading.insert(reading.end(), result.finalist_rewards.begin(), result.finalist_rewards.end());
   if (config.validation_reruns > 0) {
@@ -301,7 +305,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   }
   std::size_t best = 0;
   for (std::size_t c = 1; c < reading.size(); ++c) {
-    if (reading[c] > reading[best] || std::isnan(reading[best])) best = c;
+    if (reading[c] > reading[best]) best = c;
   }
   const std::int64_t chosen = std::int64_t(best) - 1;
   result.final_reward = reading[best];

@@ -149,8 +149,8 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
     if (work > kSearchWorkLimit) {
       throw Error("train_steps", p.texts().at("train_steps"),
                   fmt::format("a search of at most {} outcome evaluations: (restarts x "
-                              "rounds x population x train_steps + (1 + 2 restarts x (1 "
-                              "+ validation_reruns)) x validation_steps (4 x train_steps)) x 1.1, "
+                              "rounds x population x train_steps + (1 + 2 restarts) x (1 "
+                              "+ validation_reruns) x validation_steps (4 x train_steps)) x 1.1, "
                               "x {} outcomes per "
                               "decision on {} is {:.3g}",
                               format_double(kSearchWorkLimit), format_double(per_decision),
@@ -279,8 +279,8 @@ void add_quadratic_policies(PolicyRegistry& r) {
       ParamDef("validation_reruns", ParamType::kInt)
           .def(d.validation_reruns)
           .range(0, PolicySearchConfig::kMaxValidationReruns)
-          .doc("policy-search: validation runs more of the start and of every finalist, each on "
-               "a stream of its own; the best mean over the runs is kept")};
+          .doc("policy-search: validation runs more of the start and of every finalist, on "
+               "streams 1..R that all of them share; the best mean over the runs is kept")};
   for (const std::string name : {"policy-search", "planner"}) {
     r.add({name,
            name == "planner"

@@ -335,7 +335,7 @@ TEST(PolicySearch, RestartsKeepTheBestFinalistOfEverySearchOnOneValidationStream
   EXPECT_NE(search_quadratic(*m, start, config, view).start_reward, one.start_reward);
 }
 
-// Validation reruns: the start and every finalist run again on streams of their own, and the
+// Validation reruns: the start and every finalist run again on further streams, and the
 // result is the best mean over its runs. Nothing before that changes (the same finalists and
 // first readings), each mean differs from its first reading (so the reruns ran on other
 // events), the result's reward is the best mean, all of it is the same on 1 and on 2 threads,

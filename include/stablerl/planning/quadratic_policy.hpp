@@ -137,7 +137,8 @@ struct PolicySearchConfig {
   /// steady state, which is what the choice among restarts needs.
   std::uint64_t validation_steps = 0;
   /// Further validation runs of the start and of every finalist, each of validation_steps on
-  /// streams 1..R of their own (stream 0 is the first), and the result is the one with the
+  /// validation streams 1..R (stream 0 is the first; rerun j of every one of them replays the
+  /// same events, as the first run does), and the result is the one with the
   /// best mean over its runs. One stream's reading of a finalist can be off by more than the
   /// gaps between finalists (on dg_reentrant_6 by 0.64 over 2,000,000 steps, README).
   std::int64_t validation_reruns = 0;
@@ -161,10 +162,11 @@ struct PolicySearchResult {
   /// Rounds whose best fifth all finished (below the divergence limit) and refitted the
   /// Gaussian; 0 means the search never moved from its start.
   std::int64_t refits = 0;
-  /// One entry per round of every search, restart 0's rounds first: the round's best and
-  /// median score (-infinity for a candidate that diverged) and the Gaussian's spread after the
-  /// round, the root mean square over the coefficients of sd_k / sd_k at the start (it stays
-  /// near 1 while the elite is chosen mostly by noise, and falls as the search converges).
+  /// One entry per round of every search, restart 0's rounds first: the round's best score,
+  /// its middle-ranked one (for an even population the lower of the two middle scores), both
+  /// -infinity for a candidate that diverged, and the Gaussian's spread after the round: the
+  /// root mean square over the coefficients of sd_k over its value at the start (it stays near
+  /// 1 while the elite is chosen mostly by noise, and falls as the search converges).
   std::vector<double> round_best, round_median, round_spread;
   /// Each finalist's validation reward, in order: restart k's last mean, then its last round's
   /// best (-infinity for one that is not finite). Without validation_reruns the result is the
