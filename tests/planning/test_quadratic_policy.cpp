@@ -13,6 +13,7 @@
 #include "models/forwarding_model.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/interrupted.hpp"
+#include "stablerl/core/rng.hpp"
 #include "stablerl/eval/simulate.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
@@ -398,6 +399,37 @@ TEST(PolicySearch, ValidationRerunsChooseByTheMeanOverStreamsOfTheirOwn) {
             best_of(s.start_reward, s.finalist_rewards).first;
   }
   EXPECT_TRUE(moved) << "the reruns never changed the choice";
+}
+
+// The start's mean over its validation runs, against runs made by hand: the start acting
+// alone (no divergence limit, nothing outside, as its first run) for a warm-up of a tenth and
+// then validation_steps on validation stream j = Rng(seed, 0, j), plain scores. Stream 0 by
+// hand is the search's start_reward; the mean is that and streams 1 and 2, in that order.
+TEST(PolicySearch, TheStartsMeanIsItsFirstRunAndItsRerunsAveraged) {
+  auto m = builtin_models().create("n_model_harrison");
+  auto view = std::make_shared<const WorkConservingModel>(*m);
+  const QuadraticValue start = QuadraticValue::diagonal({3, 1});
+  PolicySearchConfig config = small_search();
+  config.shadow = false;
+  config.validation_reruns = 2;
+  config.seed = 3;
+  const PolicySearchResult r = search_quadratic(*m, start, config, view);
+  const std::uint64_t steps = 4 * config.train_steps;
+  auto by_hand = [&](std::uint64_t stream) {
+    QuadraticPolicy policy(*m, start, "quadratic", {}, view, std::nullopt);
+    Rng rng(config.seed, 0, stream, Task::kTest);
+    std::vector<double> s = m->initial_state(), next(m->dim());
+    double reward = 0, sum = 0;
+    for (std::uint64_t t = 0; t < steps / 10 + steps; ++t) {
+      m->sample(s, policy.act(s), 1, rng, next, std::span<double>(&reward, 1));
+      s.swap(next);
+      if (t >= steps / 10) sum += reward;
+    }
+    return sum / static_cast<double>(steps);
+  };
+  const double first = by_hand(0);
+  EXPECT_EQ(r.start_reward, first);
+  EXPECT_EQ(r.start_mean, (first + by_hand(1) + by_hand(2)) / 3);
 }
 
 // n_model_harrison claiming that R lies in [-1, 0]: every controlled mean (near -47) is then
