@@ -262,41 +262,41 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
 
   // Every finalist on the one validation stream, as parallel tasks (each reading in its slot,
   // so the same on any thread count). A last round with no survivors leaves its best as drawn,
-  // possibly past the double range: it reads -infinity unrun.
-  const QuadraticValue start_h = start;
-  auto value_of = [&](std::int64_t k) {
-    return k < 0 ? start_h : QuadraticValue::from_coefficients(d, finalists[k]);
+  // possibly past the double range: it reads -infinity unrun. Candidate 0 is the start, k + 1
+  // finalist k.
+  std::vector<bool> runnable{true};
+  for (const std::vector<double>& c : finalists) runnable.push_back(all_finite(c));
+  auto value_of = [&](std::size_t c) {
+    return c == 0 ? start : QuadraticValue::from_coefficients(d, finalists[c - 1]);
   };
   // The start's reruns run as its first run did: no divergence limit, nothing outside.
   const std::optional<OutsideValue> none;
-  auto validate = [&](std::int64_t k, std::uint64_t stream) {
-    return simulate(model, view, value_of(k), k < 0 ? none : result.outside, validation_steps,
-                    Rng(config.seed, 0, stream, kSearch), k < 0 ? INFINITY : limit, config.stop,
+  auto validate = [&](std::size_t c, std::uint64_t stream) {
+    return simulate(model, view, value_of(c), c == 0 ? none : result.outside, validation_steps,
+                    Rng(config.seed, 0, stream, kSearch), c == 0 ? INFINITY : limit, config.stop,
                     config.shadow)
         .reward;
   };
-  result.finalist_rewards.assign(finalists.size(), -INFINITY);
-  tbb::parallel_for(std::size_t{0}, finalists.size(), [&](std::size_t k) {
-    if (all_finite(finalists[k])) result.finalist_rewards[k] = validate(std::int64_t(k), 0);
+  std::vector<double> reading(runnable.size(), -INFINITY);
+  reading[0] = base.reward;
+  tbb::parallel_for(std::size_t{1}, reading.size(), [&](std::size_t c) {
+    if (runnable[c]) reading[c] = validate(c, 0);
   });
-  for (const std::vector<double>& c : finalists) result.evaluations += all_finite(c);
-  // Candidate 0 is the start, k + 1 finalist k; each reads its mean over every validation
-  // stream, and the best is kept, the earlier on a tie (so the start wins ties; a NaN reading
-  // is never chosen and, for the start, never beaten).
-  std::vector<double> reading{base.reward};
-  reading.insert(reading.end(), result.finalist_rewards.begin(), result.finalist_rewards.end());
-  if (config.validation_reruns > 0) {
-    const auto reruns = static_cast<std::size_t>(config.validation_reruns);
+  result.finalist_rewards.assign(reading.begin() + 1, reading.end());
+  const auto reruns = static_cast<std::size_t>(config.validation_reruns);
+  for (std::size_t c = 0; c < reading.size(); ++c) {
+    if (runnable[c]) result.evaluations += static_cast<std::int64_t>(c > 0) + std::int64_t(reruns);
+  }
+  // Each reads its mean over every validation stream, and the best is kept, the earlier on a
+  // tie (so the start wins ties; a NaN reading is never chosen and, for the start, never
+  // beaten).
+  if (reruns > 0) {
     std::vector<double> runs(reading.size() * reruns, -INFINITY);
     tbb::parallel_for(std::size_t{0}, runs.size(), [&](std::size_t i) {
-      const std::size_t c = i / reruns;
-      if (c == 0 || all_finite(finalists[c - 1])) {
-        runs[i] = validate(std::int64_t(c) - 1, i % reruns + 1);
-      }
+      if (runnable[i / reruns]) runs[i] = validate(i / reruns, i % reruns + 1);
     });
     for (std::size_t c = 0; c < reading.size(); ++c) {
-      if (c > 0 && !all_finite(finalists[c - 1])) continue;
-      result.evaluations += static_cast<std::int64_t>(reruns);
+      if (!runnable[c]) continue;
       for (std::size_t j = 0; j < reruns; ++j) reading[c] += runs[c * reruns + j];
       reading[c] /= static_cast<double>(reruns + 1);
     }
@@ -307,9 +307,8 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   for (std::size_t c = 1; c < reading.size(); ++c) {
     if (reading[c] > reading[best]) best = c;
   }
-  const std::int64_t chosen = std::int64_t(best) - 1;
   result.final_reward = reading[best];
-  result.value = value_of(chosen);
+  result.value = value_of(best);
   return result;
 }
 

@@ -105,7 +105,7 @@ double search_work(const Params& p, double outcomes_per_step) {
   const double candidates = restarts * static_cast<double>(p.integer("rounds")) *
                             static_cast<double>(p.integer("population"));
   const double validations =
-      1 + 2 * restarts + (1 + 2 * restarts) * static_cast<double>(p.integer("validation_reruns"));
+      (1 + 2 * restarts) * (1 + static_cast<double>(p.integer("validation_reruns")));
   return 1.1 * (candidates * train + validations * (given > 0 ? given : 4 * train)) *
          outcomes_per_step;
 }
