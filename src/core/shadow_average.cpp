@@ -21,6 +21,20 @@ std::size_t count_features(std::size_t d, std::size_t degree) {
 
 }  // namespace
 
+void ShadowAverage::Segment::init(std::uint64_t steps, std::size_t m) {
+  len = std::max<std::uint64_t>(1, steps / kSegmentBatches);
+  r.assign(kSegmentBatches, 0.0);
+  if (m == 0) {
+    c.assign(kSegmentBatches, 0.0);
+  } else {
+    z.assign(kSegmentBatches * m, 0.0);
+  }
+}
+
+std::size_t ShadowAverage::Segment::batch() const {
+  return static_cast<std::size_t>(std::min<std::uint64_t>(n / len, kSegmentBatches - 1));
+}
+
 void ShadowAverage::Sums::init(std::size_t m) {
   fit_z.assign(m, 0.0);
   fit_zr.assign(m, 0.0);
@@ -54,6 +68,7 @@ ShadowAverage::ShadowAverage(std::size_t d, std::uint64_t steps, bool clip, Rewa
   if (clip_) {
     all_.init(m_);
     sum_z0_.assign(m_, 0.0);
+    first_.init(first_block_, m_);
     seen_.assign(d_, 0.0);
     x_.resize(d_);
     z_clipped_.resize(m_);
@@ -141,6 +156,7 @@ void ShadowAverage::add_forward(State s, double reward, const Transitions& next)
     beta_ = fit(all_);
     cap_ = seen_;
     for (double& c : cap_) c *= kClipMargin;
+    blocks_.emplace_back().init(next_block_, 0);  // [t, 2t): t steps
     next_block_ *= 2;
   }
   step_z(s, next, nullptr, z_.data());
@@ -157,6 +173,11 @@ void ShadowAverage::add_forward(State s, double reward, const Transitions& next)
   sum_r_ += reward;
   if (n_ < first_block_) {
     for (std::size_t k = 0; k < m_; ++k) sum_z0_[k] += z_[k];
+    const std::size_t b = first_.batch();
+    first_.r[b] += reward;
+    double* zb = first_.z.data() + b * m_;
+    for (std::size_t k = 0; k < m_; ++k) zb[k] += z_[k];
+    ++first_.n;
   } else if (!beta_.empty()) {
     const double* z = z_.data();
     if (beyond) {
@@ -167,6 +188,11 @@ void ShadowAverage::add_forward(State s, double reward, const Transitions& next)
     double c = 0;
     for (std::size_t k = 0; k < m_; ++k) c += beta_[k] * z[k];
     controlled_ += c;
+    Segment& seg = blocks_.back();
+    const std::size_t b = seg.batch();
+    seg.r[b] += reward;
+    seg.c[b] += c;
+    ++seg.n;
   }
   if (n_ % kFitStride == 0) all_.add(reward, z_);
 }
@@ -232,13 +258,67 @@ ShadowAverage::Reading ShadowAverage::reading() const {
     }
     return checked(controlled / static_cast<double>(n_));
   }
+  const Forward f = forward();
+  if (!f.ok) return {plain_mean(), false};
+  return checked(f.value / static_cast<double>(n_));
+}
+
+ShadowAverage::Forward ShadowAverage::forward() const {
   // Until a block past t_1 has begun, only fits that include the steps they weigh exist.
-  if (n_ <= first_block_) return {plain_mean(), false};
+  if (n_ <= first_block_) return {};
   const std::vector<double> beta = fit(all_);
-  if (beta.empty()) return {plain_mean(), false};
-  double controlled = sum_r_ - controlled_;
-  for (std::size_t k = 0; k < m_; ++k) controlled -= beta[k] * sum_z0_[k];
-  return checked(controlled / static_cast<double>(n_));
+  if (beta.empty()) return {};
+  Forward f{sum_r_ - controlled_, 0, true};
+  if (noisier_than_plain(first_, &beta)) {
+    f.plain += first_.n;
+  } else {
+    for (std::size_t k = 0; k < m_; ++k) f.value -= beta[k] * sum_z0_[k];
+  }
+  for (const Segment& block : blocks_) {
+    if (!noisier_than_plain(block, nullptr)) continue;
+    // (Added back batch by batch: the block's share of controlled_.)
+    for (double c : block.c) f.value += c;
+    f.plain += block.n;
+  }
+  return f;
+}
+
+std::size_t ShadowAverage::plain_steps() const {
+  return clip_ ? static_cast<std::size_t>(forward().plain) : 0;
+}
+
+bool ShadowAverage::noisier_than_plain(const Segment& seg, const std::vector<double>* beta) const {
+  const std::size_t full =
+      static_cast<std::size_t>(std::min<std::uint64_t>(seg.n / seg.len, kSegmentBatches));
+  if (full < kMinBatches) return false;
+  // Batch means of the rewards, of the control and of their difference over the full batches
+  // (the last of kSegmentBatches holds any steps past the others). The fit adds noise where
+  // the controlled means vary more than the plain ones and the control more than the rewards:
+  // the second keeps an excursion that dominates both, whose controlled and plain means then
+  // differ by little and either way, from reading a sound block plain (the excursion test).
+  double sp = 0, sp2 = 0, sc = 0, sc2 = 0, sq = 0, sq2 = 0;
+  for (std::size_t b = 0; b < full; ++b) {
+    const double count = static_cast<double>(
+        b + 1 == kSegmentBatches ? seg.n - seg.len * (kSegmentBatches - 1) : seg.len);
+    double c = 0;
+    if (beta) {
+      const double* zb = seg.z.data() + b * m_;
+      for (std::size_t k = 0; k < m_; ++k) c += (*beta)[k] * zb[k];
+    } else {
+      c = seg.c[b];
+    }
+    const double p = seg.r[b] / count, q = c / count;
+    sp += p;
+    sp2 += p * p;
+    sc += q;
+    sc2 += q * q;
+    sq += p - q;
+    sq2 += (p - q) * (p - q);
+  }
+  const double nb = static_cast<double>(full);
+  const double var_rewards = sp2 - sp * sp / nb, var_control = sc2 - sc * sc / nb,
+               var_controlled = sq2 - sq * sq / nb;
+  return var_controlled > var_rewards && var_control > var_rewards;
 }
 
 ShadowAverage::Reading ShadowAverage::checked(double controlled) const {

@@ -191,6 +191,7 @@ nlohmann::json summary_json(const RunResult& run) {
     if (cfg.control_variates) {
       last["mean_reward_controlled"] = number_or_null(r.mean_reward_controlled);
       last["controlled_clipped_steps"] = r.controlled_clipped_steps;
+      last["controlled_plain_steps"] = r.controlled_plain_steps;
     }
     for (const auto& [name, x] : r.policy_report.figures) last[name] = number_or_null(x);
     for (const auto& [name, steps] : r.policy_report.events) {

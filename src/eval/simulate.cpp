@@ -131,6 +131,7 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
   if (cfg.control_variates) {
     out.mean_reward_controlled = controlled.estimate();
     out.controlled_clipped_steps = controlled.clipped_steps();
+    out.controlled_plain_steps = controlled.plain_steps();
   }
   for (std::size_t i = 0; i < above.size(); ++i)
     out.frac_above[i] = static_cast<double>(above[i]) / n;

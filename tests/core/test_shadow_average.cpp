@@ -281,5 +281,42 @@ TEST(ShadowAverage, NeverReportsAnAverageOutsideTheRewardsItWasGiven) {
   EXPECT_NE(near.estimate(), near.plain_mean());
 }
 
+// A fit that is wild where the path goes next. The steps of a birth-death path before the
+// first forward block carry 10 x the cubic feature's Z in their rewards, so the fit that weighs
+// the first block weighs that Z by about 10; the rest earns its plain cost. There the control
+// beta . Z swings with q^2 while the rewards move with q, so the control's batch means vary far
+// more than the rewards' and the controlled ones more than the plain ones: that block is read
+// at its plain rewards. Every reward is shifted by -20 so that no reading leaves R's range (the
+// bound would catch it first). The halves keep no such rule.
+TEST(ShadowAverage, ReadsABlockWhoseFitAddsNoisePlain) {
+  const auto m = builtin_models().create(
+      "single_server", {{"lambda", "0.4"}, {"mu", "0.7"}, {"cost", "2"}, {"reward", "linear"}});
+  const std::uint64_t steps = 65536, tainted = steps / 8;  // t_1
+  for (const bool clip : {true, false}) {
+    ShadowAverage average(1, steps, clip, m->reward_bounds());
+    Transitions t;
+    std::vector<double> s = {0}, next(1);
+    double reward = 0;
+    Rng rng(7, 0, 0);
+    for (std::uint64_t i = 0; i < steps; ++i) {
+      EXPECT_TRUE(m->transitions(s, 0, t));
+      double z3 = 0;
+      for (std::size_t o = 0; o < t.size(); ++o) {
+        const double x = t.states[o];
+        z3 += t.prob[o] * (x * x * x - s[0] * s[0] * s[0]);
+      }
+      average.add(s, m->reward(s, 0) - 20 + (i < tainted ? 10 * z3 : 0.0), t);
+      m->sample(s, 0, 1, rng, next, std::span<double>(&reward, 1));
+      s.swap(next);
+    }
+    EXPECT_FALSE(average.reading().failed);
+    if (clip) {
+      EXPECT_GE(average.plain_steps(), tainted) << "the first block, fitted on the tainted part";
+    } else {
+      EXPECT_EQ(average.plain_steps(), 0u);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace stablerl

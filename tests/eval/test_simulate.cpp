@@ -191,6 +191,7 @@ TEST(Simulate, ControlVariatesGiveTheExactAverageWhereTheRelativeValueIsInTheirS
   for (const ReplicationResult& r : res.reps) {
     EXPECT_NEAR(r.mean_reward_controlled, exact, 1e-6);
     EXPECT_EQ(r.controlled_clipped_steps, 0u);  // exact only where nothing was clipped
+    EXPECT_EQ(r.controlled_plain_steps, 0u);    // and nothing read plain
     plain_off = std::max(plain_off, std::fabs(r.mean_reward - exact));
   }
   EXPECT_GT(plain_off, 1e-3);  // the plain means are not exact, so the check above can fail

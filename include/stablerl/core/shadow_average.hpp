@@ -42,6 +42,17 @@ namespace stablerl {
 ///   each block's fit saw.
 /// - clip = false (policy search's scores): the two halves of the path, each weighted by the
 ///   fit on the other, read as fitted everywhere.
+/// Forward, each block (and the first part) is also cut into 16 batches, and where the
+/// controlled batch means vary more than the plain ones and those of the control beta . Z more
+/// than the rewards', the fit is adding noise, not taking it out, and the block is read at its
+/// plain rewards. A weighting fixed before the block leaves the estimate unbiased however wild
+/// the fit, but not its noise: on dg_reentrant_6 a block fitted on the 450,000 steps before it
+/// (its largest weight 1.2e3 against about 250 in every other block) moved its 450,000 steps by
+/// +10.4 per step, and a replication read -11.52 against -13.69 to -13.89 for the other three
+/// of the same policy (-14.11 with the rule). Choosing by the batch means selects on the
+/// block's own noise, a second-order effect next to that. (The halves, the search's scores,
+/// keep no such rule: with it the default planner on dg_reentrant_6 cost 13.883 on average
+/// over training seeds 1 to 8 against 13.865 without, README.)
 class ShadowAverage {
  public:
   /// For a path of `steps` steps from states of dimension d (it sets the halves and the first
@@ -81,6 +92,9 @@ class ShadowAverage {
   /// beyond twice the range the block's fit saw, so that g was read clipped there (0 with
   /// halves).
   std::size_t clipped_steps() const { return static_cast<std::size_t>(clipped_); }
+  /// Forward: the steps of the blocks (or of the first part) read at their plain rewards
+  /// because their fit added noise (above; 0 with halves).
+  std::size_t plain_steps() const;
 
  private:
   // The fit's sums over every kFitStride-th step; fit_zz is the lower triangle.
@@ -90,6 +104,15 @@ class ShadowAverage {
     std::vector<double> fit_z, fit_zr, fit_zz;
     void init(std::size_t m);
     void add(double reward, const std::vector<double>& z);
+  };
+  // Batch sums of one stretch of the path that one fit weighs: kSegmentBatches batches of `len`
+  // steps (the last also takes any steps past them), of the rewards and of either beta . Z
+  // (forward blocks, beta known) or the m components of Z (beta fitted later).
+  struct Segment {
+    std::uint64_t len = 1, n = 0;
+    std::vector<double> r, c, z;
+    void init(std::uint64_t steps, std::size_t m);  // m = 0: beta . Z kept
+    std::size_t batch() const;
   };
   struct Half {
     std::uint64_t n = 0;
@@ -110,6 +133,18 @@ class ShadowAverage {
   static constexpr double kClipMargin = 2;
   // The controlled mean where it is a possible average reward, else the plain mean.
   Reading checked(double controlled) const;
+  // Whether the segment's controlled batch means (r less beta . Z, with `beta` where the
+  // segment kept Z) vary more than its plain ones, and the control's more than the rewards':
+  // the fit then adds noise instead of taking it out. False with fewer than kMinBatches full
+  // batches.
+  bool noisier_than_plain(const Segment& seg, const std::vector<double>* beta) const;
+  struct Forward {
+    double value = 0;         // the controlled sum of rewards
+    std::uint64_t plain = 0;  // steps of the segments read plain
+    bool ok = false;          // false: no fit yet
+  };
+  Forward forward() const;
+  static constexpr std::size_t kSegmentBatches = 16, kMinBatches = 8;
   RewardBounds bounds_;
   std::size_t d_, degree_, m_;
   bool clip_;
@@ -122,6 +157,8 @@ class ShadowAverage {
   double sum_r_ = 0, controlled_ = 0;
   Sums all_;                               // every step so far
   std::vector<double> sum_z0_;             // Z summed over the steps before t_1
+  Segment first_;                          // the steps before t_1
+  std::vector<Segment> blocks_;            // each block past t_1
   std::vector<double> beta_, cap_, seen_;  // the block's fit and its clip; max |s_i| so far
   std::vector<double> phi_s_, phi_next_, x_, z_, z_clipped_;
 };
