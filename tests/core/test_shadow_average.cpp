@@ -282,12 +282,14 @@ TEST(ShadowAverage, NeverReportsAnAverageOutsideTheRewardsItWasGiven) {
 }
 
 // A fit that is wild where the path goes next. The steps of a birth-death path before the
-// first forward block carry 10 x the cubic feature's Z in their rewards, so the fit that weighs
-// the first block weighs that Z by about 10; the rest earns its plain cost. There the control
-// beta . Z swings with q^2 while the rewards move with q, so the control's batch means vary far
-// more than the rewards' and the controlled ones more than the plain ones: that block is read
-// at its plain rewards. Every reward is shifted by -20 so that no reading leaves R's range (the
-// bound would catch it first). The halves keep no such rule.
+// first forward block carry 10 x the cubic feature's Z in their rewards, so every block's fit
+// (each made on all the steps before it) weighs that Z heavily; the blocks earn their plain
+// cost. There the control beta . Z swings with q^2 while the rewards move with q, so the
+// control's batch means vary far more than the rewards' and the controlled ones more than the
+// plain ones: every block is read at its plain rewards, and only the first part (weighted by
+// the whole path's fit, which fits its taint) stays controlled. Every reward is shifted by -20
+// so that no reading leaves R's range (the bound would catch it first). The halves keep no
+// such rule.
 TEST(ShadowAverage, ReadsABlockWhoseFitAddsNoisePlain) {
   const auto m = builtin_models().create(
       "single_server", {{"lambda", "0.4"}, {"mu", "0.7"}, {"cost", "2"}, {"reward", "linear"}});
@@ -311,7 +313,7 @@ TEST(ShadowAverage, ReadsABlockWhoseFitAddsNoisePlain) {
     }
     EXPECT_FALSE(average.reading().failed);
     if (clip) {
-      EXPECT_GE(average.plain_steps(), tainted) << "the first block, fitted on the tainted part";
+      EXPECT_EQ(average.plain_steps(), steps - tainted) << "every block, none of the first part";
     } else {
       EXPECT_EQ(average.plain_steps(), 0u);
     }

@@ -51,8 +51,9 @@ namespace stablerl {
 /// +10.4 per step, and a replication read -11.52 against -13.69 to -13.89 for the other three
 /// of the same policy (-14.11 with the rule). Choosing by the batch means selects on the
 /// block's own noise, a second-order effect next to that. (The halves, the search's scores,
-/// keep no such rule: with it the default planner on dg_reentrant_6 cost 13.883 on average
-/// over training seeds 1 to 8 against 13.865 without, README.)
+/// keep no such rule: with it, a half whose fit adds noise failing its candidate, the default
+/// planner on dg_reentrant_6 cost 13.883 on average over training seeds 1 to 8 against 13.865
+/// without, README.)
 class ShadowAverage {
  public:
   /// For a path of `steps` steps from states of dimension d (it sets the halves and the first
@@ -93,7 +94,8 @@ class ShadowAverage {
   /// halves).
   std::size_t clipped_steps() const { return static_cast<std::size_t>(clipped_); }
   /// Forward: the steps of the blocks (or of the first part) read at their plain rewards
-  /// because their fit added noise (above; 0 with halves).
+  /// because their fit added noise (above; 0 with halves). Counted whether or not the reading
+  /// as a whole then falls back to the plain mean (Reading::failed).
   std::size_t plain_steps() const;
 
  private:
