@@ -260,7 +260,9 @@ ShadowAverage::Reading ShadowAverage::reading() const {
   }
   const Forward f = forward();
   if (!f.ok) return {plain_mean(), false};
-  return checked(f.value / static_cast<double>(n_));
+  Reading r = checked(f.value / static_cast<double>(n_));
+  r.plain_steps = f.plain;
+  return r;
 }
 
 ShadowAverage::Forward ShadowAverage::forward() const {
@@ -281,10 +283,6 @@ ShadowAverage::Forward ShadowAverage::forward() const {
     f.plain += block.n;
   }
   return f;
-}
-
-std::size_t ShadowAverage::plain_steps() const {
-  return clip_ ? static_cast<std::size_t>(forward().plain) : 0;
 }
 
 bool ShadowAverage::noisier_than_plain(const Segment& seg, const std::vector<double>* beta) const {

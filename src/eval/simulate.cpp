@@ -129,9 +129,10 @@ ReplicationResult run_replication(const Model& model, const Policy& prototype,
   out.time_avg_l1 = sum_l1 / n;
   out.mean_reward = sum_reward / n;
   if (cfg.control_variates) {
-    out.mean_reward_controlled = controlled.estimate();
+    const ShadowAverage::Reading reading = controlled.reading();  // one fit for both
+    out.mean_reward_controlled = reading.value;
     out.controlled_clipped_steps = controlled.clipped_steps();
-    out.controlled_plain_steps = controlled.plain_steps();
+    out.controlled_plain_steps = reading.plain_steps;
   }
   for (std::size_t i = 0; i < above.size(); ++i)
     out.frac_above[i] = static_cast<double>(above[i]) / n;

@@ -311,12 +311,9 @@ TEST(ShadowAverage, ReadsABlockWhoseFitAddsNoisePlain) {
       m->sample(s, 0, 1, rng, next, std::span<double>(&reward, 1));
       s.swap(next);
     }
-    EXPECT_FALSE(average.reading().failed);
-    if (clip) {
-      EXPECT_EQ(average.plain_steps(), steps - tainted) << "every block, none of the first part";
-    } else {
-      EXPECT_EQ(average.plain_steps(), 0u);
-    }
+    const ShadowAverage::Reading r = average.reading();
+    EXPECT_FALSE(r.failed);
+    EXPECT_EQ(r.plain_steps, clip ? steps - tainted : 0u) << "every block, none of the first part";
   }
 }
 

@@ -79,10 +79,13 @@ class ShadowAverage {
   double estimate() const { return reading().value; }
   /// estimate() (value) and whether it is the plain mean because the fit failed (its controlled
   /// mean not finite or outside `bounds`), as opposed to a controlled mean or a path too short
-  /// to fit.
+  /// to fit; forward, also the steps of the blocks (or of the first part) read at their plain
+  /// rewards because their fit added noise (above; 0 with halves), counted whether or not the
+  /// reading as a whole then falls back to the plain mean.
   struct Reading {
     double value = 0;
     bool failed = false;
+    std::uint64_t plain_steps = 0;
   };
   Reading reading() const;
   /// The plain mean of the rewards.
@@ -93,10 +96,6 @@ class ShadowAverage {
   /// beyond twice the range the block's fit saw, so that g was read clipped there (0 with
   /// halves).
   std::size_t clipped_steps() const { return static_cast<std::size_t>(clipped_); }
-  /// Forward: the steps of the blocks (or of the first part) read at their plain rewards
-  /// because their fit added noise (above; 0 with halves). Counted whether or not the reading
-  /// as a whole then falls back to the plain mean (Reading::failed).
-  std::size_t plain_steps() const;
 
  private:
   // The fit's sums over every kFitStride-th step; fit_zz is the lower triangle.
@@ -157,8 +156,11 @@ class ShadowAverage {
   // clip = true
   std::uint64_t first_block_, next_block_, clipped_ = 0;
   double sum_r_ = 0, controlled_ = 0;
-  Sums all_;                               // every step so far
-  std::vector<double> sum_z0_;             // Z summed over the steps before t_1
+  Sums all_;                    // every step so far
+  std::vector<double> sum_z0_;  // Z summed over the steps before t_1
+  // The same steps by batch (first_.z, blocks_[k].c sum to sum_z0_ and controlled_ up to
+  // rounding; the running sums are kept so that an estimate the rule leaves alone is the
+  // same, bit for bit, as before it).
   Segment first_;                          // the steps before t_1
   std::vector<Segment> blocks_;            // each block past t_1
   std::vector<double> beta_, cap_, seen_;  // the block's fit and its clip; max |s_i| so far

@@ -53,7 +53,7 @@ struct ReplicationResult {
   /// where they are many, the controlled mean is closer to the plain one.
   std::uint64_t controlled_clipped_steps = 0;
   /// Steps read at their plain rewards because the fit that weighs them added noise
-  /// (ShadowAverage::plain_steps).
+  /// (ShadowAverage::Reading::plain_steps).
   std::uint64_t controlled_plain_steps = 0;
   std::vector<double> frac_above;  ///< per level b: fraction of W <= t < T with ||s_t||_1 > b
   double total_samples = 0;        ///< generative-model samples over the run
