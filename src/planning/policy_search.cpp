@@ -123,6 +123,14 @@ void PolicySearchConfig::validate() const {
   }
 }
 
+PolicySearchConfig planner_config() {
+  PolicySearchConfig c;
+  c.population = 200;
+  c.restarts = 2;
+  c.validation_steps = 2000000;
+  return c;
+}
+
 PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& start,
                                     const PolicySearchConfig& config,
                                     std::shared_ptr<const WorkConservingModel> view) {

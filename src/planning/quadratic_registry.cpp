@@ -224,73 +224,77 @@ void add_quadratic_policies(PolicyRegistry& r) {
            return check_quadratic(m, p, c, false);
          },
          make_quadratic});
-  const PolicySearchConfig d;
-  const ParamSchema search_params{
-      coefficients_param("policy-search: the start of the search"),
-      work_conserving_param(),
-      ParamDef("rounds", ParamType::kInt)
-          .def(d.rounds)
-          .range(1, 1000)
-          .doc("policy-search: rounds of the cross-entropy method"),
-      ParamDef("population", ParamType::kInt)
-          .def(d.population)
-          .range(5, 10000)
-          .doc("policy-search: candidates per round (the best fifth refits the Gaussian)"),
-      ParamDef("train_steps", ParamType::kUInt)
-          .def(std::to_string(d.train_steps))
-          .range(10, 1e10)
-          .doc("policy-search: steps each candidate is simulated for (after a warm-up of a "
-               "tenth); the validation runs 4 times as long"),
-      ParamDef("train_seed", ParamType::kUInt)
-          .def(std::to_string(d.seed))
-          .doc("policy-search: the streams of the search"),
-      ParamDef("shadow", ParamType::kBool)
-          .def(d.shadow)
-          .doc("policy-search: score candidates (and the validation runs, so the train_*_reward "
-               "figures) by their average cost with shadow functions as control variates "
-               "(monomials of the state up to degree 3, 2 from 7 coordinates, squares from 13); "
-               "the paired differences of candidates were 13 and 38 times less noisy on "
-               "dg_reentrant_6 and criss_cross_ih; false: the plain average"),
-      ParamDef("fallback", ParamType::kBool)
-          .def(d.fallback)
-          .doc("policy-search: act by the start's h where ||s||_1 passes the largest level of "
-               "the start's validation run (recorded as outside and outside_level), so the "
-               "trained policy is stable wherever the start is"),
-      ParamDef("fallback_scale", ParamType::kDouble)
-          .def(d.fallback_scale)
-          .open_range(0, 1e6)
-          .doc("policy-search: the fallback's level as a multiple of the start's validation "
-               "peak"),
-      ParamDef("spread", ParamType::kDouble)
-          .def(d.spread)
-          .open_range(0, 100)
-          .doc("policy-search: the initial standard deviation of each coefficient, relative "
-               "to the start's scale"),
-      ParamDef("restarts", ParamType::kInt)
-          .def(d.restarts)
-          .range(1, PolicySearchConfig::kMaxRestarts)
-          .doc("policy-search: independent searches (search k on the streams of train_seed + "
-               "k), the best of all their finalists on the one validation stream kept"),
-      ParamDef("validation_steps", ParamType::kUInt)
-          .def(std::to_string(d.validation_steps))
-          .range(0, 1e10)
-          .doc("policy-search: steps of each validation run, after a warm-up of a tenth (0: 4 x "
-               "train_steps)"),
-      ParamDef("validation_reruns", ParamType::kInt)
-          .def(d.validation_reruns)
-          .range(0, PolicySearchConfig::kMaxValidationReruns)
-          .doc("policy-search: validation runs more of the start and of every finalist, on "
-               "streams 1..R that all of them share; the best mean over the runs is kept")};
+  // The two names share their parameters; each has its own defaults.
+  auto search_params = [](const PolicySearchConfig& d) {
+    return ParamSchema{
+        coefficients_param("policy-search: the start of the search"),
+        work_conserving_param(),
+        ParamDef("rounds", ParamType::kInt)
+            .def(d.rounds)
+            .range(1, 1000)
+            .doc("policy-search: rounds of the cross-entropy method"),
+        ParamDef("population", ParamType::kInt)
+            .def(d.population)
+            .range(5, 10000)
+            .doc("policy-search: candidates per round (the best fifth refits the Gaussian)"),
+        ParamDef("train_steps", ParamType::kUInt)
+            .def(std::to_string(d.train_steps))
+            .range(10, 1e10)
+            .doc("policy-search: steps each candidate is simulated for (after a warm-up of a "
+                 "tenth); the validation runs 4 times as long"),
+        ParamDef("train_seed", ParamType::kUInt)
+            .def(std::to_string(d.seed))
+            .doc("policy-search: the streams of the search"),
+        ParamDef("shadow", ParamType::kBool)
+            .def(d.shadow)
+            .doc("policy-search: score candidates (and the validation runs, so the train_*_reward "
+                 "figures) by their average cost with shadow functions as control variates "
+                 "(monomials of the state up to degree 3, 2 from 7 coordinates, squares from 13); "
+                 "the paired differences of candidates were 13 and 38 times less noisy on "
+                 "dg_reentrant_6 and criss_cross_ih; false: the plain average"),
+        ParamDef("fallback", ParamType::kBool)
+            .def(d.fallback)
+            .doc("policy-search: act by the start's h where ||s||_1 passes the largest level of "
+                 "the start's validation run (recorded as outside and outside_level), so the "
+                 "trained policy is stable wherever the start is"),
+        ParamDef("fallback_scale", ParamType::kDouble)
+            .def(d.fallback_scale)
+            .open_range(0, 1e6)
+            .doc("policy-search: the fallback's level as a multiple of the start's validation "
+                 "peak"),
+        ParamDef("spread", ParamType::kDouble)
+            .def(d.spread)
+            .open_range(0, 100)
+            .doc("policy-search: the initial standard deviation of each coefficient, relative "
+                 "to the start's scale"),
+        ParamDef("restarts", ParamType::kInt)
+            .def(d.restarts)
+            .range(1, PolicySearchConfig::kMaxRestarts)
+            .doc("policy-search: independent searches (search k on the streams of train_seed + "
+                 "k), the best of all their finalists on the one validation stream kept"),
+        ParamDef("validation_steps", ParamType::kUInt)
+            .def(std::to_string(d.validation_steps))
+            .range(0, 1e10)
+            .doc("policy-search: steps of each validation run, after a warm-up of a tenth (0: 4 x "
+                 "train_steps)"),
+        ParamDef("validation_reruns", ParamType::kInt)
+            .def(d.validation_reruns)
+            .range(0, PolicySearchConfig::kMaxValidationReruns)
+            .doc("policy-search: validation runs more of the start and of every finalist, on "
+                 "streams 1..R that all of them share; the best mean over the runs is kept")};
+  };
   for (const std::string name : {"policy-search", "planner"}) {
     r.add({name,
            name == "planner"
-               ? "the recommended policy for queueing networks: policy-search with its defaults "
-                 "(a quadratic h trained before the run by the cross-entropy method, then "
-                 "greedy in it, work-conserving on networks); every parameter can be set"
+               ? "the recommended policy for queueing networks: policy-search with 200 "
+                 "candidates per round, 2 restarts and 2,000,000-step validation runs (a "
+                 "quadratic h trained before the run by the cross-entropy method, then greedy "
+                 "in it, work-conserving on networks); every parameter can be set"
                : "the quadratic policy whose coefficients a cross-entropy search finds by "
                  "simulating candidates on common streams before the run (never worse than its "
                  "start on the search's validation stream)",
-           search_params, "", needs_transitions,
+           search_params(name == "planner" ? planner_config() : PolicySearchConfig{}), "",
+           needs_transitions,
            [](const Model& m, const Params& p, const PolicyContext& c) {
              return check_quadratic(m, p, c, true);
            },

@@ -28,8 +28,9 @@ TEST(Cli, PlannerReportsItsSearchAndItsCoefficientsReproduceIt) {
   auto dir = fresh_dir("stablerl_cli_planner");
   const std::string common =
       "run --model n_model_harrison --reward linear --steps 300 --reps 2 --every 1 --out ";
-  Outcome o = run(common + (dir / "a").string() +
-                  " --policy planner(rounds=3,population=6,train_steps=5000)");
+  Outcome o = run(
+      common + (dir / "a").string() +
+      " --policy planner(rounds=3,population=6,train_steps=5000,restarts=1,validation_steps=0)");
   ASSERT_EQ(o.status, 0) << o.output;
   EXPECT_NE(o.output.find("trained  validation reward per step"), std::string::npos) << o.output;
   EXPECT_NE(o.output.find("reward   mean per step"), std::string::npos);

@@ -27,7 +27,8 @@ TEST(Simulate, SameSeedSameTrajectoryWhateverTheThreads) {
   auto m = builtin_models().create("two_queue");
   for (const char* spec :
        {"sparse-sampling(C=2,H=3,tau=0.05)", "random", "longest-queue",
-        "rollout(C=3,rollout_steps=20)", "planner(rounds=1,population=5,train_steps=200)"}) {
+        "rollout(C=3,rollout_steps=20)",
+        "planner(rounds=1,population=5,train_steps=200,restarts=1,validation_steps=0)"}) {
     auto p = builtin_policies().create(*m, spec);
     SimulationResult one = simulate(*m, *p, config(1));
     SimulationResult two = simulate(*m, *p, config(2));

@@ -20,7 +20,7 @@ std::string buildable(const std::string& name) {
   if (name == "priority") return "priority:2,1";
   // The searches train before they act: a small search is enough to build one.
   if (name == "policy-search" || name == "planner") {
-    return name + "(rounds=1,population=5,train_steps=100)";
+    return name + "(rounds=1,population=5,train_steps=100,restarts=1,validation_steps=0)";
   }
   return name;
 }

@@ -229,7 +229,8 @@ TEST(PolicySearch, FallsBackToItsStartBeyondItsPeakAndRecordsIt) {
   config.fallback = false;
   EXPECT_FALSE(search_quadratic(*m, start, config, view).outside.has_value());
 
-  auto planner = policy_registry().create(*m, "planner(rounds=2,population=6,train_steps=3000)");
+  auto planner =
+      policy_registry().create(*m, "policy-search(rounds=2,population=6,train_steps=3000)");
   const ParamMap rec = planner->params();
   ASSERT_TRUE(rec.count("outside") && rec.count("outside_level"));
   const double level = std::stod(rec.at("outside_level"));
@@ -399,6 +400,39 @@ TEST(PolicySearch, ValidationRerunsChooseByTheMeanOverStreamsOfTheirOwn) {
             best_of(s.start_reward, s.finalist_rewards).first;
   }
   EXPECT_TRUE(moved) << "the reruns never changed the choice";
+}
+
+// `planner` is policy-search with planner_config()'s defaults and policy-search keeps the
+// search's own, so the paper-side building block and the recommended policy differ only in
+// those settings (resolved, not trained).
+TEST(PolicySearch, ThePlannerIsPolicySearchWithTheRecommendedDefaults) {
+  auto m = builtin_models().create("two_queue");
+  auto settings = [&](const std::string& spec) {
+    const Params p = policy_registry().resolve(*m, parse_component_spec(spec, "policy")).params;
+    return std::vector<std::int64_t>{p.integer("rounds"),
+                                     p.integer("population"),
+                                     static_cast<std::int64_t>(p.count("train_steps")),
+                                     p.integer("restarts"),
+                                     static_cast<std::int64_t>(p.count("validation_steps")),
+                                     p.integer("validation_reruns"),
+                                     static_cast<std::int64_t>(p.real("fallback_scale") * 1000)};
+  };
+  auto of = [](const PolicySearchConfig& c) {
+    return std::vector<std::int64_t>{c.rounds,
+                                     c.population,
+                                     static_cast<std::int64_t>(c.train_steps),
+                                     c.restarts,
+                                     static_cast<std::int64_t>(c.validation_steps),
+                                     c.validation_reruns,
+                                     static_cast<std::int64_t>(c.fallback_scale * 1000)};
+  };
+  const PolicySearchConfig recommended = planner_config(), search;
+  EXPECT_NO_THROW(recommended.validate());
+  EXPECT_EQ(settings("planner"), of(recommended));
+  EXPECT_EQ(settings("policy-search"), of(search));
+  EXPECT_NE(of(recommended), of(search));
+  EXPECT_EQ(settings("planner(population=50,restarts=1,validation_steps=0)"),
+            settings("policy-search"));
 }
 
 // The start's mean over its validation runs, against runs made by hand: the start acting
@@ -598,10 +632,10 @@ TEST(PolicySearch, RefusesBadSettingsNamingThem) {
   EXPECT_EQ(resolve_field(*m, "planner(fallback_scale=nan)"), "fallback_scale");
 }
 
-// The default planner against the exact optimum of the truncated chain (its policy simulated
-// on the same streams) and against MaxWeight and the search's start, 16 x 1,000,000 events:
-// it beats both, and its excess over the optimum is at most `within` (relative) with 95%
-// confidence, each comparison a paired t interval over the replications.
+// The recommended planner (planner_config()) against the exact optimum of the truncated chain (its
+// policy simulated on the same streams) and against MaxWeight and the search's start, 16 x
+// 1,000,000 events: it beats both, and its excess over the optimum is at most `within` (relative)
+// with 95% confidence, each comparison a paired t interval over the replications.
 void expect_near_the_optimum(const std::string& model, const std::string& optimum_spec,
                              double within) {
   auto m = builtin_models().create(model);
@@ -659,8 +693,8 @@ void expect_near_the_optimum(const std::string& model, const std::string& optimu
 // optimum), MaxWeight and the optimal policy of the truncated chain. Different policies still
 // queue differently on the same events, so with 4 replications a paired interval is about 3%
 // of the cost wide here; with 16 the test asks that the optimum's lead be below 2% (issue 9's
-// bound) with 95% confidence (measured: -0.31 +- 0.57 at an optimum of 47.0 on these streams;
-// -0.30 +- 0.41 with the search's plain scores).
+// bound) with 95% confidence (measured: -0.34 +- 0.54 at an optimum of 47.0 on these streams;
+// policy-search's defaults -0.31 +- 0.57, and -0.30 +- 0.41 with the search's plain scores).
 TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNModel) {
   SKIP_UNDER_ASAN();
   expect_near_the_optimum("n_model_harrison", "value-iteration(average=true,cap=100)", 0.02);
@@ -669,9 +703,9 @@ TEST(PolicySearchSlow, BeatsItsStartAndComesWithinTwoPercentOfTheOptimumOnTheNMo
 // Criss-cross in balanced heavy traffic: the optimum feeds station 2 only while its queue is
 // below a threshold that grows slowly with q_1, a curve that needs several coefficients of B to
 // move together. Within 1%, issue 9's bound for the criss-cross regimes: the trained policy is
-// at -0.046 +- 0.114 of the optimum's 15.14 (-0.002 +- 0.097 with plain scores); that search
-// with a diagonal Gaussian at 0.128 +- 0.074 fails it (and the defaults before it, 8 rounds of
-// 20, stopped 5% above).
+// at -0.021 +- 0.087 of the optimum's 15.14 (policy-search's defaults -0.046 +- 0.114, and
+// -0.002 +- 0.097 with plain scores); that search with a diagonal Gaussian at 0.128 +- 0.074
+// fails it (and the defaults before it, 8 rounds of 20, stopped 5% above).
 TEST(PolicySearchSlow, FindsTheSwitchingCurveOfTheHeavyCrissCross) {
   SKIP_UNDER_ASAN();
   expect_near_the_optimum("criss_cross_bh", "value-iteration(average=true,cap=60)", 0.01);
@@ -680,7 +714,8 @@ TEST(PolicySearchSlow, FindsTheSwitchingCurveOfTheHeavyCrissCross) {
 // Criss-cross in imbalanced heavy traffic: the optimum keeps feeding station 2 below a
 // threshold in q_2 that hardly moves with q_1, which a search scored by plain 100,000-event
 // averages missed (0.143 +- 0.105 above the optimum's 9.88 over these streams, 1.45%); scored
-// with control variates it is found (0.013 +- 0.064). Within 1%, issue 9's bound.
+// with control variates it is found (0.029 +- 0.061; policy-search's defaults 0.013 +- 0.064).
+// Within 1%, issue 9's bound.
 TEST(PolicySearchSlow, ComesWithinOnePercentOfTheOptimumOnTheImbalancedHeavyCrissCross) {
   SKIP_UNDER_ASAN();
   expect_near_the_optimum("criss_cross_ih", "value-iteration(average=true,cap=60)", 0.01);
