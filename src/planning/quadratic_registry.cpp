@@ -147,14 +147,16 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
     search_config(p).validate();
     const double work = search_work(p, per_decision);
     if (work > kSearchWorkLimit) {
-      throw Error("train_steps", p.texts().at("train_steps"),
-                  fmt::format("a search of at most {} outcome evaluations: (restarts x "
-                              "rounds x population x train_steps + (1 + 2 restarts) x (1 "
-                              "+ validation_reruns) x validation_steps (4 x train_steps)) x 1.1, "
-                              "x {} outcomes per "
-                              "decision on {} is {:.3g}",
-                              format_double(kSearchWorkLimit), format_double(per_decision),
-                              m.name(), work));
+      throw Error(
+          "train_steps", p.texts().at("train_steps"),
+          fmt::format("a search of at most {} outcome evaluations: (restarts x "
+                      "rounds x population x train_steps + (1 + 2 restarts) x (1 "
+                      "+ validation_reruns) x validation_steps (or 4 x train_steps when 0)) x "
+                      "1.1, "
+                      "x {} outcomes per "
+                      "decision on {} is {:.3g}",
+                      format_double(kSearchWorkLimit), format_double(per_decision), m.name(),
+                      work));
     }
   }
   return 0;  // no generative-model samples: the expectation is exact
@@ -241,7 +243,8 @@ void add_quadratic_policies(PolicyRegistry& r) {
             .def(std::to_string(d.train_steps))
             .range(10, 1e10)
             .doc("policy-search: steps each candidate is simulated for (after a warm-up of a "
-                 "tenth); the validation runs 4 times as long"),
+                 "tenth); the validation runs take validation_steps, or 4 times these when "
+                 "it is 0"),
         ParamDef("train_seed", ParamType::kUInt)
             .def(std::to_string(d.seed))
             .doc("policy-search: the streams of the search"),
@@ -286,10 +289,13 @@ void add_quadratic_policies(PolicyRegistry& r) {
   for (const std::string name : {"policy-search", "planner"}) {
     r.add({name,
            name == "planner"
-               ? "the recommended policy for queueing networks: policy-search with 200 "
-                 "candidates per round, 2 restarts and 2,000,000-step validation runs (a "
-                 "quadratic h trained before the run by the cross-entropy method, then greedy "
-                 "in it, work-conserving on networks); every parameter can be set"
+               ? fmt::format("the recommended policy for queueing networks: policy-search "
+                             "with {} candidates per round, {} restarts and {}-step validation "
+                             "runs (a quadratic h trained before the run by the cross-entropy "
+                             "method, then greedy in it, work-conserving on networks); every "
+                             "parameter can be set",
+                             planner_config().population, planner_config().restarts,
+                             planner_config().validation_steps)
                : "the quadratic policy whose coefficients a cross-entropy search finds by "
                  "simulating candidates on common streams before the run (never worse than its "
                  "start on the search's validation stream)",

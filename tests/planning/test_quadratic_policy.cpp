@@ -402,37 +402,36 @@ TEST(PolicySearch, ValidationRerunsChooseByTheMeanOverStreamsOfTheirOwn) {
   EXPECT_TRUE(moved) << "the reruns never changed the choice";
 }
 
-// `planner` is policy-search with planner_config()'s defaults and policy-search keeps the
-// search's own, so the paper-side building block and the recommended policy differ only in
-// those settings (resolved, not trained).
+// `planner` is policy-search with 200 candidates per round, two searches and 2,000,000-step
+// validation runs, and every other setting policy-search's (resolved: nothing trains); built,
+// its defaults reach the search (two searches' candidates and four finalists counted).
 TEST(PolicySearch, ThePlannerIsPolicySearchWithTheRecommendedDefaults) {
   auto m = builtin_models().create("two_queue");
-  auto settings = [&](const std::string& spec) {
-    const Params p = policy_registry().resolve(*m, parse_component_spec(spec, "policy")).params;
-    return std::vector<std::int64_t>{p.integer("rounds"),
-                                     p.integer("population"),
-                                     static_cast<std::int64_t>(p.count("train_steps")),
-                                     p.integer("restarts"),
-                                     static_cast<std::int64_t>(p.count("validation_steps")),
-                                     p.integer("validation_reruns"),
-                                     static_cast<std::int64_t>(p.real("fallback_scale") * 1000)};
+  auto texts = [&](const std::string& spec) {
+    return policy_registry().resolve(*m, parse_component_spec(spec, "policy")).params.texts();
   };
-  auto of = [](const PolicySearchConfig& c) {
-    return std::vector<std::int64_t>{c.rounds,
-                                     c.population,
-                                     static_cast<std::int64_t>(c.train_steps),
-                                     c.restarts,
-                                     static_cast<std::int64_t>(c.validation_steps),
-                                     c.validation_reruns,
-                                     static_cast<std::int64_t>(c.fallback_scale * 1000)};
-  };
-  const PolicySearchConfig recommended = planner_config(), search;
+  const ParamMap planner = texts("planner"), search = texts("policy-search");
+  EXPECT_EQ(planner.at("population"), "200");
+  EXPECT_EQ(planner.at("restarts"), "2");
+  EXPECT_EQ(planner.at("validation_steps"), "2000000");
+  EXPECT_EQ(search.at("population"), "50");
+  EXPECT_EQ(search.at("restarts"), "1");
+  EXPECT_EQ(search.at("validation_steps"), "0");
+  EXPECT_EQ(texts("planner(population=50,restarts=1,validation_steps=0)"), search);
+  const PolicySearchConfig recommended = planner_config();
   EXPECT_NO_THROW(recommended.validate());
-  EXPECT_EQ(settings("planner"), of(recommended));
-  EXPECT_EQ(settings("policy-search"), of(search));
-  EXPECT_NE(of(recommended), of(search));
-  EXPECT_EQ(settings("planner(population=50,restarts=1,validation_steps=0)"),
-            settings("policy-search"));
+  EXPECT_EQ(recommended.population, 200);
+  EXPECT_EQ(recommended.restarts, 2);
+  EXPECT_EQ(recommended.validation_steps, 2000000u);
+  auto built = policy_registry().create(
+      *m, "planner(rounds=1,population=5,train_steps=100,validation_steps=10)");
+  // The start, 2 searches x 1 round x 5 candidates, and each search's last mean and best.
+  EXPECT_EQ(built->params().at("train_evaluations"), "15");
+  EXPECT_EQ(policy_registry()
+                .create(*m, "policy-search(rounds=1,population=5,train_steps=100)")
+                ->params()
+                .at("train_evaluations"),
+            "8");
 }
 
 // The start's mean over its validation runs, against runs made by hand: the start acting

@@ -153,8 +153,9 @@ struct PolicySearchConfig {
 /// The recommended `planner`: policy-search with four times its candidates per round (200),
 /// two independent searches and validation runs of 2,000,000 steps. On dg_reentrant_6 the
 /// rounds' elite is chosen mostly by the noise of one path per candidate; more candidates per
-/// round on paths as long, and the better of two searches read on long runs, move it from 2.6%
-/// to 5.1% below the best static priority (README), at about 8 times the training.
+/// round on paths as long, and the better of two searches read on long runs, move it from 3.3%
+/// below the best static priority (policy-search's defaults, mean over 8 trainings) to 5.1%
+/// (mean over 4), at about 8 times the training (README).
 PolicySearchConfig planner_config();
 
 /// What policy-search found.
