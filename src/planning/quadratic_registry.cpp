@@ -127,8 +127,9 @@ PolicySearchConfig search_config(const Params& p) {
   return c;
 }
 
-// Above this the search would run for hours (about 1e9 outcomes per second on this machine's
-// two cores); refused before it starts.
+// Above this a search runs for more than about 10 minutes on one core of this machine (planner
+// on dg_reentrant_6, 6.9e10, trains and runs 8,800,000 steps in 391 s); refused before it
+// starts, naming the sum (a longer search can be run as several, on other train_seeds).
 constexpr double kSearchWorkLimit = 1e11;
 
 // Checked when the spec is resolved (validate_run, sweeps, experiments), before anything runs:
