@@ -153,9 +153,7 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
           fmt::format("a search of at most {} outcome evaluations: (restarts x "
                       "rounds x population x train_steps + (1 + 2 restarts) x (1 "
                       "+ validation_reruns) x validation_steps (or 4 x train_steps when 0)) x "
-                      "1.1, "
-                      "x {} outcomes per "
-                      "decision on {} is {:.3g}",
+                      "1.1, x {} outcomes per decision on {} is {:.3g}",
                       format_double(kSearchWorkLimit), format_double(per_decision), m.name(),
                       work));
     }
@@ -287,6 +285,7 @@ void add_quadratic_policies(PolicyRegistry& r) {
             .doc("policy-search: validation runs more of the start and of every finalist, on "
                  "streams 1..R that all of them share; the best mean over the runs is kept")};
   };
+  const PolicySearchConfig recommended = planner_config();
   for (const std::string name : {"policy-search", "planner"}) {
     r.add({name,
            name == "planner"
@@ -295,12 +294,12 @@ void add_quadratic_policies(PolicyRegistry& r) {
                              "runs (a quadratic h trained before the run by the cross-entropy "
                              "method, then greedy in it, work-conserving on networks); every "
                              "parameter can be set",
-                             planner_config().population, planner_config().restarts,
-                             planner_config().validation_steps)
+                             recommended.population, recommended.restarts,
+                             recommended.validation_steps)
                : "the quadratic policy whose coefficients a cross-entropy search finds by "
                  "simulating candidates on common streams before the run (never worse than its "
                  "start on the search's validation stream)",
-           search_params(name == "planner" ? planner_config() : PolicySearchConfig{}), "",
+           search_params(name == "planner" ? recommended : PolicySearchConfig{}), "",
            needs_transitions,
            [](const Model& m, const Params& p, const PolicyContext& c) {
              return check_quadratic(m, p, c, true);
