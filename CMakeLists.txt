@@ -101,7 +101,7 @@ target_link_libraries(stablerl_models PUBLIC stablerl_core PRIVATE fmt::fmt
 stablerl_library(stablerl_planning planning
   src/planning/boltzmann.cpp src/planning/oracle.cpp src/planning/sparse_sampling.cpp
   src/planning/planner_policy.cpp src/planning/rules.cpp src/planning/value_iteration.cpp
-  src/planning/grid_oracle.cpp src/planning/grid_sampler.cpp src/planning/multinomial.cpp src/planning/outcome_counts.cpp src/planning/adaptive_policy.cpp src/planning/average_cost.cpp
+  src/planning/grid_oracle.cpp src/planning/grid_split_level.cpp src/planning/grid_sampler.cpp src/planning/multinomial.cpp src/planning/outcome_counts.cpp src/planning/adaptive_policy.cpp src/planning/average_cost.cpp
   src/planning/oracle_registry.cpp src/planning/policy_registry.cpp src/planning/box_mdp.cpp
   src/planning/box_sweep.cpp src/planning/anderson.cpp src/planning/q_learning.cpp
   src/planning/tabular_registry.cpp src/planning/work_conserving.cpp src/planning/leaf_value.cpp

@@ -13,6 +13,7 @@
 
 #include "arena_slot.hpp"
 #include "grid_sampler.hpp"
+#include "grid_worker.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/memory.hpp"
 #include "stablerl/core/theory.hpp"
@@ -22,9 +23,17 @@ namespace {
 
 // Bytes one stored grid state costs at most: key and point (16 d), per action its edge range,
 // reward and flag (25) and up to C children of 8 bytes, visit stamps and values (40), the hash
-// slot (~16), level lists (4 H).
-double grid_state_bytes(double dim, double actions, double width, double depth) {
-  return 16 * dim + actions * (25 + 8 * width) + 56 + 4 * depth;
+// slot (~16), level lists (4 H). In parallel a split level holds its pairs' edges twice (the
+// workers' buffers, then edges_) with a 24-byte record per pair, and per miss its key, cell,
+// position, sorted reference, id and flag (8 d + 33).
+double grid_state_bytes(double dim, double actions, double width, double depth, bool parallel) {
+  const double split = parallel ? actions * (24 + 8 * width) + 8 * dim + 33 : 0.0;
+  return 16 * dim + actions * (25 + 8 * width) + 56 + 4 * depth + split;
+}
+
+// The dense index's copies: one per thread of a split level (grid_split_level.cpp).
+double dense_copies(bool parallel, double threads) {
+  return parallel ? threads : 0.0;
 }
 
 // The dense index's arrays at most: two 4-byte words per cell of the box the root's reach
@@ -97,24 +106,6 @@ namespace {
 constexpr std::size_t kMinParallelBackups = 4096;  // (node, action) pairs
 }  // namespace
 
-// Aligned to a cache line: two workers' vectors side by side on the heap would share one.
-struct alignas(64) GridOracle::Worker {
-  detail::GridSampler sampler;
-  std::unique_ptr<LeafValue> leaf;
-  detail::GridDraw draw = {};
-  // Children of this level not stored when drawn: the edge each fills, its key.
-  std::vector<std::size_t> miss_edges = {};
-  std::vector<std::int64_t> miss_keys = {};
-  // Per node: a child of the level being expanded, found by this thread (each thread its own
-  // array: shared flags made every store a cache-line transfer between the cores).
-  std::vector<std::uint8_t> flags = {};
-  std::vector<std::uint32_t> flagged = {};  // the ids whose flag this thread set
-  // Per task: its first node's position in the level and its first entry in miss_edges. A
-  // task's misses are in edge order and tasks cover disjoint runs of nodes, so ordering the
-  // tasks orders every miss, without sorting the misses themselves.
-  std::vector<std::pair<std::size_t, std::size_t>> tasks = {};
-};
-
 GridOracle::~GridOracle() = default;
 
 GridOracle::GridOracle(const Model& model, GridOracleConfig config)
@@ -140,8 +131,9 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   counts_bytes_ = tables_bytes_;
   drawn_ = std::make_unique<detail::GridDraw>();
   result_.q.assign(actions_, 0.0);
-  bytes_per_state_ = grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
-                                      static_cast<double>(width_), static_cast<double>(depth_));
+  bytes_per_state_ =
+      grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
+                       static_cast<double>(width_), static_cast<double>(depth_), config_.parallel);
 }
 
 std::size_t GridOracle::hash_key(const std::int64_t* key) const {
@@ -165,7 +157,9 @@ void GridOracle::reset_tables() {
 
 void GridOracle::prepare_dense(State root) {
   dense_ = false;
-  dense_bytes_ = 8 * static_cast<double>(cell_stamp_.size());  // held whether used or not
+  // Held whether used or not: the index and the workers' copies of it.
+  dense_bytes_ = 8 * static_cast<double>(cell_stamp_.size());
+  for (const auto& w : workers_) dense_bytes_ += w ? 8 * static_cast<double>(w->cells.size()) : 0;
   if (!integer_grid_ || config_.reuse_across_steps || !step_bounds_) return;
   const StepBounds& b = *step_bounds_;
   const double h = static_cast<double>(depth_);
@@ -185,7 +179,10 @@ void GridOracle::prepare_dense(State root) {
     box_lo_[i] = static_cast<std::int64_t>(lo);
     box_hi_[i] = static_cast<std::int64_t>(hi);
   }
-  if (!(8 * cells <= memory_limit_ / 2)) return;  // leave most of the limit to the states
+  // Leave most of the limit to the states; a parallel call's threads may each copy the index.
+  const double copies =
+      1 + dense_copies(config_.parallel, static_cast<double>(detail::arena_slots()));
+  if (!(8 * cells * copies <= memory_limit_ / 2)) return;
   std::size_t stride = 1;
   for (std::size_t i = dim_; i-- > 0;) {
     box_stride_[i] = stride;
@@ -195,16 +192,17 @@ void GridOracle::prepare_dense(State root) {
     cell_stamp_.resize(stride, 0);
     cell_id_.resize(stride, 0);
   }
-  if (++cell_gen_ == 0) {  // the stamps wrapped: start over
+  if (++cell_gen_ >= kMissStamp) {  // the stamps reached the workers' miss markers: start over
     std::fill(cell_stamp_.begin(), cell_stamp_.end(), 0);
     cell_gen_ = 1;
+    ++dense_epoch_;  // and so do the workers' copies
   }
+  cell_log_.clear();
   dense_ = true;
-  dense_bytes_ = 8 * static_cast<double>(cell_stamp_.size());
+  dense_bytes_ = std::max(dense_bytes_, 8 * static_cast<double>(cell_stamp_.size()) * copies);
 }
 
-std::uint32_t GridOracle::add_node(const std::int64_t* key) {
-  const std::size_t id = stored_states();
+void GridOracle::check_room(std::size_t id) const {
   if (id >= config_.max_nodes ||
       static_cast<double>(id + 1) * bytes_per_state_ + dense_bytes_ + counts_bytes_ >
           memory_limit_) {
@@ -214,6 +212,25 @@ std::uint32_t GridOracle::add_node(const std::int64_t* key) {
                             "raise the memory limit",
                             id, format_bytes(bytes_per_state_)));
   }
+}
+
+void GridOracle::add_nodes(std::size_t n) {
+  const std::size_t first = stored_states();
+  // The guard refuses at the first state past the limit, as n calls of add_node would.
+  for (std::size_t id = first; id < first + n; ++id) check_room(id);
+  keys_.resize(keys_.size() + n * dim_);
+  points_.resize(points_.size() + n * dim_);
+  edge_begin_.resize(edge_begin_.size() + n * actions_, 0);
+  edge_end_.resize(edge_end_.size() + n * actions_, 0);
+  edge_reward_.resize(edge_reward_.size() + n * actions_, 0.0);
+  expanded_.resize(expanded_.size() + n * actions_, 0);
+  seen_level_.resize(seen_level_.size() + n, 0);
+  seen_call_.resize(seen_call_.size() + n, 0);
+}
+
+std::uint32_t GridOracle::add_node(const std::int64_t* key) {
+  const std::size_t id = stored_states();
+  check_room(id);
   keys_.insert(keys_.end(), key, key + dim_);
   for (std::size_t i = 0; i < dim_; ++i)
     points_.push_back(static_cast<double>(key[i]) * config_.eps);
@@ -250,6 +267,7 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
     const std::uint32_t id = add_node(key);
     cell_stamp_[cell] = cell_gen_;
     cell_id_[cell] = id;
+    if (config_.parallel) cell_log_.push_back({static_cast<std::uint32_t>(cell), id});
     return id;
   }
   auto it = index_->set.find(KeyView{key});
@@ -363,25 +381,30 @@ void GridOracle::expand_level_nested(std::size_t h, bool collect) {
 void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect) {
   // Once the levels nest only the states new to level h have pairs to draw (every state of
   // level h - 1 was expanded there) and children that can be new to level h + 1; they are
-  // level h's states in the same (id) order, so the pairs are numbered as in the full walk.
+  // level h's states in the same (id) order, so the pairs are met as in the full walk.
   const bool nested = nested_from_ != 0;
-  const std::uint64_t chain = stamp_ * (depth_ + 1) + nested_from_;
   const std::uint64_t here = stamp_ * (depth_ + 1) + h;
-  const std::vector<std::uint32_t>& nodes = nested ? fresh_ : levels_[h];
-  // The (x, a) pairs to draw, numbered in level order; node i's first is node_pairs_[i].
-  node_pairs_.resize(nodes.size() + 1);
-  std::size_t pairs = 0;
-  for (std::size_t i = 0; i < nodes.size(); ++i) {
-    node_pairs_[i] = pairs;
-    const std::size_t base = static_cast<std::size_t>(nodes[i]) * actions_;
+  const ParallelLevel level{nested ? &fresh_ : &levels_[h],
+                            call_key,
+                            stamp_ * (depth_ + 1) + nested_from_,
+                            stored_states(),
+                            collect,
+                            nested};
+  const std::vector<std::uint32_t>& nodes = *level.nodes;
+  std::size_t pairs = 0;  // the (x, a) pairs to draw
+  for (const std::uint32_t node : nodes) {
+    const std::size_t base = static_cast<std::size_t>(node) * actions_;
     for (std::size_t a = 0; a < actions_; ++a) pairs += expanded_[base + a] ? 0 : 1;
   }
-  node_pairs_[nodes.size()] = pairs;
   ensure_workers();
   for (auto& w : workers_) {
     if (!w) continue;
-    w->miss_edges.clear();
+    w->pairs.clear();
+    w->edges.clear();
     w->miss_keys.clear();
+    w->miss_cells.clear();
+    w->miss_pos.clear();
+    w->off_box = false;
     w->tasks.clear();
     if (collect) w->flags.resize(stored_states(), 0);
   }
@@ -395,123 +418,58 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
     check_samples(result_.samples + (static_cast<std::uint64_t>(room) / width_ + 1) * width_);
   }
   // Each new (x, a) draws on the stream keyed by the call, the node and the action (the node
-  // alone under common random numbers) and writes its children straight into its own run of C
-  // edges, with the ids of children stored before this level; the rest (new nodes) are added
-  // after, in edge order, which makes the ids, and so the estimate, independent of the thread
-  // count. Nothing the tasks read (points_, the index) changes until then. A child may appear
-  // twice in one run (an outcome repeating a next state): the backup's sum is the same. The
-  // children with ids are flagged for the next level here, the new ones below.
-  const std::size_t base = edges_.size();
-  edges_.resize(base + pairs * width_);
-  // One task over the whole level (`whole`) links each child as it is drawn, in edge order,
-  // and writes the edges packed: the ids and edges a split level reaches after its misses and
-  // its packing below, without either. Children new to this level then go to next_ids_ here.
-  const std::size_t stored_before = stored_states();
+  // alone under common random numbers), and new states get their ids in the order of the
+  // level's edges, so the ids, and the estimate, are the same for any thread count. A small
+  // level (fewer pairs than parallel_min_pairs or samples than parallel_min_samples) costs less
+  // on this thread than handed in part to the other core, and so does any level on one
+  // thread: it runs as one task here, linking each child as it is drawn. A larger one is split
+  // (grid_split_level.cpp), with the same ids. A child may appear twice in one pair's edges
+  // (an outcome repeating a next state): the backup's sum is the same. The children stored
+  // before the level are flagged for the next level by the tasks, the new ones listed below.
   next_ids_.clear();
-  std::size_t cursor = base;
-  auto expand_nodes = [&](std::size_t begin, std::size_t end, bool whole) {
+  const bool whole = pairs < config_.parallel_min_pairs ||
+                     level_samples < config_.parallel_min_samples || detail::arena_slots() == 1;
+  if (whole) {
     Worker& w = worker();
-    w.tasks.emplace_back(begin, w.miss_edges.size());
-    for (std::size_t i = begin; i < end; ++i) {
+    for (const std::uint32_t n : nodes) {
       poll_stop();
-      const std::size_t node = nodes[i];
-      std::size_t p = node_pairs_[i];
+      const std::size_t node = n;
       for (std::size_t a = 0; a < actions_; ++a) {
         const std::size_t slot = node * actions_ + a;
         if (!expanded_[slot]) {
           Rng stream(call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
           w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
-          const std::size_t run = whole ? cursor : base + p++ * width_;
+          edge_begin_[slot] = edges_.size();
           for (std::size_t e = 0; e < w.draw.size(); ++e) {
-            const std::int64_t* key = w.draw.keys.data() + e * dim_;
-            if (whole) {
-              edges_[run + e] = {find_or_add(key), w.draw.counts[e]};
-              continue;
-            }
-            const std::uint32_t id = find(key);
-            edges_[run + e] = {id, w.draw.counts[e]};
-            if (id == kNoNode) {
-              w.miss_edges.push_back(run + e);
-              w.miss_keys.insert(w.miss_keys.end(), key, key + dim_);
-            }
+            edges_.push_back({find_or_add(w.draw.keys.data() + e * dim_), w.draw.counts[e]});
           }
-          if (whole) cursor += w.draw.size();
-          edge_begin_[slot] = run;
-          edge_end_[slot] = run + w.draw.size();
+          edge_end_[slot] = edges_.size();
           edge_reward_[slot] = w.draw.reward;
           expanded_[slot] = 1;
         }
         if (!collect) continue;
         for (std::size_t e = edge_begin_[slot]; e < edge_end_[slot]; ++e) {
           const std::uint32_t child = edges_[e].child;
-          if (child >= stored_before && child != kNoNode) {
-            next_ids_.push_back(child);  // whole: new to this level
-            continue;
-          }
-          if (child != kNoNode && !w.flags[child] && !(nested && seen_level_[child] >= chain)) {
+          if (child >= level.stored_before) {
+            next_ids_.push_back(child);  // new to this level
+          } else if (!w.flags[child] && !(nested && seen_level_[child] >= level.chain)) {
             w.flags[child] = 1;
             w.flagged.push_back(child);
           }
         }
       }
     }
-  };
-  // A level of fewer samples than parallel_min_samples costs less on this thread than handed in
-  // part to the other core (the tables it reads then move between the caches): it runs as one
-  // task here, with the same ids and estimate as any split; so does any level on one thread.
-  const bool whole = level_samples < config_.parallel_min_samples || detail::arena_slots() == 1;
-  if (whole) {
-    expand_nodes(0, nodes.size(), true);
   } else {
+    ++split_level_;
     tbb::this_task_arena::isolate([&] {
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, nodes.size(), 16),
                         [&](const tbb::blocked_range<std::size_t>& range) {
-                          expand_nodes(range.begin(), range.end(), false);
+                          draw_split_task(level, range.begin(), range.end());
                         });
     });
+    link_split_level(level);
   }
   result_.samples += level_samples;
-  task_misses_.clear();
-  for (std::size_t i = 0; i < workers_.size(); ++i) {
-    if (!workers_[i]) continue;
-    const Worker& w = *workers_[i];
-    for (std::size_t t = 0; t < w.tasks.size(); ++t) {
-      const std::size_t end = t + 1 < w.tasks.size() ? w.tasks[t + 1].second : w.miss_edges.size();
-      if (w.tasks[t].second < end)
-        task_misses_.push_back({w.tasks[t].first, i, w.tasks[t].second, end});
-    }
-  }
-  std::sort(task_misses_.begin(), task_misses_.end(),
-            [](const TaskMisses& x, const TaskMisses& y) { return x.first_node < y.first_node; });
-  for (const TaskMisses& t : task_misses_) {
-    const Worker& w = *workers_[t.worker];
-    for (std::size_t m = t.begin; m < t.end; ++m) {
-      const std::uint32_t child = find_or_add(w.miss_keys.data() + m * dim_);
-      edges_[w.miss_edges[m]].child = child;
-      if (collect) next_ids_.push_back(child);
-    }
-  }
-  // The runs hold C slots each and a draw fills only its distinct entries (a handful on the
-  // counts path): move each new pair's entries down behind the previous pair's, in pair order,
-  // so that the backward pass reads the level's edges contiguously, as on the sequential path.
-  // The order of edges, and so every sum over them, is unchanged.
-  std::size_t packed = whole ? cursor : base;
-  if (!whole) {  // else packed as drawn
-    for (const std::uint32_t node : nodes) {
-      for (std::size_t a = 0; a < actions_; ++a) {
-        const std::size_t slot = static_cast<std::size_t>(node) * actions_ + a;
-        const std::size_t begin = edge_begin_[slot], end = edge_end_[slot];
-        if (begin < base) continue;  // expanded at an earlier level
-        std::copy(edges_.begin() + static_cast<std::ptrdiff_t>(begin),
-                  edges_.begin() + static_cast<std::ptrdiff_t>(end),
-                  edges_.begin() + static_cast<std::ptrdiff_t>(packed));
-        edge_begin_[slot] = packed;
-        packed += end - begin;
-        edge_end_[slot] = packed;
-      }
-    }
-  }
-  edges_.resize(packed);
   if (!collect) return;
   // The next level: the ids any thread flagged and the new children, in id order and once
   // each, the same list for any thread count. They are marked in one byte per stored state and
@@ -866,14 +824,16 @@ double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int
   const double c = static_cast<double>(width), h = static_cast<double>(depth);
   const double states =
       std::min(state_bound(model, width, depth, eps, draw_leaves), static_cast<double>(max_nodes));
-  const double per_state = grid_state_bytes(d, a, c, h);
+  const double per_state = grid_state_bytes(d, a, c, h, parallel);
+  const double threads = static_cast<double>(tbb::info::default_concurrency());
   // Per call: the sample buffers and the root's children.
   const double buffers = c * (16 * d + 8) + a * c * 8;
   // Outcome counts: each sampler's binomial tables and its list of outcomes (one sampler, and
   // one per thread of the default arena in parallel).
   const double samplers =
       counts ? 1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0) : 0.0;
-  return states * per_state + buffers + dense_index_bytes(model, depth, eps) +
+  return states * per_state + buffers +
+         dense_index_bytes(model, depth, eps) * (1 + dense_copies(parallel, threads)) +
          samplers * (detail::OutcomeCounts::table_bound(static_cast<std::size_t>(width)) +
                      detail::OutcomeCounts::transitions_bound(model.dim())) +
          1024;

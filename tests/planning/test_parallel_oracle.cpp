@@ -155,6 +155,7 @@ TEST(ParallelOracle, AGridLevelInOneTaskIsASplitLevel) {
     with_grid_case(k, [](const Model& m, GridOracleConfig cfg,
                          const std::vector<std::vector<double>>& states, const std::string& what) {
       cfg.parallel_min_samples = 0;
+      cfg.parallel_min_pairs = 0;
       GridOracle split(m, cfg);
       cfg.parallel_min_samples = std::numeric_limits<std::uint64_t>::max();
       GridOracle whole(m, cfg);

@@ -63,11 +63,12 @@ struct GridOracleConfig {
   /// estimate is identical for any thread count. The same distribution as the sequential
   /// oracle, a different use of the stream.
   bool parallel = false;
-  /// parallel: a level of fewer draws than this (samples, C per (x, a)) runs as one task on
-  /// the calling thread, as handing part of it to another core costs more than it saves
-  /// (measured on two_queue and lu_kumar, see grid_oracle.cpp). The estimate does not
-  /// depend on it.
+  /// parallel: a level of fewer draws than parallel_min_samples (samples, C per (x, a)) or
+  /// fewer (x, a) pairs to draw than parallel_min_pairs runs as one task on the calling
+  /// thread, as handing part of it to another core costs more than it saves (measured on
+  /// two_queue and lu_kumar, see grid_oracle.cpp). The estimate does not depend on them.
   std::uint64_t parallel_min_samples = 16384;
+  std::uint64_t parallel_min_pairs = 256;
   std::uint64_t max_nodes = std::uint64_t{1} << 24;  ///< memory guard on stored grid states
   void validate() const;
 };
@@ -162,6 +163,10 @@ class GridOracle final : public Oracle {
   // The key's cell of the dense index, kNoCell when it is off or the key lies outside its box.
   std::size_t dense_cell(const std::int64_t* key) const;
   std::uint32_t add_node(const std::int64_t* key);  // appends a new node (the memory guard)
+  // The memory guard for a node numbered id: refuses when it does not fit.
+  void check_room(std::size_t id) const;
+  // Appends n nodes whose keys and points the caller writes (the guard for each).
+  void add_nodes(std::size_t n);
   // Samples C next states of (from, a), snaps them and appends the distinct children with
   // their counts to edges_; returns the mean sampled reward.
   double sample_children(State from, std::size_t a, EdgeList& edges, Rng& rng);
@@ -182,7 +187,30 @@ class GridOracle final : public Oracle {
   // level h + 1 in id order (walking only the new states' children once the levels nest).
   void expand_level_parallel(std::size_t h, std::uint64_t call_key, bool collect);
   struct Worker;
+  // One parallel level: its nodes (level h, or the states new to it once the levels nest),
+  // the call's stream key, the stamp from which a state is on the nested chain, the states
+  // stored before it, and whether it lists the next level.
+  struct ParallelLevel {
+    const std::vector<std::uint32_t>* nodes;
+    std::uint64_t call_key, chain;
+    std::size_t stored_before;
+    bool collect, nested;
+  };
+  // A split level's task's first node and first entries in its worker's buffers.
+  struct SplitStart {
+    std::size_t first_node, first_pair, first_edge;
+  };
+  struct SplitTask {
+    SplitStart start;
+    std::size_t worker, end_pair, end_edge, to;
+  };
+  // A split level's work (grid_split_level.cpp): a task's draws over nodes [begin, end) of the
+  // level, and the calling thread's linking of all of them.
+  void draw_split_task(const ParallelLevel& level, std::size_t begin, std::size_t end);
+  void link_split_level(const ParallelLevel& level);
   void ensure_workers();
+  // Brings a worker's copy of the dense index up to this level (see Worker::cells).
+  void sync_cells(Worker& w) const;
   Worker& worker();  // the calling thread's, made on its first use
   // crn_key: the node's common stream (0: draw from rng_).
   void expand(std::uint32_t node, std::size_t a, std::uint64_t crn_key);
@@ -213,9 +241,13 @@ class GridOracle final : public Oracle {
   std::vector<std::size_t> box_stride_;
   std::vector<std::uint32_t> cell_stamp_, cell_id_;
   std::uint32_t cell_gen_ = 0;
-  double dense_bytes_ = 0;   // the arrays' bytes, counted against the memory limit
-  double counts_bytes_ = 0;  // outcome counts: the samplers' table bounds, counted likewise
-  double tables_bytes_ = 0;  // one sampler's bound (0 without tables)
+  std::uint64_t dense_epoch_ = 0;  // times cell_gen_ wrapped
+  // Parallel: the cells added this call, {cell, id}, in order, for the workers' copies.
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> cell_log_;
+  std::uint64_t split_level_ = 0;  // split levels so far, to sync each copy once per level
+  double dense_bytes_ = 0;         // the arrays' bytes, counted against the memory limit
+  double counts_bytes_ = 0;        // outcome counts: the samplers' table bounds, counted likewise
+  double tables_bytes_ = 0;        // one sampler's bound (0 without tables)
 
   // Per call.
   std::uint64_t stamp_ = 0;
@@ -238,16 +270,20 @@ class GridOracle final : public Oracle {
   double bytes_per_state_ = 0;
   double memory_limit_ = std::numeric_limits<double>::infinity();
 
-  // Parallel: per arena thread a sampler, a leaf and its part of a level (see Worker); each
-  // level node's first new (node, action) pair; the children not yet stored, in edge order.
+  // Parallel: per arena thread a sampler, a leaf and its part of a split level (Worker, in
+  // src/planning/grid_worker.hpp).
   std::vector<std::unique_ptr<Worker>> workers_;
-  std::vector<std::size_t> node_pairs_;
-  // A parallel level's misses, by task: the task's first node in the level, its worker and
-  // its entries [begin, end) in that worker's miss lists.
-  struct TaskMisses {
-    std::size_t first_node, worker, begin, end;
-  };
-  std::vector<TaskMisses> task_misses_;
+  // A split level's tasks for the calling thread's pass in level order: where each began in
+  // its worker's buffers, its worker, its ends there and its first edge in edges_.
+  std::vector<SplitTask> split_tasks_;
+  // A split level's misses, each worker's as one run: the ids the calling thread gave them,
+  // whether each added its state, and the merge's place in each worker's sorted misses.
+  std::vector<std::uint32_t> resolved_;
+  std::vector<std::uint8_t> adds_;
+  std::vector<std::size_t> merge_heads_;
+  static constexpr std::uint32_t kOffBox = 0xffffffffu;     // a miss's cell: off the dense box
+  static constexpr std::uint32_t kMissBit = 0x80000000u;    // an edge's child: a miss's number
+  static constexpr std::uint32_t kMissStamp = 0x80000000u;  // a copy's cell: a miss marker
   std::vector<std::uint32_t> next_ids_;  // the next level (new children, then all in id order)
   std::vector<std::uint8_t> marked_;     // per stored state: on next_ids_ (zero between levels)
 };
