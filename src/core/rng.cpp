@@ -10,18 +10,11 @@ std::uint64_t bernoulli_threshold(double p) {
   return static_cast<std::uint64_t>(std::ceil(p * 0x1.0p53));  // p 2^53 is exact in a double
 }
 
-std::uint64_t splitmix64(std::uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-Rng::Rng(std::uint64_t seed, std::uint64_t replication, std::uint64_t step, Task task) {
+Rng::Rng(const RngPrefix& prefix, std::uint64_t step, Task task) {
   // Four words from the key, each depending on all four key parts: chaining the bijective mixer
   // makes distinct keys give distinct (state, stream) pairs except with negligible probability.
-  std::uint64_t h = splitmix64(seed);
-  h = splitmix64(h ^ splitmix64(replication + 0x632be59bd9b4e019ULL));
+  // The chain's first two links (seed, replication) are the prefix's.
+  std::uint64_t h = prefix.h_;
   h = splitmix64(h ^ splitmix64(step + 0x85157af5ULL));
   h = splitmix64(h ^ splitmix64(static_cast<std::uint64_t>(task) + 0x1ed5a1a7ULL));
   const std::uint64_t w0 = splitmix64(h ^ 1), w1 = splitmix64(h ^ 2), w2 = splitmix64(h ^ 3),

@@ -166,6 +166,7 @@ void GridOracle::prepare_dense(State root) {
   box_lo_.resize(dim_);
   box_hi_.resize(dim_);
   box_stride_.resize(dim_);
+  box_span_.resize(dim_);
   double cells = 1;
   for (std::size_t i = 0; i < dim_; ++i) {
     const double centre = std::floor(root[i] + 0.5);
@@ -185,6 +186,7 @@ void GridOracle::prepare_dense(State root) {
   if (!(8 * cells * copies <= memory_limit_ / 2)) return;
   std::size_t stride = 1;
   for (std::size_t i = dim_; i-- > 0;) {
+    box_span_[i] = static_cast<std::uint64_t>(box_hi_[i] - box_lo_[i]);
     box_stride_[i] = stride;
     stride *= static_cast<std::size_t>(box_hi_[i] - box_lo_[i] + 1);
   }
@@ -241,16 +243,6 @@ std::uint32_t GridOracle::add_node(const std::int64_t* key) {
   seen_level_.push_back(0);
   seen_call_.push_back(0);
   return static_cast<std::uint32_t>(id);
-}
-
-std::size_t GridOracle::dense_cell(const std::int64_t* key) const {
-  if (!dense_) return kNoCell;
-  std::size_t cell = 0;
-  for (std::size_t i = 0; i < dim_; ++i) {
-    if (key[i] < box_lo_[i] || key[i] > box_hi_[i]) return kNoCell;
-    cell += static_cast<std::size_t>(key[i] - box_lo_[i]) * box_stride_[i];
-  }
-  return cell;
 }
 
 std::uint32_t GridOracle::find(const std::int64_t* key) const {
@@ -434,10 +426,11 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
     for (const std::uint32_t n : nodes) {
       poll_stop();
       const std::size_t node = n;
+      const RngPrefix node_key(call_key, node + 1);  // the node's streams: one per action
       for (std::size_t a = 0; a < actions_; ++a) {
         const std::size_t slot = node * actions_ + a;
         if (!expanded_[slot]) {
-          Rng stream(call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
+          Rng stream(node_key, config_.crn ? 0 : a + 1, Task::kPlanning);
           w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
           edge_begin_[slot] = edges_.size();
           for (std::size_t e = 0; e < w.draw.size(); ++e) {

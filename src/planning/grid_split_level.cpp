@@ -58,12 +58,13 @@ void GridOracle::draw_split_task(const ParallelLevel& level, std::size_t begin, 
   for (std::size_t i = begin; i < end; ++i) {
     poll_stop();
     const std::size_t node = nodes[i];
+    const RngPrefix node_key(level.call_key, node + 1);  // the node's streams: one per action
     for (std::size_t a = 0; a < actions_; ++a) {
       const std::size_t slot = node * actions_ + a;
       const Edge* first;
       const Edge* last;
       if (!expanded_[slot]) {
-        Rng stream(level.call_key, node + 1, config_.crn ? 0 : a + 1, Task::kPlanning);
+        Rng stream(node_key, config_.crn ? 0 : a + 1, Task::kPlanning);
         w.sampler.draw(State(points_.data() + node * dim_, dim_), a, stream, w.draw);
         const std::size_t at = w.edges.size();
         for (std::size_t e = 0; e < w.draw.size(); ++e) {
@@ -142,7 +143,7 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
                 [](const Worker::MissRef& x, const Worker::MissRef& y) { return x.pos < y.pos; });
     });
   });
-  resolved_.resize(misses);
+  resolved_.resize(misses + 1);  // a pad, read in place of a stored child's (see below)
   adds_.assign(misses, 0);
   merge_heads_.assign(workers_.size(), 0);
   // With every miss on the dense box a miss's cell tells whether an earlier miss (of another
@@ -194,14 +195,18 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
   edges_.resize(total);
   auto place = [&](const SplitTask& t) {
     const Worker& w = *workers_[t.worker];
+    const std::uint32_t* resolved = resolved_.data() + w.resolved_base;
     std::size_t to = t.to, from = t.start.first_edge;
     for (std::size_t p = t.start.first_pair; p < t.end_pair; ++p) {
       const Worker::Pair& pair = w.pairs[p];
       edge_begin_[pair.slot] = to;
       for (std::size_t e = 0; e < pair.edges; ++e, ++from, ++to) {
+        // Without a branch (a third of the edges are misses, in no pattern): a stored child
+        // reads the run's first entry, and keeps its id.
         Edge edge = w.edges[from];
-        if (edge.child & kMissBit)
-          edge.child = resolved_[w.resolved_base + (edge.child & ~kMissBit)];
+        const bool miss = (edge.child & kMissBit) != 0;
+        const std::uint32_t id = resolved[miss ? edge.child & ~kMissBit : 0];
+        edge.child = miss ? id : edge.child;
         edges_[to] = edge;
       }
       edge_end_[pair.slot] = to;

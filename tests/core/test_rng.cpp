@@ -48,6 +48,22 @@ TEST(Rng, IsPcgCppsPcg64BitForBit) {
   }
 }
 
+// A prefix hashed once gives each (step, task) the full key's stream, pcg-cpp's bit for bit.
+TEST(Rng, APrefixsStreamsAreTheFullKeysStreams) {
+  for (std::uint64_t seed : {0ULL, 5ULL, 0xfedcba9876543210ULL}) {
+    for (std::uint64_t rep : {0ULL, 1ULL, 1ULL << 40}) {
+      const RngPrefix prefix(seed, rep);
+      for (std::uint64_t step : {0ULL, 3ULL, 0xffffffffffffffffULL}) {
+        for (Task task : {Task::kEnvironment, Task::kPlanning}) {
+          Rng rng(prefix, step, task);
+          pcg64 ref = reference_generator(seed, rep, step, task);
+          for (int i = 0; i < 100; ++i) ASSERT_EQ(rng.next_u64(), ref()) << seed << " " << rep;
+        }
+      }
+    }
+  }
+}
+
 // Draws `blocks` blocks of N from a copy of rng, then hands the stream back.
 template <std::size_t N>
 std::vector<std::uint64_t> drawn_in_blocks(Rng& rng, int blocks) {

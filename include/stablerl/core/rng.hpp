@@ -41,15 +41,39 @@ inline std::uint64_t pcg_output(u128 state) {
 
 }  // namespace detail
 
+/// SplitMix64 finaliser: a bijective 64-bit mixer (Steele, Lea, Flood 2014).
+inline std::uint64_t splitmix64(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
 template <std::size_t N>
 class RngBlock;
+
+/// The first two parts of a stream key (seed, replication) hashed once, for the many streams
+/// that share them (a planner keying one stream per node and action hashes the node once).
+class RngPrefix {
+ public:
+  RngPrefix(std::uint64_t seed, std::uint64_t replication)
+      : h_(splitmix64(splitmix64(seed) ^ splitmix64(replication + 0x632be59bd9b4e019ULL))) {}
+
+ private:
+  friend class Rng;
+  std::uint64_t h_;
+};
 
 /// One independent random stream.
 class Rng {
  public:
   /// The stream for key (seed, replication, step, task).
   explicit Rng(std::uint64_t seed, std::uint64_t replication = 0, std::uint64_t step = 0,
-               Task task = Task::kTest);
+               Task task = Task::kTest)
+      : Rng(RngPrefix(seed, replication), step, task) {}
+  /// The stream for key (seed, replication, step, task), the prefix's seed and replication:
+  /// the same stream bit for bit.
+  Rng(const RngPrefix& prefix, std::uint64_t step, Task task);
 
   /// 64 uniformly random bits.
   std::uint64_t next_u64() {
@@ -126,7 +150,5 @@ class RngBlock {
 /// ceil(p 2^53): uniform() < p exactly when the 53 drawn bits are below it (p in [0, 1]).
 std::uint64_t bernoulli_threshold(double p);
 
-/// SplitMix64 finaliser: a bijective 64-bit mixer (Steele, Lea, Flood 2014).
-std::uint64_t splitmix64(std::uint64_t x);
 
 }  // namespace stablerl

@@ -161,7 +161,20 @@ class GridOracle final : public Oracle {
   std::uint32_t find(const std::int64_t* key) const;  // kNoNode when not stored; no writes
   static constexpr std::size_t kNoCell = ~std::size_t{0};
   // The key's cell of the dense index, kNoCell when it is off or the key lies outside its box.
-  std::size_t dense_cell(const std::int64_t* key) const;
+  std::size_t dense_cell(const std::int64_t* key) const {
+    if (!dense_) return kNoCell;
+    // A coordinate is inside when its offset from box_lo_, taken modulo 2^64, is at most the
+    // span (one compare per coordinate, and no branch until the end).
+    std::size_t cell = 0;
+    bool outside = false;
+    for (std::size_t i = 0; i < dim_; ++i) {
+      const std::uint64_t off =
+          static_cast<std::uint64_t>(key[i]) - static_cast<std::uint64_t>(box_lo_[i]);
+      outside |= off > box_span_[i];
+      cell += off * box_stride_[i];
+    }
+    return outside ? kNoCell : cell;
+  }
   std::uint32_t add_node(const std::int64_t* key);  // appends a new node (the memory guard)
   // The memory guard for a node numbered id: refuses when it does not fit.
   void check_room(std::size_t id) const;
@@ -239,6 +252,7 @@ class GridOracle final : public Oracle {
   std::optional<StepBounds> step_bounds_;
   std::vector<std::int64_t> box_lo_, box_hi_;
   std::vector<std::size_t> box_stride_;
+  std::vector<std::uint64_t> box_span_;  // box_hi_ - box_lo_
   std::vector<std::uint32_t> cell_stamp_, cell_id_;
   std::uint32_t cell_gen_ = 0;
   std::uint64_t dense_epoch_ = 0;  // times cell_gen_ wrapped
