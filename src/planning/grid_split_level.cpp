@@ -25,9 +25,12 @@ void GridOracle::sync_cells(Worker& w) const {
     std::fill(w.cells.begin(), w.cells.end(), std::pair<std::uint32_t, std::uint32_t>{0, 0});
     w.cells_epoch = dense_epoch_;
   }
-  if (w.cells_gen != cell_gen_) {  // a new call: every entry of the copy is stale
+  if (w.cells_gen != cell_gen_) {  // a new call: every entry of the copy is stale, and the box
     w.cells_gen = cell_gen_;
     w.cells_synced = 0;
+    w.box_lo = box_lo_;
+    w.box_span = box_span_;
+    w.box_stride = box_stride_;
   }
   for (std::size_t i = w.cells_synced; i < cell_log_.size(); ++i) {
     w.cells[cell_log_[i].first] = {cell_gen_, cell_log_[i].second};
@@ -71,7 +74,9 @@ void GridOracle::draw_split_task(const ParallelLevel& level, std::size_t begin, 
           const std::int64_t* key = w.draw.keys.data() + e * dim_;
           const std::uint64_t pos = task_pos | (w.edges.size() - task_edges);
           std::uint32_t id;
-          const std::size_t cell = dense_cell(key);
+          const std::size_t cell =
+              dense_ ? box_cell(key, w.box_lo.data(), w.box_span.data(), w.box_stride.data(), dim_)
+                     : kNoCell;
           if (cell != kNoCell) {
             std::pair<std::uint32_t, std::uint32_t>& c = w.cells[cell];
             if (c.first == cell_gen_) {

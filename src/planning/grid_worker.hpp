@@ -60,6 +60,13 @@ struct alignas(64) GridOracle::Worker {
   std::uint64_t cells_epoch = 0;   // dense_epoch_ when last cleared
   std::size_t cells_synced = 0;    // entries of cell_log_ applied
   std::uint64_t level_synced = 0;  // split_level_ when last synced
+  // The dense box (box_lo_, box_span_, box_stride_) as of the last sync, in this thread's
+  // memory: read for every child, the oracle's own small arrays shared a cache line with
+  // whatever the heap put beside them, and a level ran at two thirds of its speed when the
+  // calling thread wrote there.
+  std::vector<std::int64_t> box_lo = {};
+  std::vector<std::uint64_t> box_span = {};
+  std::vector<std::size_t> box_stride = {};
 };
 
 }  // namespace stablerl

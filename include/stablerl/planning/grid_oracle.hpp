@@ -162,16 +162,22 @@ class GridOracle final : public Oracle {
   static constexpr std::size_t kNoCell = ~std::size_t{0};
   // The key's cell of the dense index, kNoCell when it is off or the key lies outside its box.
   std::size_t dense_cell(const std::int64_t* key) const {
-    if (!dense_) return kNoCell;
-    // A coordinate is inside when its offset from box_lo_, taken modulo 2^64, is at most the
-    // span (one compare per coordinate, and no branch until the end).
+    return dense_ ? box_cell(key, box_lo_.data(), box_span_.data(), box_stride_.data(), dim_)
+                  : kNoCell;
+  }
+  // The key's cell of a box (its lowest corner, spans and strides), kNoCell outside it. A
+  // coordinate is inside when its offset from the corner, taken modulo 2^64, is at most the
+  // span: one compare per coordinate, and no branch until the end.
+  static std::size_t box_cell(const std::int64_t* key, const std::int64_t* lo,
+                              const std::uint64_t* span, const std::size_t* stride,
+                              std::size_t dim) {
     std::size_t cell = 0;
     bool outside = false;
-    for (std::size_t i = 0; i < dim_; ++i) {
+    for (std::size_t i = 0; i < dim; ++i) {
       const std::uint64_t off =
-          static_cast<std::uint64_t>(key[i]) - static_cast<std::uint64_t>(box_lo_[i]);
-      outside |= off > box_span_[i];
-      cell += off * box_stride_[i];
+          static_cast<std::uint64_t>(key[i]) - static_cast<std::uint64_t>(lo[i]);
+      outside |= off > span[i];
+      cell += off * stride[i];
     }
     return outside ? kNoCell : cell;
   }
