@@ -286,9 +286,9 @@ BENCHMARK(BM_GridOracleParallel)
 
 // The floor of the parallel oracles' sharing: one cache line passed back and forth between a
 // thread on CPU 0 and one on CPU 1 (an item is a round trip, two transfers). A parallel grid
-// level pays about one transfer for each line the calling thread stored and a worker then
-// reads (index cells, points, flags), and for each line a worker wrote that the calling
-// thread then stores to; on this machine a transfer costs 130 to 210 ns (README).
+// level pays about one transfer for each line one thread wrote and the other then reads; on
+// this machine a round trip took 82 to 133 ns at some minutes and 302 to 406 at others of one
+// session (the hypervisor moves the two CPUs; README).
 void pin_to_cpu(int cpu) {
   cpu_set_t set;
   CPU_ZERO(&set);

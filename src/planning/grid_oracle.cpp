@@ -23,17 +23,19 @@ namespace {
 
 // Bytes one stored grid state costs at most: key and point (16 d), per action its edge range,
 // reward and flag (25) and up to C children of 8 bytes, visit stamps and values (40), the hash
-// slot (~16), level lists (4 H). In parallel a split level holds its pairs' edges twice (the
-// workers' buffers, then edges_) with a 24-byte record per pair, and per miss its key, cell,
-// position, sorted reference, id and flag (8 d + 33).
-double grid_state_bytes(double dim, double actions, double width, double depth, bool parallel) {
-  const double split = parallel ? actions * (24 + 8 * width) + 8 * dim + 33 : 0.0;
-  return 16 * dim + actions * (25 + 8 * width) + 56 + 4 * depth + split;
+// slot (~16), level lists (4 H). Where levels split over `split` threads, a level holds its
+// pairs' edges twice (the workers' buffers, then edges_) with a 24-byte record per pair, and
+// each thread at most one miss per new state: its key, cell, position, sorted reference, id,
+// flag and a hash slot off the box (8 d + 49).
+double grid_state_bytes(double dim, double actions, double width, double depth, double split) {
+  const double split_bytes = split > 0 ? actions * (24 + 8 * width) + split * (8 * dim + 49) : 0.0;
+  return 16 * dim + actions * (25 + 8 * width) + 56 + 4 * depth + split_bytes;
 }
 
-// The dense index's copies: one per thread of a split level (grid_split_level.cpp).
-double dense_copies(bool parallel, double threads) {
-  return parallel ? threads : 0.0;
+// The threads among which a parallel call's levels may split (grid_split_level.cpp), each
+// with its own copy of the dense index; 0 when none splits (one thread never does).
+double split_threads(bool parallel, double threads) {
+  return parallel && threads > 1 ? threads : 0.0;
 }
 
 // The dense index's arrays at most: two 4-byte words per cell of the box the root's reach
@@ -99,10 +101,13 @@ struct GridOracle::Index {
 
 namespace {
 // Below this size a parallel call does a level's backups on the calling thread, and below
-// GridOracleConfig::parallel_min_samples (16,384 by default) its draws: measured with
-// `build/bench/stablerl_bench --benchmark_filter='BM_GridOracleParallel/.*/2/'` on 2 cores,
-// thresholds from 2,000 to 131,072 samples and 512 to 65,536 backups, the values that served
-// two_queue (50, 30) and (200, 40) and lu_kumar (20, 10) and (20, 20) together.
+// GridOracleConfig::parallel_min_samples (16,384 by default) or parallel_min_pairs (256) its
+// draws: measured with `build/bench/stablerl_bench
+// --benchmark_filter='BM_GridOracleParallel/.*/2/'` on 2 cores, thresholds from 2,000 to 131,072
+// samples and 512 to 65,536 backups (before the split level's rebuild), and 32 to 4,096 pairs after
+// it, the values that served two_queue (50, 30) and (200, 40) and lu_kumar (20, 10) and (20, 20)
+// together. two_queue's levels (50 to 200 pairs) gain when split while the cores pass a line in ~50
+// ns and lose at ~170 ns (README), so 256 keeps them whole.
 constexpr std::size_t kMinParallelBackups = 4096;  // (node, action) pairs
 }  // namespace
 
@@ -131,15 +136,12 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   counts_bytes_ = tables_bytes_;
   drawn_ = std::make_unique<detail::GridDraw>();
   result_.q.assign(actions_, 0.0);
-  bytes_per_state_ =
-      grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
-                       static_cast<double>(width_), static_cast<double>(depth_), config_.parallel);
+  bytes_per_state_ = grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
+                                      static_cast<double>(width_), static_cast<double>(depth_), 0);
 }
 
 std::size_t GridOracle::hash_key(const std::int64_t* key) const {
-  std::uint64_t h = 0x243f6a8885a308d3ULL;
-  for (std::size_t i = 0; i < dim_; ++i) h = splitmix64(h ^ static_cast<std::uint64_t>(key[i]));
-  return static_cast<std::size_t>(h);
+  return detail::hash_key(key, dim_);
 }
 
 void GridOracle::reset_tables() {
@@ -180,9 +182,9 @@ void GridOracle::prepare_dense(State root) {
     box_lo_[i] = static_cast<std::int64_t>(lo);
     box_hi_[i] = static_cast<std::int64_t>(hi);
   }
-  // Leave most of the limit to the states; a parallel call's threads may each copy the index.
+  // Leave most of the limit to the states; the threads of a split level each copy the index.
   const double copies =
-      1 + dense_copies(config_.parallel, static_cast<double>(detail::arena_slots()));
+      1 + split_threads(config_.parallel, static_cast<double>(detail::arena_slots()));
   if (!(8 * cells * copies <= memory_limit_ / 2)) return;
   std::size_t stride = 1;
   for (std::size_t i = dim_; i-- > 0;) {
@@ -397,6 +399,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
     w->miss_cells.clear();
     w->miss_pos.clear();
     w->off_box = false;
+    w->off_box_misses.clear();
     w->tasks.clear();
     if (collect) w->flags.resize(stored_states(), 0);
   }
@@ -519,9 +522,8 @@ GridOracle::Worker& GridOracle::worker() {
   // two-thread level on lu_kumar ran at 0.85x the per-draw speed of one thread).
   std::unique_ptr<Worker>& w = workers_[detail::arena_slot(workers_.size())];
   if (!w) {
-    w = std::make_unique<Worker>(
-        Worker{detail::GridSampler(model_, width_, config_.eps, config_.counts),
-               leaf_ ? leaf_->clone() : nullptr});
+    w = std::make_unique<Worker>(detail::GridSampler(model_, width_, config_.eps, config_.counts),
+                                 leaf_ ? leaf_->clone() : nullptr, dim_);
     w->flags.resize(stored_states(), 0);
   }
   return *w;
@@ -571,10 +573,10 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
   try {
     return estimate_tables(s, rng);
   } catch (...) {
-    // A parallel level that threw has (x, a) pairs marked expanded whose new children were
-    // never linked, and flags set for a level never listed: start the next call from empty
-    // tables (the sequential path leaves none of that behind, but empty tables are right for
-    // it too).
+    // A parallel level that threw can leave cells of the dense index numbered for states never
+    // appended (the merge numbers them before add_nodes' guard), and flags set for a level
+    // never listed: start the next call from empty tables (the sequential path leaves none of
+    // that behind, but empty tables are right for it too).
     reset_tables();
     for (auto& w : workers_) {
       if (!w) continue;
@@ -588,6 +590,11 @@ const OracleEstimate& GridOracle::estimate(State s, Rng& rng) {
 
 const OracleEstimate& GridOracle::estimate_tables(State s, Rng& rng) {
   if (!config_.reuse_across_steps || stored_states() > config_.max_nodes / 2) reset_tables();
+  // What a state costs depends on whether this call's levels can split (the arena's threads).
+  bytes_per_state_ =
+      grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
+                       static_cast<double>(width_), static_cast<double>(depth_),
+                       split_threads(config_.parallel, static_cast<double>(detail::arena_slots())));
   prepare_dense(s);
   rng_ = &rng;
   ++stamp_;
@@ -817,16 +824,15 @@ double GridOracle::memory_bound(const Model& model, std::int64_t width, std::int
   const double c = static_cast<double>(width), h = static_cast<double>(depth);
   const double states =
       std::min(state_bound(model, width, depth, eps, draw_leaves), static_cast<double>(max_nodes));
-  const double per_state = grid_state_bytes(d, a, c, h, parallel);
-  const double threads = static_cast<double>(tbb::info::default_concurrency());
+  const double split = split_threads(parallel, tbb::info::default_concurrency());
+  const double per_state = grid_state_bytes(d, a, c, h, split);
   // Per call: the sample buffers and the root's children.
   const double buffers = c * (16 * d + 8) + a * c * 8;
   // Outcome counts: each sampler's binomial tables and its list of outcomes (one sampler, and
   // one per thread of the default arena in parallel).
   const double samplers =
       counts ? 1.0 + (parallel ? static_cast<double>(tbb::info::default_concurrency()) : 0.0) : 0.0;
-  return states * per_state + buffers +
-         dense_index_bytes(model, depth, eps) * (1 + dense_copies(parallel, threads)) +
+  return states * per_state + buffers + dense_index_bytes(model, depth, eps) * (1 + split) +
          samplers * (detail::OutcomeCounts::table_bound(static_cast<std::size_t>(width)) +
                      detail::OutcomeCounts::transitions_bound(model.dim())) +
          1024;

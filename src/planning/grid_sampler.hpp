@@ -11,11 +11,19 @@
 #include "outcome_counts.hpp"
 
 #include "stablerl/core/model.hpp"
+#include "stablerl/core/rng.hpp"
 
 namespace stablerl::detail {
 
 /// Whether two grid keys of d coordinates are equal. A plain loop: std::equal on int64 ranges
 /// becomes a memcmp call, which dominated the profile for the short keys (d = 2..4) compared.
+// A grid key's hash (the oracle's index and the split level's misses off the dense box).
+inline std::size_t hash_key(const std::int64_t* key, std::size_t d) {
+  std::uint64_t h = 0x243f6a8885a308d3ULL;
+  for (std::size_t i = 0; i < d; ++i) h = splitmix64(h ^ static_cast<std::uint64_t>(key[i]));
+  return static_cast<std::size_t>(h);
+}
+
 inline bool keys_equal(const std::int64_t* a, const std::int64_t* b, std::size_t d) {
   for (std::size_t i = 0; i < d; ++i) {
     if (a[i] != b[i]) return false;

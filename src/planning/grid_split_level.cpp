@@ -2,11 +2,11 @@
 // on both cores, then linked into the oracle's tables in the order one thread would link them.
 //
 // What costs on two cores here is not the draws but the cache lines that move between them
-// (130 to 210 ns each on this machine, a draw taking about 200 ns): so each task writes only
-// memory of its own thread (its edges, its pairs, its misses) and looks children up in its own
-// copy of the dense index; the calling thread only gives the new states their ids, from the
-// threads' misses merged in level order, and the tasks then copy their edges into edges_ in
-// parallel.
+// (40 to 200 ns each on this machine depending on where the hypervisor puts its two CPUs, a
+// draw taking about 200 ns): so each task writes only memory of its own thread (its edges, its
+// pairs, its misses) and looks children up in its own copy of the dense index; the calling
+// thread only gives the new states their ids, from the threads' misses merged in level order,
+// and the tasks' edges are then copied into edges_ in parallel.
 
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -15,6 +15,7 @@
 
 #include "arena_slot.hpp"
 #include "grid_worker.hpp"
+#include "stablerl/core/error.hpp"
 
 namespace stablerl {
 
@@ -24,6 +25,7 @@ void GridOracle::sync_cells(Worker& w) const {
   if (w.cells_epoch != dense_epoch_) {  // the stamps wrapped: old ones could read as current
     std::fill(w.cells.begin(), w.cells.end(), std::pair<std::uint32_t, std::uint32_t>{0, 0});
     w.cells_epoch = dense_epoch_;
+    w.cells_gen = 0;  // and a copy last synced at the same gen before the wrap is not current
   }
   if (w.cells_gen != cell_gen_) {  // a new call: every entry of the copy is stale, and the box
     w.cells_gen = cell_gen_;
@@ -91,14 +93,29 @@ void GridOracle::draw_split_task(const ParallelLevel& level, std::size_t begin, 
             }
           } else {
             id = find(key);
-            if (id == kNoNode) {
-              id = add_miss(key, kOffBox, pos);  // looked up again, by key, in the merge
-              w.off_box = true;
+            if (id == kNoNode) {  // off the box: a miss met before is found by its key
+              const auto met = w.off_box_misses.find(KeyView{key});
+              if (met != w.off_box_misses.end()) {
+                id = kMissBit | *met;
+                std::uint64_t& p = w.miss_pos[*met];
+                p = std::min(p, pos);
+              } else {
+                id = add_miss(key, kOffBox, pos);  // looked up again, by key, in the merge
+                w.off_box_misses.insert(id & ~kMissBit);
+                w.off_box = true;
+              }
             }
           }
           w.edges.push_back({id, w.draw.counts[e]});
         }
         w.pairs.push_back({slot, w.edges.size() - at, w.draw.reward});
+        if (w.edges.size() - task_edges >= (std::uint64_t{1} << 32)) {
+          // A position holds the edge's place in its task in 32 bits (far above any level that
+          // fits in memory).
+          throw Error("grid level",
+                      std::to_string(w.edges.size() - task_edges) + " edges in a task",
+                      "fewer than 2^32");
+        }
         if (!level.collect) continue;
         first = w.edges.data() + at;
         last = w.edges.data() + w.edges.size();
@@ -153,8 +170,8 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
   merge_heads_.assign(workers_.size(), 0);
   // With every miss on the dense box a miss's cell tells whether an earlier miss (of another
   // thread) added its key: ids are given here and the new states' tables appended after, their
-  // keys written by the threads that met them. Otherwise each miss is found or added by its
-  // key, in the same order.
+  // keys written in parallel below (one job per worker's misses). Otherwise each miss is found
+  // or added by its key, in the same order.
   std::size_t next = level.stored_before;
   for (std::size_t left = misses; left > 0; --left) {
     std::size_t pick = 0;
@@ -186,9 +203,9 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
   }
   if (!off_box) add_nodes(next - level.stored_before);
 
-  // Each task's edges go to their place in level order, misses resolved, and each thread
-  // writes the keys of the states it added: in parallel, a task's run of edges_ being known
-  // from the tasks before it.
+  // Each task's edges go to their place in level order, misses resolved, and each worker's
+  // added states get their keys: in parallel, a task's run of edges_ being known from the
+  // tasks before it.
   std::sort(split_tasks_.begin(), split_tasks_.end(), [](const SplitTask& x, const SplitTask& y) {
     return x.start.first_node < y.start.first_node;
   });

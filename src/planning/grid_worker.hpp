@@ -7,6 +7,8 @@
 #include <utility>
 #include <vector>
 
+#include <absl/container/flat_hash_set.h>
+
 #include "grid_sampler.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/leaf_value.hpp"
@@ -15,6 +17,13 @@ namespace stablerl {
 
 // Aligned to a cache line: two workers' vectors side by side on the heap would share one.
 struct alignas(64) GridOracle::Worker {
+  Worker(detail::GridSampler s, std::unique_ptr<LeafValue> l, std::size_t dim)
+      : sampler(std::move(s)),
+        leaf(std::move(l)),
+        off_box_misses(0, MissHash{this, dim}, MissEq{this, dim}) {}
+  Worker(const Worker&) = delete;
+  Worker& operator=(const Worker&) = delete;
+
   detail::GridSampler sampler;
   std::unique_ptr<LeafValue> leaf;
   detail::GridDraw draw = {};
@@ -34,6 +43,28 @@ struct alignas(64) GridOracle::Worker {
   std::vector<std::uint32_t> miss_cells = {};
   std::vector<std::uint64_t> miss_pos = {};
   bool off_box = false;  // some miss is off the dense box
+  // The misses off the box by their keys (a set of miss numbers hashed and compared through
+  // miss_keys), so that each is recorded once per level, as on the box.
+  struct MissHash {
+    using is_transparent = void;
+    const Worker* w;
+    std::size_t dim;
+    std::size_t operator()(std::uint32_t m) const {
+      return detail::hash_key(w->miss_keys.data() + m * dim, dim);
+    }
+    std::size_t operator()(KeyView v) const { return detail::hash_key(v.key, dim); }
+  };
+  struct MissEq {
+    using is_transparent = void;
+    const Worker* w;
+    std::size_t dim;
+    bool operator()(std::uint32_t a, std::uint32_t b) const { return a == b; }
+    bool operator()(std::uint32_t a, KeyView b) const {
+      return detail::keys_equal(w->miss_keys.data() + a * dim, b.key, dim);
+    }
+    bool operator()(KeyView a, std::uint32_t b) const { return (*this)(b, a); }
+  };
+  absl::flat_hash_set<std::uint32_t, MissHash, MissEq> off_box_misses;
   // The misses by position, for the calling thread's merge; this thread's first entry in the
   // calling thread's resolved_ and adds_.
   struct MissRef {

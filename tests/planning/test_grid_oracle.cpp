@@ -1,5 +1,6 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <array>
 #include <atomic>
@@ -599,6 +600,53 @@ TEST(GridOracle, OutcomeCountsNeedExplicitTransitions) {
   } catch (const Error& e) {
     EXPECT_EQ(e.field(), "counts");
     EXPECT_NE(std::string(e.what()).find("explicit transitions"), std::string::npos) << e.what();
+  }
+}
+
+// The same in parallel, every level split (thresholds 0) on 2 and 4 threads against one thread,
+// where every level runs whole: a split level numbers its new states as one thread would,
+// with the index on the dense box, off it, and partly off it (misses found by key).
+TEST(GridOracle, ASplitLevelGivesTheWholeLevelsResultsOnAndOffTheDenseBox) {
+  for (const char* name : {"two_queue", "lu_kumar"}) {
+    auto m = builtin_models().create(name);
+    StepBounds tight{std::vector<double>(m->dim(), 0.25), std::vector<double>(m->dim(), 0.25), 1,
+                     1};
+    Rebounded hashed(*m, std::nullopt), broken(*m, tight);
+    for (bool leaf_level : {false, true}) {  // (the wrappers have no explicit transitions)
+      GridOracleConfig cfg;
+      cfg.width = 12;
+      cfg.depth = 7;
+      cfg.draw_leaves = leaf_level;
+      cfg.parallel = true;
+      cfg.parallel_min_samples = 0;
+      cfg.parallel_min_pairs = 0;
+      for (const Model* model :
+           {static_cast<const Model*>(m.get()), static_cast<const Model*>(&hashed),
+            static_cast<const Model*>(&broken)}) {
+        std::vector<std::vector<OracleEstimate>> runs;
+        for (int threads : {1, 2, 4}) {
+          GridOracle oracle(*model, cfg);
+          tbb::task_arena arena(threads);
+          std::vector<OracleEstimate> out;
+          std::vector<double> s = m->initial_state();
+          arena.execute([&] {
+            for (std::uint64_t t = 0; t < 6; ++t) {
+              for (double& x : s) x += static_cast<double>(t % 3);  // roots (and boxes) move
+              Rng rng(5, 0, t, Task::kPlanning);
+              out.push_back(oracle.estimate(s, rng));
+            }
+          });
+          runs.push_back(out);
+        }
+        for (std::size_t r = 1; r < runs.size(); ++r) {
+          for (std::size_t t = 0; t < runs[0].size(); ++t) {
+            EXPECT_EQ(runs[r][t].q, runs[0][t].q) << name << " run " << r << " t=" << t;
+            EXPECT_EQ(runs[r][t].samples, runs[0][t].samples);
+            EXPECT_EQ(runs[r][t].distinct_states, runs[0][t].distinct_states);
+          }
+        }
+      }
+    }
   }
 }
 

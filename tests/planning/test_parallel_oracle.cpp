@@ -148,18 +148,21 @@ TEST(ParallelOracle, GridIsIdenticalForAnyThreadCount) {
 }
 
 // A level run as one task (fewer draws than parallel_min_samples) links its children as it
-// draws them and writes its edges packed; a split level links them after its tasks and packs
-// them after. Both give the same ids, so the same estimate, on every kind of grid.
+// draws them; a split level's tasks draw into their threads' buffers and the calling thread
+// numbers the new states after them. Both give the same ids, so the same estimate, on every
+// kind of grid, on 2 and on 4 threads (where tasks more often run out of level order).
 TEST(ParallelOracle, AGridLevelInOneTaskIsASplitLevel) {
   for (const GridCase& k : grid_cases()) {
     with_grid_case(k, [](const Model& m, GridOracleConfig cfg,
                          const std::vector<std::vector<double>>& states, const std::string& what) {
       cfg.parallel_min_samples = 0;
       cfg.parallel_min_pairs = 0;
-      GridOracle split(m, cfg);
+      GridOracle split(m, cfg), split4(m, cfg);
       cfg.parallel_min_samples = std::numeric_limits<std::uint64_t>::max();
       GridOracle whole(m, cfg);
-      expect_same(estimates(split, 2, states), estimates(whole, 2, states), what);
+      const auto one = estimates(whole, 2, states);
+      expect_same(estimates(split, 2, states), one, what);
+      expect_same(estimates(split4, 4, states), one, what + " (4 threads)");
     });
   }
 }

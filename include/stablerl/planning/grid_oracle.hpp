@@ -66,7 +66,8 @@ struct GridOracleConfig {
   /// parallel: a level of fewer draws than parallel_min_samples (samples, C per (x, a)) or
   /// fewer (x, a) pairs to draw than parallel_min_pairs runs as one task on the calling
   /// thread, as handing part of it to another core costs more than it saves (measured on
-  /// two_queue and lu_kumar, see grid_oracle.cpp). The estimate does not depend on them.
+  /// two_queue and lu_kumar, see kMinParallelBackups in grid_oracle.cpp). The estimate does
+  /// not depend on them.
   std::uint64_t parallel_min_samples = 16384;
   std::uint64_t parallel_min_pairs = 256;
   std::uint64_t max_nodes = std::uint64_t{1} << 24;  ///< memory guard on stored grid states
