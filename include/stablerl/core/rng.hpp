@@ -150,5 +150,4 @@ class RngBlock {
 /// ceil(p 2^53): uniform() < p exactly when the 53 drawn bits are below it (p in [0, 1]).
 std::uint64_t bernoulli_threshold(double p);
 
-
 }  // namespace stablerl
