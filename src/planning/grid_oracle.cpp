@@ -25,8 +25,8 @@ namespace {
 // reward and flag (25) and up to C children of 8 bytes, visit stamps and values (40), the hash
 // slot (~16), level lists (4 H). Where levels split over `split` threads, a level holds its
 // pairs' edges twice (the workers' buffers, then edges_) with a 24-byte record per pair, and
-// each thread at most one miss per new state: its key, cell, position, sorted reference, id,
-// flag and a hash slot off the box (8 d + 49).
+// each thread at most one miss per new state: its key, its record (position, cell, number),
+// its id and flag, and a hash slot off the box (8 d + 49 at most).
 double grid_state_bytes(double dim, double actions, double width, double depth, double split) {
   const double split_bytes = split > 0 ? actions * (24 + 8 * width) + split * (8 * dim + 49) : 0.0;
   return 16 * dim + actions * (25 + 8 * width) + 56 + 4 * depth + split_bytes;
@@ -136,8 +136,6 @@ GridOracle::GridOracle(const Model& model, GridOracleConfig config)
   counts_bytes_ = tables_bytes_;
   drawn_ = std::make_unique<detail::GridDraw>();
   result_.q.assign(actions_, 0.0);
-  bytes_per_state_ = grid_state_bytes(static_cast<double>(dim_), static_cast<double>(actions_),
-                                      static_cast<double>(width_), static_cast<double>(depth_), 0);
 }
 
 std::size_t GridOracle::hash_key(const std::int64_t* key) const {
@@ -166,9 +164,8 @@ void GridOracle::prepare_dense(State root) {
   const StepBounds& b = *step_bounds_;
   const double h = static_cast<double>(depth_);
   box_lo_.resize(dim_);
-  box_hi_.resize(dim_);
-  box_stride_.resize(dim_);
   box_span_.resize(dim_);
+  box_stride_.resize(dim_);
   double cells = 1;
   for (std::size_t i = 0; i < dim_; ++i) {
     const double centre = std::floor(root[i] + 0.5);
@@ -180,7 +177,7 @@ void GridOracle::prepare_dense(State root) {
     cells *= hi - lo + 1;
     if (!(cells <= static_cast<double>(kDenseCells))) return;
     box_lo_[i] = static_cast<std::int64_t>(lo);
-    box_hi_[i] = static_cast<std::int64_t>(hi);
+    box_span_[i] = static_cast<std::uint64_t>(hi - lo);
   }
   // Leave most of the limit to the states; the threads of a split level each copy the index.
   const double copies =
@@ -188,9 +185,8 @@ void GridOracle::prepare_dense(State root) {
   if (!(8 * cells * copies <= memory_limit_ / 2)) return;
   std::size_t stride = 1;
   for (std::size_t i = dim_; i-- > 0;) {
-    box_span_[i] = static_cast<std::uint64_t>(box_hi_[i] - box_lo_[i]);
     box_stride_[i] = stride;
-    stride *= static_cast<std::size_t>(box_hi_[i] - box_lo_[i] + 1);
+    stride *= static_cast<std::size_t>(box_span_[i] + 1);
   }
   if (cell_stamp_.size() < stride) {
     cell_stamp_.resize(stride, 0);
@@ -232,19 +228,23 @@ void GridOracle::add_nodes(std::size_t n) {
   seen_call_.resize(seen_call_.size() + n, 0);
 }
 
+void GridOracle::write_key(std::size_t id, const std::int64_t* key) {
+  std::copy_n(key, dim_, keys_.data() + id * dim_);
+  for (std::size_t i = 0; i < dim_; ++i)
+    points_[id * dim_ + i] = static_cast<double>(key[i]) * config_.eps;
+}
+
 std::uint32_t GridOracle::add_node(const std::int64_t* key) {
   const std::size_t id = stored_states();
-  check_room(id);
-  keys_.insert(keys_.end(), key, key + dim_);
-  for (std::size_t i = 0; i < dim_; ++i)
-    points_.push_back(static_cast<double>(key[i]) * config_.eps);
-  edge_begin_.resize(edge_begin_.size() + actions_, 0);
-  edge_end_.resize(edge_end_.size() + actions_, 0);
-  edge_reward_.resize(edge_reward_.size() + actions_, 0.0);
-  expanded_.resize(expanded_.size() + actions_, 0);
-  seen_level_.push_back(0);
-  seen_call_.push_back(0);
+  add_nodes(1);
+  write_key(id, key);
   return static_cast<std::uint32_t>(id);
+}
+
+void GridOracle::store_cell(std::size_t cell, std::uint32_t id) {
+  cell_stamp_[cell] = cell_gen_;
+  cell_id_[cell] = id;
+  if (config_.parallel) cell_log_.push_back({static_cast<std::uint32_t>(cell), id});
 }
 
 std::uint32_t GridOracle::find(const std::int64_t* key) const {
@@ -259,9 +259,7 @@ std::uint32_t GridOracle::find_or_add(const std::int64_t* key) {
   if (cell != kNoCell) {
     if (cell_stamp_[cell] == cell_gen_) return cell_id_[cell];
     const std::uint32_t id = add_node(key);
-    cell_stamp_[cell] = cell_gen_;
-    cell_id_[cell] = id;
-    if (config_.parallel) cell_log_.push_back({static_cast<std::uint32_t>(cell), id});
+    store_cell(cell, id);
     return id;
   }
   auto it = index_->set.find(KeyView{key});
@@ -396,8 +394,7 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
     w->pairs.clear();
     w->edges.clear();
     w->miss_keys.clear();
-    w->miss_cells.clear();
-    w->miss_pos.clear();
+    w->misses.clear();
     w->off_box = false;
     w->off_box_misses.clear();
     w->tasks.clear();
@@ -426,9 +423,8 @@ void GridOracle::expand_level_parallel(std::size_t h, std::uint64_t call_key, bo
                      level_samples < config_.parallel_min_samples || detail::arena_slots() == 1;
   if (whole) {
     Worker& w = worker();
-    for (const std::uint32_t n : nodes) {
+    for (const std::size_t node : nodes) {
       poll_stop();
-      const std::size_t node = n;
       const RngPrefix node_key(call_key, node + 1);  // the node's streams: one per action
       for (std::size_t a = 0; a < actions_; ++a) {
         const std::size_t slot = node * actions_ + a;

@@ -54,9 +54,8 @@ void GridOracle::draw_split_task(const ParallelLevel& level, std::size_t begin, 
   const std::uint64_t task_pos = static_cast<std::uint64_t>(begin) << 32;
   const std::size_t task_edges = w.edges.size();
   auto add_miss = [&](const std::int64_t* key, std::uint32_t cell, std::uint64_t pos) {
-    const auto miss = static_cast<std::uint32_t>(w.miss_pos.size());
-    w.miss_pos.push_back(pos);
-    w.miss_cells.push_back(cell);
+    const auto miss = static_cast<std::uint32_t>(w.misses.size());
+    w.misses.push_back({pos, cell, miss});
     w.miss_keys.insert(w.miss_keys.end(), key, key + dim_);
     return kMissBit | miss;
   };
@@ -85,7 +84,7 @@ void GridOracle::draw_split_task(const ParallelLevel& level, std::size_t begin, 
               id = c.second;
             } else if (c.first == (cell_gen_ | kMissStamp)) {
               id = c.second;  // a miss met before
-              std::uint64_t& p = w.miss_pos[id & ~kMissBit];
+              std::uint64_t& p = w.misses[id & ~kMissBit].pos;
               p = std::min(p, pos);
             } else {
               id = add_miss(key, static_cast<std::uint32_t>(cell), pos);
@@ -97,7 +96,7 @@ void GridOracle::draw_split_task(const ParallelLevel& level, std::size_t begin, 
               const auto met = w.off_box_misses.find(KeyView{key});
               if (met != w.off_box_misses.end()) {
                 id = kMissBit | *met;
-                std::uint64_t& p = w.miss_pos[*met];
+                std::uint64_t& p = w.misses[*met].pos;
                 p = std::min(p, pos);
               } else {
                 id = add_miss(key, kOffBox, pos);  // looked up again, by key, in the merge
@@ -149,7 +148,7 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
                               last ? w.edges.size() : w.tasks[t + 1].first_edge, 0});
     }
     w.resolved_base = misses;
-    misses += w.miss_pos.size();
+    misses += w.misses.size();
     off_box = off_box || w.off_box;
   }
   // Each thread's misses in order of position, sorted in parallel, then merged here: the new
@@ -157,12 +156,9 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
   tbb::this_task_arena::isolate([&] {
     tbb::parallel_for(std::size_t{0}, workers_.size(), [&](std::size_t i) {
       if (!workers_[i]) return;
-      Worker& w = *workers_[i];
-      w.miss_sorted.resize(w.miss_pos.size());
-      for (std::size_t m = 0; m < w.miss_sorted.size(); ++m)
-        w.miss_sorted[m] = {w.miss_pos[m], w.miss_cells[m], static_cast<std::uint32_t>(m)};
-      std::sort(w.miss_sorted.begin(), w.miss_sorted.end(),
-                [](const Worker::MissRef& x, const Worker::MissRef& y) { return x.pos < y.pos; });
+      std::vector<Worker::Miss>& m = workers_[i]->misses;
+      std::sort(m.begin(), m.end(),
+                [](const Worker::Miss& x, const Worker::Miss& y) { return x.pos < y.pos; });
     });
   });
   resolved_.resize(misses + 1);  // a pad, read in place of a stored child's (see below)
@@ -177,15 +173,15 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
     std::size_t pick = 0;
     std::uint64_t best = ~std::uint64_t{0};
     for (std::size_t i = 0; i < workers_.size(); ++i) {
-      if (!workers_[i] || merge_heads_[i] == workers_[i]->miss_sorted.size()) continue;
-      const std::uint64_t pos = workers_[i]->miss_sorted[merge_heads_[i]].pos;
+      if (!workers_[i] || merge_heads_[i] == workers_[i]->misses.size()) continue;
+      const std::uint64_t pos = workers_[i]->misses[merge_heads_[i]].pos;
       if (pos < best) {
         best = pos;
         pick = i;
       }
     }
     const Worker& w = *workers_[pick];
-    const Worker::MissRef& ref = w.miss_sorted[merge_heads_[pick]++];
+    const Worker::Miss& ref = w.misses[merge_heads_[pick]++];
     std::uint32_t id;
     if (off_box) {
       id = find_or_add(w.miss_keys.data() + std::size_t{ref.miss} * dim_);
@@ -193,9 +189,7 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
       id = cell_id_[ref.cell];
     } else {
       id = static_cast<std::uint32_t>(next++);
-      cell_stamp_[ref.cell] = cell_gen_;
-      cell_id_[ref.cell] = id;
-      cell_log_.push_back({ref.cell, id});
+      store_cell(ref.cell, id);
       adds_[w.resolved_base + ref.miss] = 1;
     }
     resolved_[w.resolved_base + ref.miss] = id;
@@ -237,13 +231,9 @@ void GridOracle::link_split_level(const ParallelLevel& level) {
     }
   };
   auto write_keys = [&](const Worker& w) {
-    for (std::size_t m = 0; m < w.miss_pos.size(); ++m) {
-      if (!adds_[w.resolved_base + m]) continue;
-      const std::size_t id = resolved_[w.resolved_base + m];
-      const std::int64_t* key = w.miss_keys.data() + m * dim_;
-      std::copy_n(key, dim_, keys_.data() + id * dim_);
-      for (std::size_t i = 0; i < dim_; ++i)
-        points_[id * dim_ + i] = static_cast<double>(key[i]) * config_.eps;
+    for (std::size_t m = 0; m < w.misses.size(); ++m) {  // by number (adds_ and miss_keys)
+      if (adds_[w.resolved_base + m])
+        write_key(resolved_[w.resolved_base + m], w.miss_keys.data() + m * dim_);
     }
   };
   const std::size_t jobs = split_tasks_.size() + (off_box ? 0 : workers_.size());

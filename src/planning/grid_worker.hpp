@@ -36,12 +36,17 @@ struct alignas(64) GridOracle::Worker {
   };
   std::vector<Pair> pairs = {};
   GridOracle::EdgeList edges = {};
-  // Per miss (a child not stored when the level began, once per distinct key on the dense
-  // box): its key, its cell (kOffBox off the box) and the first position in level order at
-  // which this thread met it (task's first node << 32 | edge within the task).
+  // Per miss (a child not stored when the level began, once per distinct key): its key, and
+  // its record: the smallest position in level order at which this thread met it (task's
+  // first node << 32 | edge within the task), its cell (kOffBox off the dense box) and its
+  // number. The records are indexed by number while the thread draws, then sorted by
+  // position for the calling thread's merge.
+  struct Miss {
+    std::uint64_t pos;
+    std::uint32_t cell, miss;
+  };
   std::vector<std::int64_t> miss_keys = {};
-  std::vector<std::uint32_t> miss_cells = {};
-  std::vector<std::uint64_t> miss_pos = {};
+  std::vector<Miss> misses = {};
   bool off_box = false;  // some miss is off the dense box
   // The misses off the box by their keys (a set of miss numbers hashed and compared through
   // miss_keys), so that each is recorded once per level, as on the box.
@@ -65,14 +70,7 @@ struct alignas(64) GridOracle::Worker {
     bool operator()(KeyView a, std::uint32_t b) const { return (*this)(b, a); }
   };
   absl::flat_hash_set<std::uint32_t, MissHash, MissEq> off_box_misses;
-  // The misses by position, for the calling thread's merge; this thread's first entry in the
-  // calling thread's resolved_ and adds_.
-  struct MissRef {
-    std::uint64_t pos;
-    std::uint32_t cell, miss;
-  };
-  std::vector<MissRef> miss_sorted = {};
-  std::size_t resolved_base = 0;
+  std::size_t resolved_base = 0;  // this thread's first entry in resolved_ and adds_
   // Per task its start in the level and in the buffers above. Tasks cover disjoint runs of
   // nodes, so ordering the tasks orders every pair, without sorting the pairs.
   std::vector<SplitStart> tasks = {};

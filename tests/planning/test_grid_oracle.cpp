@@ -478,15 +478,18 @@ class Rebounded final : public test_support::ForwardingModel {
   std::optional<StepBounds> bounds_;
 };
 
+// Step bounds a quarter of m's in every coordinate: too tight, so keys fall outside the box.
+StepBounds too_tight(const Model& m) {
+  return {std::vector<double>(m.dim(), 0.25), std::vector<double>(m.dim(), 0.25), 1, 1};
+}
+
 // The dense index only changes how node ids are found, never which ids nodes get: estimates,
 // sample counts and distinct states must equal the hash index's bit for bit, also when the
 // stated bounds are too tight and keys fall outside the box.
 TEST(GridOracle, TheDenseIndexGivesTheHashIndexResultsBitForBit) {
   for (const char* name : {"two_queue", "lu_kumar"}) {
     auto m = builtin_models().create(name);
-    StepBounds tight{std::vector<double>(m->dim(), 0.25), std::vector<double>(m->dim(), 0.25), 1,
-                     1};
-    Rebounded hashed(*m, std::nullopt), broken(*m, tight);
+    Rebounded hashed(*m, std::nullopt), broken(*m, too_tight(*m));
     for (bool leaf_level : {false, true}) {
       GridOracleConfig cfg;
       cfg.width = 6;
@@ -609,9 +612,7 @@ TEST(GridOracle, OutcomeCountsNeedExplicitTransitions) {
 TEST(GridOracle, ASplitLevelGivesTheWholeLevelsResultsOnAndOffTheDenseBox) {
   for (const char* name : {"two_queue", "lu_kumar"}) {
     auto m = builtin_models().create(name);
-    StepBounds tight{std::vector<double>(m->dim(), 0.25), std::vector<double>(m->dim(), 0.25), 1,
-                     1};
-    Rebounded hashed(*m, std::nullopt), broken(*m, tight);
+    Rebounded hashed(*m, std::nullopt), broken(*m, too_tight(*m));
     for (bool leaf_level : {false, true}) {  // (the wrappers have no explicit transitions)
       GridOracleConfig cfg;
       cfg.width = 12;

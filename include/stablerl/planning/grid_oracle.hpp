@@ -187,6 +187,9 @@ class GridOracle final : public Oracle {
   void check_room(std::size_t id) const;
   // Appends n nodes whose keys and points the caller writes (the guard for each).
   void add_nodes(std::size_t n);
+  void write_key(std::size_t id, const std::int64_t* key);  // a node's key and grid point
+  // Numbers a dense cell (logged for the workers' copies of the index in parallel).
+  void store_cell(std::size_t cell, std::uint32_t id);
   // Samples C next states of (from, a), snaps them and appends the distinct children with
   // their counts to edges_; returns the mean sampled reward.
   double sample_children(State from, std::size_t a, EdgeList& edges, Rng& rng);
@@ -257,9 +260,9 @@ class GridOracle final : public Oracle {
   // outside the box (a model breaking its bounds) still go to the hash set.
   bool dense_ = false;
   std::optional<StepBounds> step_bounds_;
-  std::vector<std::int64_t> box_lo_, box_hi_;
+  std::vector<std::int64_t> box_lo_;     // the box's lowest corner
+  std::vector<std::uint64_t> box_span_;  // its highest less its lowest, per coordinate
   std::vector<std::size_t> box_stride_;
-  std::vector<std::uint64_t> box_span_;  // box_hi_ - box_lo_
   std::vector<std::uint32_t> cell_stamp_, cell_id_;
   std::uint32_t cell_gen_ = 0;
   std::uint64_t dense_epoch_ = 0;  // times cell_gen_ wrapped
