@@ -112,8 +112,8 @@ target_link_libraries(stablerl_planning PUBLIC stablerl_models PRIVATE fmt::fmt
 
 stablerl_library(stablerl_eval eval
   src/eval/simulate.cpp src/eval/aggregate.cpp src/eval/report.cpp src/eval/stability.cpp
-  src/eval/plot.cpp src/eval/run.cpp src/eval/run_folder.cpp src/eval/experiment.cpp
-  src/eval/run_files.cpp src/eval/env.cpp src/eval/settings.cpp src/eval/sweep.cpp
+  src/eval/plot.cpp src/eval/gnuplot_script.cpp src/eval/chart_scripts.cpp src/eval/run.cpp
+  src/eval/run_folder.cpp src/eval/experiment.cpp src/eval/run_files.cpp src/eval/env.cpp src/eval/settings.cpp src/eval/sweep.cpp
   src/eval/sweep_merge.cpp)
 target_link_libraries(stablerl_eval PUBLIC stablerl_planning nlohmann_json::nlohmann_json
                       PRIVATE fmt::fmt TBB::tbb tomlplusplus::tomlplusplus)

@@ -27,3 +27,12 @@ target_compile_options(trajectory_fuzz PRIVATE -fsanitize=fuzzer,address,undefin
                                                -Wall -Wextra -Werror)
 target_link_options(trajectory_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
 target_link_libraries(trajectory_fuzz PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
+
+add_executable(chart_script_fuzz chart_script_fuzz.cpp
+  ${PROJECT_SOURCE_DIR}/src/eval/chart_scripts.cpp ${PROJECT_SOURCE_DIR}/src/eval/gnuplot_script.cpp
+  ${PROJECT_SOURCE_DIR}/src/core/atomic_file.cpp ${PROJECT_SOURCE_DIR}/src/core/error.cpp)
+target_include_directories(chart_script_fuzz PRIVATE ${PROJECT_SOURCE_DIR}/include)
+target_compile_options(chart_script_fuzz PRIVATE -fsanitize=fuzzer,address,undefined -g -O1
+                                                 -Wall -Wextra -Werror)
+target_link_options(chart_script_fuzz PRIVATE -fsanitize=fuzzer,address,undefined)
+target_link_libraries(chart_script_fuzz PRIVATE fmt::fmt)

@@ -1,24 +1,17 @@
 #include "stablerl/eval/plot.hpp"
 
 #include <fmt/format.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
-#include <cstdlib>
-#include <cstring>
-#include <fstream>
 #include <map>
-#include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/core/params.hpp"
+#include "stablerl/eval/chart_scripts.hpp"
 #include "stablerl/eval/run_files.hpp"
 
 namespace stablerl {
@@ -33,12 +26,6 @@ void PlotOptions::validate() const {
 namespace {
 
 namespace fs = std::filesystem;
-
-// Gnuplot's noenhanced strings still end at a double quote.
-std::string clean(std::string s) {
-  std::replace(s.begin(), s.end(), '"', '\'');
-  return s;
-}
 
 struct Series {
   std::vector<double> t, mean, lo, hi, delta;
@@ -81,57 +68,7 @@ Series read_trajectory(const fs::path& p, std::size_t max_paths) {
   return s;
 }
 
-std::string header(const PlotOptions& o, const std::string& png, const std::string& title) {
-  return fmt::format(
-      "set terminal pngcairo size {},{} enhanced font 'sans,10'\n"
-      "set output '{}'\nset title \"{}\" noenhanced\nset grid\nset key top left box opaque\n",
-      o.width, o.height, png, clean(title));
-}
-
 }  // namespace
-
-// Runs gnuplot on `script` inside `folder` (the scripts name their files relative to it, so they
-// stay valid wherever the folder moves). No shell: gnuplot is started with an argv vector, so a
-// folder name is only ever data.
-void render_gnuplot(const fs::path& folder, const std::string& script) {
-  int out[2];
-  if (::pipe(out) != 0) throw Error("plot: cannot create a pipe for gnuplot");
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addchdir_np(&actions, folder.c_str());
-  posix_spawn_file_actions_adddup2(&actions, out[1], STDOUT_FILENO);
-  posix_spawn_file_actions_adddup2(&actions, out[1], STDERR_FILENO);
-  posix_spawn_file_actions_addclose(&actions, out[0]);
-  std::string prog = "gnuplot", arg = script;
-  char* argv[] = {prog.data(), arg.data(), nullptr};
-  pid_t pid = 0;
-  const int rc = posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
-  posix_spawn_file_actions_destroy(&actions);
-  ::close(out[1]);
-  if (rc != 0) {
-    ::close(out[0]);
-    throw Error(rc == ENOENT
-                    ? std::string("plot: gnuplot is not installed (scripts/install-deps.sh "
-                                  "installs gnuplot-nox)")
-                    : fmt::format("plot: cannot start gnuplot: {}", std::strerror(rc)));
-  }
-  std::string text;
-  char buf[512];
-  for (ssize_t n; (n = ::read(out[0], buf, sizeof buf)) != 0;) {
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      break;
-    }
-    text.append(buf, static_cast<std::size_t>(n));
-  }
-  ::close(out[0]);
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-  }
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    throw Error("plot: gnuplot failed on " + (folder / script).string() + ": " + text);
-  }
-}
 
 std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
   o.validate();
@@ -169,37 +106,17 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
     const double reps_number = json_number(summary, "simulation.reps", summary_file);
     const std::size_t reps =
         reps_number >= 1 && reps_number < 1e12 ? static_cast<std::size_t>(reps_number) : 1;
-    std::string gp =
-        header(o, "queues.png", fmt::format("Total queue length: {} on {}", label, model));
-    gp += "set xlabel 'time step t (slots)'\nset ylabel '||q(t)||_1 (jobs)' noenhanced\n";
-    gp += fmt::format(
-        "plot '{0}' using 1:3:4 with filledcurves lc rgb '#c6dbef' title "
-        "'min..max over {1} replications', '' using 1:2 with lines lw 2 lc rgb "
-        "'#08519c' title 'mean over replications'",
-        "queues.dat", reps);
-    for (std::size_t r = 0; r < std::min(max_paths, reps); ++r) {
-      gp += fmt::format(", '' using 1:{} with lines lw 0.7 title 'replication {}'", 5 + r, r);
-    }
-    gp += "\n";
-    write_file_atomic(plots / "queues.gp", gp);
-    render_gnuplot(plots, "queues.gp");
+    render_gnuplot(plots, "queues.gp",
+                   queues_script(o, fmt::format("Total queue length: {} on {}", label, model), reps,
+                                 max_paths));
     out.push_back(plots / "queues.png");
   }
   if (!s.delta.empty()) {
     std::string dat;
     for (std::size_t i = 0; i < s.t.size(); ++i) dat += fmt::format("{} {}\n", s.t[i], s.delta[i]);
     write_file_atomic(plots / "delta.dat", dat);
-    std::string gp =
-        header(o, "delta.png", fmt::format("Adaptive delta_t: {} on {}", label, model));
-    gp +=
-        "set xlabel 'time step t (slots)'\nset ylabel 'delta_t (mean over replications)' "
-        "noenhanced\nset logscale y\n";
-    gp += fmt::format(
-        "plot '{}' using 1:2 with steps lw 2 title 'delta_t (halved when "
-        "||s_t|| >= ln^2 t)' noenhanced\n",
-        "delta.dat");
-    write_file_atomic(plots / "delta.gp", gp);
-    render_gnuplot(plots, "delta.gp");
+    render_gnuplot(plots, "delta.gp",
+                   delta_script(o, fmt::format("Adaptive delta_t: {} on {}", label, model)));
     out.push_back(plots / "delta.png");
   }
   if (fs::exists(dir / "diagnostics.json")) {
@@ -218,17 +135,9 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
     }
     if (!tail.empty()) {
       write_file_atomic(plots / "tail.dat", tail);
-      std::string gp =
-          header(o, "tail.png", fmt::format("Tail over the second half: {} on {}", label, model));
-      gp +=
-          "set xlabel 'level b (norm of the state)'\nset ylabel 'P(||s_t|| > b)' noenhanced\n"
-          "set logscale y\n";
-      gp += fmt::format(
-          "plot '{}' using 1:2:3:4 with yerrorlines lw 2 pt 7 title 'estimate "
-          "with 95% CI across replications'\n",
-          "tail.dat");
-      write_file_atomic(plots / "tail.gp", gp);
-      render_gnuplot(plots, "tail.gp");
+      render_gnuplot(
+          plots, "tail.gp",
+          tail_script(o, fmt::format("Tail over the second half: {} on {}", label, model)));
       out.push_back(plots / "tail.png");
     }
     std::string drift;
@@ -240,17 +149,8 @@ std::vector<fs::path> plot_run(const fs::path& dir, const PlotOptions& o) {
     }
     if (!drift.empty()) {
       write_file_atomic(plots / "drift.dat", drift);
-      std::string gp =
-          header(o, "drift.png", fmt::format("Drift of L by level: {} on {}", label, model));
-      gp +=
-          "set xlabel 'Lyapunov level L(s_t)' noenhanced\nset ylabel 'E[L(s_{t+1}) - L(s_t) "
-          "| level] (per step)' noenhanced\nset xzeroaxis lw 1.5\n";
-      gp += fmt::format(
-          "plot '{}' using 1:2:3 with yerrorlines lw 2 pt 7 title 'mean drift "
-          "+- 1 standard error'\n",
-          "drift.dat");
-      write_file_atomic(plots / "drift.gp", gp);
-      render_gnuplot(plots, "drift.gp");
+      render_gnuplot(plots, "drift.gp",
+                     drift_script(o, fmt::format("Drift of L by level: {} on {}", label, model)));
       out.push_back(plots / "drift.png");
     }
   }

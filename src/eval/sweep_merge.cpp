@@ -9,7 +9,7 @@
 
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/error.hpp"
-#include "stablerl/eval/plot.hpp"
+#include "stablerl/eval/chart_scripts.hpp"
 #include "stablerl/eval/run_files.hpp"
 #include "stablerl/eval/stability.hpp"
 #include "stablerl/eval/sweep.hpp"
@@ -103,13 +103,6 @@ std::string file_part(std::string s) {
   return s;
 }
 
-// Gnuplot strings end at a quote.
-std::string clean(std::string s) {
-  std::replace(s.begin(), s.end(), '"', '\'');
-  std::replace(s.begin(), s.end(), '\n', ' ');
-  return s;
-}
-
 // Whether `axis` moves with the policy axis (its values then add nothing to a series' name).
 bool zipped_with_policy(const Sweep& sweep, const std::string& axis) {
   for (const auto& g : sweep.zipped) {
@@ -160,10 +153,10 @@ std::vector<fs::path> charts(const Sweep& sweep, const std::vector<CellFigures>&
       "first unstable load |\n|---|---|---|---|\n";
   for (const auto& [model_name, series_map] : by_model) {
     const std::string model = file_part(model_name);
-    std::string cost_dat, region_dat, ytics;
+    std::string cost_dat, region_dat;
     double lo = INFINITY, hi = 0;
     int row = 0;
-    std::string cost_plot, region_plot;
+    std::vector<std::string> labels;
     for (const auto& [series, points] : series_map) {
       cost_dat += fmt::format("# {}\n", series);
       double stable_until = NAN, first_unstable = NAN;
@@ -195,42 +188,23 @@ std::vector<fs::path> charts(const Sweep& sweep, const std::vector<CellFigures>&
         if (unstable && std::isnan(first_unstable)) first_unstable = load;
       }
       cost_dat += "\n\n";
-      ytics += fmt::format("{}\"{}\" {}", ytics.empty() ? "" : ", ", clean(series), row);
+      labels.push_back(series);
       markdown += fmt::format("| {} | {} | {} | {} |\n", model, series,
                               std::isnan(stable_until) ? "none" : format_double(stable_until),
                               std::isnan(first_unstable) ? "-" : format_double(first_unstable));
-      cost_plot +=
-          fmt::format("{}'cost-{}.dat' index {} using 1:2:3 with yerrorlines lw 2 title \"{}\"",
-                      cost_plot.empty() ? "" : ", ", model, row, clean(series));
       ++row;
     }
-    const std::string title_fixed = clean(fmt::format(
-        "{} ({} steps x {} replications per cell)", model,
-        sweep.cells.front().spec.simulation.steps, sweep.cells.front().spec.simulation.reps));
+    const std::string title_fixed = fmt::format(
+        "{} ({} steps x {} replications per cell)", model_name,
+        sweep.cells.front().spec.simulation.steps, sweep.cells.front().spec.simulation.reps);
     write_file_atomic(plots / fmt::format("cost-{}.dat", model), cost_dat);
-    std::string gp = fmt::format(
-        "set terminal pngcairo size 900,560 enhanced font 'sans,10'\nset output 'cost-{}.png'\n"
-        "set title \"Mean number of jobs vs load: {}\" noenhanced\nset grid\n"
-        "set key top left box opaque noenhanced\nset xlabel 'load (largest station load)'\n"
-        "set ylabel 'time-average sum_k q_k (95% CI across seeds)' noenhanced\n{}"
-        "plot {}\n",
-        model, title_fixed, hi > 50 * std::max(lo, 1e-9) ? "set logscale y\n" : "", cost_plot);
-    write_file_atomic(plots / fmt::format("cost-{}.gp", model), gp);
-    render_gnuplot(plots, fmt::format("cost-{}.gp", model));
+    render_gnuplot(plots, fmt::format("cost-{}.gp", model),
+                   cost_chart_script(model, "Mean number of jobs vs load: " + title_fixed, labels,
+                                     hi > 50 * std::max(lo, 1e-9)));
     written.push_back(plots / fmt::format("cost-{}.png", model));
     write_file_atomic(plots / fmt::format("region-{}.dat", model), region_dat);
-    gp = fmt::format(
-        "set terminal pngcairo size 900,{} enhanced font 'sans,10'\nset output 'region-{}.png'\n"
-        "set title \"Stability region: {}\" noenhanced\nset grid\nset key outside bottom "
-        "center horizontal noenhanced\nset xlabel 'load (largest station load)'\n"
-        "set ytics ({}) noenhanced\nset yrange [-0.5:{}]\nset offsets 0.02, 0.02, 0, 0\n"
-        "plot 'region-{}.dat' using 1:($3 == 0 ? $2 : 1/0) with points pt 7 ps 2 lc rgb "
-        "'#1a9850' title 'stable', '' using 1:($3 == 1 ? $2 : 1/0) with points pt 6 ps 2 lc rgb "
-        "'#888888' title 'inconclusive', '' using 1:($3 == 2 ? $2 : 1/0) with points pt 2 ps 2 "
-        "lc rgb '#d73027' title 'unstable'\n",
-        200 + 45 * row, model, title_fixed, ytics, row - 0.5, model);
-    write_file_atomic(plots / fmt::format("region-{}.gp", model), gp);
-    render_gnuplot(plots, fmt::format("region-{}.gp", model));
+    render_gnuplot(plots, fmt::format("region-{}.gp", model),
+                   region_chart_script(model, "Stability region: " + title_fixed, labels));
     written.push_back(plots / fmt::format("region-{}.png", model));
   }
   return written;

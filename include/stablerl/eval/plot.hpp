@@ -16,10 +16,6 @@ struct PlotOptions {
   void validate() const;
 };
 
-/// Runs gnuplot on the script `script` (a file name inside `folder`) with `folder` as its
-/// working directory, without a shell; throws stablerl::Error with gnuplot's output on failure.
-void render_gnuplot(const std::filesystem::path& folder, const std::string& script);
-
 /// Renders every plot the folder's files allow; returns the PNG paths. Throws stablerl::Error
 /// when the folder lacks summary.json or trajectory.csv, or gnuplot is missing or fails.
 std::vector<std::filesystem::path> plot_run(const std::filesystem::path& dir,
