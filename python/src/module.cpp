@@ -56,11 +56,7 @@ std::vector<double> to_state(const pyb::object& state, const Model& model, const
   } catch (const pyb::cast_error&) {
     throw Error(what, std::string(pyb::str(state)), "a 1-D sequence of numbers");
   }
-  if (!model.valid_state(s)) {
-    throw Error(what, std::string(pyb::str(state)),
-                "a state of model " + model.name() + " (" + std::to_string(model.dim()) +
-                    " coordinates in its state space)");
-  }
+  check_initial_state(model, s, what);
   return s;
 }
 

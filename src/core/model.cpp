@@ -1,5 +1,7 @@
 #include "stablerl/core/model.hpp"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -173,6 +175,16 @@ bool Model::valid_state(State s) const {
     if (!std::isfinite(x)) return false;
   }
   return true;
+}
+
+void check_initial_state(const Model& m, State s, const std::string& field) {
+  bool ok = m.valid_state(s);
+  for (double x : s) ok = ok && std::abs(x) <= kMaxInitialCoordinate;
+  if (!ok) {
+    throw Error(field, format_double_list(std::vector<double>(s.begin(), s.end())),
+                fmt::format("a state of model {} ({} coordinates, each at most {:g} in size)",
+                            m.name(), m.dim(), kMaxInitialCoordinate));
+  }
 }
 
 std::optional<double> Model::lyapunov(State s) const {

@@ -55,6 +55,12 @@ ParamDef& ParamDef::integral() {
   integral_ = true;
   return *this;
 }
+ParamDef& ParamDef::policy_spec(std::vector<std::string> keywords, bool may_plan) {
+  names_policy_ = true;
+  policy_keywords_ = std::move(keywords);
+  policy_may_plan_ = may_plan;
+  return *this;
+}
 ParamDef& ParamDef::doc(std::string help) {
   help_ = std::move(help);
   return *this;

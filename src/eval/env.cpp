@@ -20,10 +20,7 @@ void Env::reset(std::optional<std::uint64_t> seed, std::span<const double> init)
   } else if (t_ > 0) {
     ++episode_;
   }
-  if (!init.empty() && !model_.valid_state(init)) {
-    throw Error("init", format_double_list(std::vector<double>(init.begin(), init.end())),
-                fmt::format("a state of model {} ({} coordinates)", model_.name(), model_.dim()));
-  }
+  if (!init.empty()) check_initial_state(model_, init, "init");
   state_ = init.empty() ? model_.initial_state() : std::vector<double>(init.begin(), init.end());
   t_ = 0;
 }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <thread>
 
 #include "stablerl/core/error.hpp"
@@ -74,6 +75,37 @@ void apply_run_params(RunSpec& spec, const ParamMap& params, const FieldNamer& n
   spec.budget = p.real("budget");
   if (p.has("delta")) spec.delta = p.real("delta");
   if (p.has("memory")) spec.memory = p.real("memory");
+}
+
+ParamMap run_param_texts(const RunSpec& spec) {
+  const SimulationConfig& c = spec.simulation;
+  const ParamSchema& s = run_schema();
+  ParamMap m;
+  auto put = [&](const char* name, ParamValue v) { m[name] = s[name].format(v); };
+  put("steps", c.steps);
+  put("reps", c.reps);
+  put("seed", c.seed);
+  put("threads", std::int64_t{c.threads});
+  put("every", c.every);
+  put("warmup", c.warmup);
+  put("levels", c.levels);
+  put("control_variates", c.control_variates);
+  put("budget", spec.budget);
+  if (spec.delta) put("delta", *spec.delta);
+  if (spec.memory) put("memory", *spec.memory);
+  for (const auto& name : s.names()) {
+    const bool optional = s[name].is_derived();
+    if (!optional && !m.count(name)) {
+      throw std::logic_error("run_param_texts: run setting '" + name + "' has no text");
+    }
+  }
+  return m;
+}
+
+bool run_setting_changes_results(std::string_view name) {
+  // The thread count never changes results (the streams are per replication and task); the
+  // memory limit only decides whether a run may start.
+  return name != "threads" && name != "memory";
 }
 
 namespace {
@@ -207,14 +239,20 @@ RunEstimate estimate_run(const RunSpec& spec, const FieldNamer& namer) {
   e.memory_bytes = parts.memory_bytes;
   const SimulationConfig& c = spec.simulation;
   e.decisions = static_cast<double>(c.steps) * static_cast<double>(c.reps);
-  // threads is left out: results do not depend on it.
-  e.fingerprint = fmt::format(
-      "stablerl {}\nmodel {}\npolicy {}\nsteps {} reps {} seed {} every {} levels {}\n"
-      "initial {}\nbudget {} delta {}\n",
-      version(), format_component_spec(parts.model->name(), parts.model->params()),
-      format_component_spec(parts.policy.entry->name, parts.policy.params.texts()), c.steps, c.reps,
-      c.seed, c.every, format_double_list(c.levels), format_double_list(c.initial_state),
-      format_double(spec.budget), spec.delta ? format_double(*spec.delta) : std::string("-"));
+  // Every run setting that can change a result, read from the schema, so that a new setting
+  // enters the key without being listed here.
+  std::string settings;
+  const ParamMap texts = run_param_texts(spec);
+  for (const auto& name : run_schema().names()) {
+    if (!run_setting_changes_results(name)) continue;
+    const auto it = texts.find(name);
+    settings += fmt::format("{} {}\n", name, it == texts.end() ? std::string("-") : it->second);
+  }
+  e.fingerprint =
+      fmt::format("stablerl {}\nmodel {}\npolicy {}\n{}initial {}\n", version(),
+                  format_component_spec(parts.model->name(), parts.model->params()),
+                  format_component_spec(parts.policy.entry->name, parts.policy.params.texts()),
+                  settings, format_double_list(c.initial_state));
   return e;
 }
 

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <map>
+
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/registry.hpp"
 
@@ -97,6 +99,16 @@ Classified classify(const fs::path& file, const std::string& run_name, const Set
   const ParamSchema& model_params = builtin_models().entry(model.name).params;
   const ParamSchema& policy_params = builtin_policies().entry(policy.name).params;
   ParamMap run_params;
+  // A model parameter written twice (as its own key and inside `set`) is refused, as the
+  // command line refuses --reward with --set reward=...: neither silently wins.
+  std::map<std::string, std::int64_t> model_lines;
+  auto put_model = [&](const std::string& key, const std::string& value, std::int64_t line) {
+    if (auto [it, fresh] = model_lines.try_emplace(key, line); !fresh) {
+      throw Error(fmt::format("{}: run '{}': {}", where(file, line), run_name, key), value,
+                  fmt::format("a value set once (line {} sets it too)", it->second));
+    }
+    c.spec.model_params[key] = value;
+  };
   for (const auto& [key, s] : settings) {
     c.lines[key] = s.line;
     if (key == "model" || key == "policy") continue;
@@ -111,7 +123,7 @@ Classified classify(const fs::path& file, const std::string& run_name, const Set
         const std::size_t end = std::min(s.value.find('\n', start), s.value.size());
         const std::string kv = s.value.substr(start, end - start);
         const auto eq = kv.find('=');
-        c.spec.model_params[normalised(kv.substr(0, eq))] = kv.substr(eq + 1);
+        put_model(normalised(kv.substr(0, eq)), kv.substr(eq + 1), s.line);
         start = end + 1;
       }
       c.used.insert(key);
@@ -123,7 +135,7 @@ Classified classify(const fs::path& file, const std::string& run_name, const Set
       taken = true;
     }
     if (model_params.find(key)) {
-      c.spec.model_params[key] = s.value;
+      put_model(key, s.value, s.line);
       taken = true;
     }
     if (policy_params.find(key)) {

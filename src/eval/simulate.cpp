@@ -28,10 +28,8 @@ void SimulationConfig::validate(const Model& model) const {
   if (threads < 0) throw Error("threads", std::to_string(threads), "0 (all cores) or >= 1");
   for (double b : levels) require_in("levels", b, 0.0, INFINITY, false, true);
   if (control_variates) model.require_explicit_transitions("control_variates");
-  if (!initial_state.empty() && !model.valid_state(initial_state)) {
-    throw Error("init", format_double_list(initial_state),
-                fmt::format("a state of model {} ({} coordinates)", model.name(), model.dim()));
-  }
+  if (threads > 1024) throw Error("threads", std::to_string(threads), "0 (all cores) to 1024");
+  if (!initial_state.empty()) check_initial_state(model, initial_state, "init");
 }
 
 double simulation_bytes(const SimulationConfig& c, std::size_t dim, std::size_t columns) {

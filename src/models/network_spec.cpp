@@ -11,8 +11,13 @@
 #include <sstream>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/model.hpp"
 
 namespace stablerl {
+
+namespace {
+constexpr double kMaxCost = 1e12;
+}  // namespace
 
 std::vector<std::pair<std::string_view, std::string_view>> builtin_network_sources();
 
@@ -121,10 +126,11 @@ void NetworkSpec::validate() const {
       throw Error(field + " route", format_double_list(c.route),
                   "a row summing to at most 1 (the rest exits)");
     }
-    if (!(c.cost > 0) || !std::isfinite(c.cost))
-      throw Error(field + " cost", format_double(c.cost), "a holding cost > 0");
-    if (!(c.init >= 0) || c.init != std::floor(c.init) || !std::isfinite(c.init)) {
-      throw Error(field + " init", format_double(c.init), "a nonnegative integer");
+    // Costs weigh queue lengths of up to 1e15 jobs: 1e12 keeps every weighted sum finite.
+    if (!(c.cost > 0) || !(c.cost <= kMaxCost))
+      throw Error(field + " cost", format_double(c.cost), "a holding cost in (0, 1e12]");
+    if (!(c.init >= 0) || c.init != std::floor(c.init) || !(c.init <= kMaxInitialCoordinate)) {
+      throw Error(field + " init", format_double(c.init), "an integer in [0, 1e15]");
     }
   }
   for (std::size_t s = 0; s < servers.size(); ++s) {
@@ -185,6 +191,15 @@ void NetworkSpec::validate() const {
     for (const auto& c : classes) sum += c.lambda;
     for (const auto& sv : servers) {
       for (double m : sv.mu) sum += m;
+    }
+    // Rates near the largest double overflow the uniformization constant B (their sum) to
+    // infinity, and every event probability rate / B then reads 0: refuse before that.
+    if (!std::isfinite(sum)) {
+      throw Error("rates", "a sum of all rates beyond the largest double",
+                  "rates whose sum (the uniformization constant) is finite");
+    }
+    if (!std::isfinite(uniformization)) {
+      throw Error("uniformization", format_double(uniformization), "a finite B");
     }
     if (uniformization != 0 && uniformization < sum * (1 - 1e-12)) {
       throw Error("uniformization", format_double(uniformization),

@@ -68,7 +68,8 @@ ParamDef slot_order_param() {
 ParamDef cost_param() {
   return ParamDef("cost", ParamType::kDoubleList)
       .derived()
-      .range(0, INFINITY, true, true)
+      // At most 1e12: weighted by queue lengths of up to 1e15, every cost sum stays finite.
+      .range(0, 1e12, true, false)
       .doc("holding cost c_k > 0 of each class (default 1 each)");
 }
 

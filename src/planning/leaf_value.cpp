@@ -187,6 +187,7 @@ ParamSchema leaf_params() {
                "policy's discounted reward over rollout_steps)"),
       ParamDef("rollout_policy", ParamType::kString)
           .def(std::string("maxweight"))
+          .policy_spec({}, false)
           .doc("leaf=rollout: the base policy simulated from each leaf (one that does not plan)"),
       ParamDef("rollout_steps", ParamType::kInt)
           .def(std::int64_t{200})

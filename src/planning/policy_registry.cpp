@@ -49,6 +49,33 @@ ResolvedPolicy PolicyRegistry::resolve(const Model& model, const ComponentSpec& 
   ResolvedPolicy r;
   r.entry = &e;
   r.params = e.params.resolve(given, "policy " + spec.name, namer);
+  // Nested policy specs (value-iteration's outside, a rollout's base policy) resolve now, with
+  // the rest, so that a bad one is refused before anything runs, naming its parameter.
+  for (const ParamDef& d : e.params.defs()) {
+    if (!d.names_policy() || !given.count(d.name())) continue;
+    const std::string text = r.params.text(d.name());
+    const auto& words = d.policy_keywords();
+    if (std::find(words.begin(), words.end(), text) != words.end()) continue;
+    const std::string field = namer ? namer(d.name()) : d.name();
+    std::string allowed = words.empty()
+                              ? std::string("a policy spec")
+                              : fmt::format("{} or a policy spec", fmt::join(words, ", "));
+    try {
+      const ResolvedPolicy nested = resolve(model, parse_component_spec(text, field), {}, context);
+      if (nested.entry == &e) {
+        throw Error(field, text, fmt::format("{} other than {} itself", allowed, spec.name));
+      }
+      if (!d.policy_may_plan() && nested.samples_per_decision > 0) {
+        throw Error(field, text,
+                    "a policy that does not plan (a rule such as maxweight, lbfs or cmu, or a "
+                    "solved value-iteration policy)");
+      }
+    } catch (const Error& err) {
+      if (err.field() == field) throw;
+      throw Error(fmt::format("policy {}: {}", spec.name, field), text,
+                  fmt::format("{} that {} accepts ({})", allowed, model.name(), err.what()));
+    }
+  }
   if (e.cost) r.samples_per_decision = e.cost(model, r.params, context);
   if (e.memory) r.memory = e.memory(model, r.params, context);
   return r;
@@ -309,6 +336,7 @@ void add_value_iteration(PolicyRegistry& r) {
                               "on queueing models, else off)"),
                      ParamDef("outside", ParamType::kString)
                          .def(std::string("auto"))
+                         .policy_spec({"auto", "nearest"})
                          .doc("value-iteration: the policy at states outside the box: nearest "
                               "(the nearest box state's action) or any policy spec; auto: "
                               "maxweight on queueing models, else nearest")},

@@ -71,6 +71,7 @@ void add_rollout(PolicyRegistry& r, const std::string& name, const std::string& 
       gamma_time_param(),
       ParamDef("rollout_policy", ParamType::kString)
           .def(std::string("maxweight"))
+          .policy_spec({}, false)
           .doc("the base policy the rollouts follow (one that does not plan)"),
       ParamDef("rollout_steps", ParamType::kInt)
           .def(steps)

@@ -190,6 +190,14 @@ class Model {
   virtual double norm(State s) const;
 };
 
+/// The largest magnitude an initial state's coordinate may have, in every front end: beyond 2^53
+/// a double no longer counts jobs by ones (q + 1 == q), and 1e15 stays well inside.
+inline constexpr double kMaxInitialCoordinate = 1e15;
+
+/// Throws stablerl::Error naming `field` unless s is a state of m (valid_state) whose
+/// coordinates are at most kMaxInitialCoordinate in magnitude: the guard on every initial state.
+void check_initial_state(const Model& m, State s, const std::string& field);
+
 /// m.transitions(s, a, out), read as untrusted input: throws stablerl::Error naming
 /// transitions where the model gives none or lists next states that do not match its outcomes
 /// (one of dim() coordinates each).

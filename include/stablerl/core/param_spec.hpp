@@ -70,6 +70,11 @@ class ParamDef {
   /// List entries (or a kDouble) must be integers, e.g. queue lengths.
   ParamDef& integral();
   ParamDef& doc(std::string help);
+  /// A kString that names a policy (a nested spec) unless it is one of `keywords`: the policy
+  /// registry resolves a given value against the same model with the rest of the parameters,
+  /// so that a bad nested spec is refused before anything runs, naming this parameter. With
+  /// `may_plan` false the nested policy must not plan (draw no samples per decision).
+  ParamDef& policy_spec(std::vector<std::string> keywords = {}, bool may_plan = true);
 
   const std::string& name() const { return name_; }
   ParamType type() const { return type_; }
@@ -78,6 +83,12 @@ class ParamDef {
   const std::optional<std::string>& default_text() const { return default_; }
   bool is_derived() const { return !default_.has_value(); }
   const std::vector<std::string>& choice_words() const { return choices_; }
+  /// Whether the value is a nested policy spec (policy_spec()).
+  bool names_policy() const { return names_policy_; }
+  /// The words such a parameter accepts besides a policy spec.
+  const std::vector<std::string>& policy_keywords() const { return policy_keywords_; }
+  /// Whether the nested policy may plan.
+  bool policy_may_plan() const { return policy_may_plan_; }
 
   /// Parses and validates text; errors name `field`.
   ParamValue parse(std::string_view text, std::string_view field) const;
@@ -108,6 +119,8 @@ class ParamDef {
   std::vector<std::string> choices_;
   std::size_t min_size_ = 0;
   bool integral_ = false;
+  bool names_policy_ = false, policy_may_plan_ = true;
+  std::vector<std::string> policy_keywords_;
   std::string help_;
 };
 

@@ -16,6 +16,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "stablerl/core/model.hpp"
@@ -57,6 +58,13 @@ struct RunSpec {
 const ParamSchema& run_schema();
 /// Resolves run-level parameters against run_schema() into `spec`; errors name fields by namer.
 void apply_run_params(RunSpec& spec, const ParamMap& params, const FieldNamer& namer = {});
+
+/// Every run-level setting of `spec` as run_schema() formats it (the inverse of
+/// apply_run_params); the derived ones (delta, memory) only where set.
+ParamMap run_param_texts(const RunSpec& spec);
+/// Whether a run setting can change a run's results (all but threads and memory): the sweep's
+/// cell key holds exactly these.
+bool run_setting_changes_results(std::string_view name);
 
 /// The paper's figures next to the practical ones.
 struct TheoryFigures {
@@ -106,8 +114,9 @@ struct RunEstimate {
   double memory_bytes = 0;          ///< the memory guard's estimate
   double decisions = 0;             ///< steps x reps
   /// Every value that determines the results, canonical (model and policy with all their
-  /// resolved parameters, the run's steps, reps, seed, every, levels, budget and delta, and
-  /// the version), so that equal texts mean equal results: sweeps key cells by its hash.
+  /// resolved parameters, every run setting for which run_setting_changes_results holds, the
+  /// initial state and the version), so that equal texts mean equal results: sweeps key cells
+  /// by its hash.
   std::string fingerprint;
 };
 /// validate_run, returning the estimates and the fingerprint.
