@@ -79,12 +79,17 @@ int execute(const RunArgs& a, const std::string& command) {
 
   // Everything is checked (cost guard and --out included) before any time is spent: building
   // the policy can itself take time (policy-search trains).
-  if (!a.out.empty()) check_run_folder(a.out, "--out");
+  // --out is normalised first ("o/x/" and "o/x/." are o/x), so that the lock and the
+  // temporary folder land beside it, and what the plots need is checked before the run.
+  const std::filesystem::path out =
+      a.out.empty() ? std::filesystem::path() : run_folder_path(a.out, "--out");
+  if (!out.empty()) check_run_folder(out, "--out");
+  if (a.plot) check_plot_possible(spec.simulation, "--plot");
   RunResult result = prepare_run(spec, namer);
   std::optional<FolderLock> lock;
-  if (!a.out.empty()) {
-    check_run_folder(a.out, "--out");
-    lock.emplace(a.out, "--out");  // a second run into the same folder is refused while we run
+  if (!out.empty()) {
+    check_run_folder(out, "--out");
+    lock.emplace(out, "--out");  // a second run into the same folder is refused while we run
   }
 
   install_stop_handlers();
@@ -97,7 +102,7 @@ int execute(const RunArgs& a, const std::string& command) {
   if (!a.out.empty()) {
     RunFolderOptions options;
     options.plot = a.plot && !result.simulation.interrupted;
-    written = write_run_folder(a.out, result, options);
+    written = write_run_folder(out, result, options);
   }
   if (!a.quiet) {
     std::cout << human_summary(result);

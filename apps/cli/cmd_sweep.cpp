@@ -14,6 +14,7 @@
 #include "cell_source.hpp"
 #include "cli_common.hpp"
 #include "stablerl/core/error.hpp"
+#include "stablerl/eval/gnuplot_script.hpp"
 #include "stablerl/eval/run_folder.hpp"
 #include "stablerl/eval/sweep.hpp"
 
@@ -46,7 +47,13 @@ int execute(const SweepArgs& a) {
     for (const auto& c : cell_commands(sweep)) std::cout << c << "\n";
     return 0;
   }
+  if (plot && !gnuplot_available()) {
+    throw Error(a.plot ? "--plot" : "plot", "gnuplot",
+                "gnuplot on PATH to draw the charts (scripts/install-deps.sh installs "
+                "gnuplot-nox), or no plots");
+  }
   if (a.merge) {
+    check_sweep_folder(sweep, true, a.force);
     const MergeReport r = merge_sweep(sweep, plot);
     std::cout << fmt::format("merged   {} cells done, {} failed, {} missing\n", r.done, r.failed,
                              r.missing);
@@ -70,6 +77,9 @@ int execute(const SweepArgs& a) {
 
   std::unique_ptr<CellSource> source = make_cell_source(sweep.cells.size());
   const bool root = source->rank == 0;
+  // Every rank checks the folder (read-only, the same answer on a shared file system), so that
+  // a bad --out stops all of them instead of leaving the others waiting at the barrier.
+  check_sweep_folder(sweep, false, a.force);
   if (root) prepare_sweep_folder(sweep, a.force);
   source->barrier();  // the folder exists before any rank writes a cell
   std::size_t already = 0;

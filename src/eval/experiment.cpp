@@ -174,6 +174,16 @@ std::string run_experiment(const Experiment& ex, const RunControl& control,
                            const ExperimentHooks& hooks) {
   ensure_directory("out", ex.out);
   const FolderLock lock(ex.out, "out");  // one experiment at a time writes this folder
+  // Every run's folder and what the plots need are checked before the first run starts, so a
+  // foreign file in the last run's folder costs nothing.
+  for (const auto& r : ex.runs) {
+    try {
+      check_run_folder(ex.out / r.name, "out");
+      if (ex.plot) check_plot_possible(r.spec.simulation, "plot");
+    } catch (const Error& e) {
+      throw Error(fmt::format("run '{}': {}", r.name, e.what()));
+    }
+  }
   std::string md =
       "| run | policy | time-average sum_k q_k | max sum_k q_k | samples/decision | final delta | "
       "verdict |\n|---|---|---|---|---|---|---|\n";

@@ -6,6 +6,7 @@
 
 #include <signal.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -14,6 +15,7 @@
 
 #include "stablerl/core/atomic_file.hpp"
 #include "stablerl/core/error.hpp"
+#include "stablerl/eval/gnuplot_script.hpp"
 #include "stablerl/eval/report.hpp"
 
 namespace stablerl {
@@ -39,9 +41,38 @@ void remove_quietly(const fs::path& p) {
   fs::remove_all(p, ignored);
 }
 
+// Swaps the new folder in. With an earlier run in place, exchange the two atomically and drop
+// the old one; where the file system cannot exchange, move the old one aside first.
+void swap_in(const fs::path& tmp, const fs::path& dir) {
+  if (!fs::exists(fs::symlink_status(dir))) {
+    if (::rename(tmp.c_str(), dir.c_str()) != 0) {
+      const int err = errno;
+      remove_quietly(tmp);
+      throw Error(fmt::format("cannot move the run folder into '{}': {}", dir.string(),
+                              std::strerror(err)));
+    }
+    return;
+  }
+  if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, dir.c_str(), RENAME_EXCHANGE) == 0) {
+    remove_quietly(tmp);  // now the earlier run
+    return;
+  }
+  const fs::path old = sibling(dir, "old");
+  remove_quietly(old);
+  if (::rename(dir.c_str(), old.c_str()) != 0 || ::rename(tmp.c_str(), dir.c_str()) != 0) {
+    const int err = errno;
+    if (!fs::exists(dir) && fs::exists(old)) ::rename(old.c_str(), dir.c_str());
+    remove_quietly(tmp);
+    throw Error(
+        fmt::format("cannot replace the run folder '{}': {}", dir.string(), std::strerror(err)));
+  }
+  remove_quietly(old);
+}
+
 }  // namespace
 
-FolderLock::FolderLock(const fs::path& dir, std::string_view field) {
+FolderLock::FolderLock(const fs::path& given, std::string_view field) {
+  const fs::path dir = folder_path(given, field);
   fs::path name = dir.filename();
   if (name.empty()) name = dir.parent_path().filename();
   const fs::path parent = dir.has_parent_path() ? dir.parent_path() : fs::path(".");
@@ -84,7 +115,53 @@ FolderLock::~FolderLock() {
   fs::remove(lock_, ignored);
 }
 
-void check_run_folder(const fs::path& dir, std::string_view field) {
+fs::path folder_path(const fs::path& text, std::string_view field) {
+  if (text.empty()) throw Error(std::string(field), "", "a folder name");
+  fs::path p = text.lexically_normal();
+  while (!p.empty() && p.filename().empty() && p.has_relative_path()) p = p.parent_path();
+  std::error_code ec;
+  const fs::path abs = fs::absolute(p, ec).lexically_normal();
+  if (p.empty() || ec || !abs.has_relative_path()) {
+    throw Error(std::string(field), text.string(), "a folder below the root");
+  }
+  // "." and "../.." have no name of their own to put a lock or a temporary folder beside.
+  if (p == "." || p.filename() == "..") {
+    p = abs;
+    while (p.filename().empty() && p.has_relative_path()) p = p.parent_path();
+  }
+  return p;
+}
+
+fs::path run_folder_path(const fs::path& text, std::string_view field) {
+  const fs::path p = folder_path(text, field);
+  std::error_code ec;
+  const fs::path abs = fs::absolute(p, ec).lexically_normal();
+  const fs::path cwd = fs::current_path(ec);
+  // A folder holding the current directory would be swapped out from under the user's shell.
+  if (!ec && std::mismatch(abs.begin(), abs.end(), cwd.begin(), cwd.end()).first == abs.end()) {
+    throw Error(std::string(field), text.string(),
+                "a folder other than the current directory or one above it (a run replaces its "
+                "folder as a whole)");
+  }
+  return p;
+}
+
+void check_plot_possible(const SimulationConfig& c, std::string_view field) {
+  if (!gnuplot_available()) {
+    throw Error(std::string(field), "gnuplot",
+                "gnuplot on PATH to draw the plots (scripts/install-deps.sh installs "
+                "gnuplot-nox), or no plots");
+  }
+  if (c.every == 0) {
+    throw Error("every", "0",
+                fmt::format("an interval >= 1 with {} (the plots draw the trajectory's rows, and "
+                            "every = 0 writes none)",
+                            field));
+  }
+}
+
+void check_run_folder(const fs::path& given, std::string_view field) {
+  const fs::path dir = run_folder_path(given, field);
   std::error_code ec;
   const fs::file_status st = fs::symlink_status(dir, ec);
   if (fs::exists(st)) {
@@ -111,8 +188,9 @@ void check_run_folder(const fs::path& dir, std::string_view field) {
   }
 }
 
-std::vector<fs::path> write_run_folder(const fs::path& dir, const RunResult& run,
+std::vector<fs::path> write_run_folder(const fs::path& given, const RunResult& run,
                                        const RunFolderOptions& options) {
+  const fs::path dir = run_folder_path(given, "out");
   check_run_folder(dir, "out");
   const fs::path tmp = sibling(dir, "tmp");
   remove_quietly(tmp);
@@ -139,40 +217,33 @@ std::vector<fs::path> write_run_folder(const fs::path& dir, const RunResult& run
         tmp / "summary.json",
         summary_json(run).dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
     written.push_back(dir / "summary.json");
-    if (options.plot) {
-      for (const auto& png : plot_run(tmp, options.plot_options)) {
-        written.push_back(dir / fs::relative(png, tmp));
-      }
-    }
   } catch (...) {
     remove_quietly(tmp);
     throw;
   }
-  // Swap the new folder in. With an earlier run in place, exchange the two atomically and drop
-  // the old one; where the file system cannot exchange, move the old one aside first.
-  if (!fs::exists(fs::symlink_status(dir))) {
-    if (::rename(tmp.c_str(), dir.c_str()) != 0) {
-      const int err = errno;
-      remove_quietly(tmp);
-      throw Error(fmt::format("cannot move the run folder into '{}': {}", dir.string(),
-                              std::strerror(err)));
+  // A plot that fails does not cost the run: its files go in without plots/.
+  std::string plot_error;
+  if (options.plot) {
+    try {
+      for (const auto& png : plot_run(tmp, options.plot_options)) {
+        written.push_back(dir / fs::relative(png, tmp));
+      }
+    } catch (const std::exception& e) {
+      plot_error = e.what();
+      // Name the folder the user knows, not the temporary one that has become it.
+      for (auto at = plot_error.find(tmp.string()); at != std::string::npos;
+           at = plot_error.find(tmp.string(), at + dir.string().size())) {
+        plot_error.replace(at, tmp.string().size(), dir.string());
+      }
+      remove_quietly(tmp / "plots");
+      std::erase_if(written, [&](const fs::path& p) { return p.parent_path() == dir / "plots"; });
     }
-    return written;
   }
-  if (::renameat2(AT_FDCWD, tmp.c_str(), AT_FDCWD, dir.c_str(), RENAME_EXCHANGE) == 0) {
-    remove_quietly(tmp);  // now the earlier run
-    return written;
+  swap_in(tmp, dir);
+  if (!plot_error.empty()) {
+    throw Error(fmt::format("the run's files were written to {}, but not its plots: {}",
+                            dir.string(), plot_error));
   }
-  const fs::path old = sibling(dir, "old");
-  remove_quietly(old);
-  if (::rename(dir.c_str(), old.c_str()) != 0 || ::rename(tmp.c_str(), dir.c_str()) != 0) {
-    const int err = errno;
-    if (!fs::exists(dir) && fs::exists(old)) ::rename(old.c_str(), dir.c_str());
-    remove_quietly(tmp);
-    throw Error(
-        fmt::format("cannot replace the run folder '{}': {}", dir.string(), std::strerror(err)));
-  }
-  remove_quietly(old);
   return written;
 }
 

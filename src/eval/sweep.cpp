@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <signal.h>
 #include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <chrono>
@@ -360,27 +361,84 @@ CellOutcome run_cell(const Sweep& sweep, const SweepCell& cell, const RunControl
   return out;
 }
 
+void check_sweep_folder(const Sweep& sweep, bool merging, bool force) {
+  const fs::path manifest = sweep.out / "sweep.json";
+  std::error_code ec;
+  const fs::file_status st = fs::symlink_status(sweep.out, ec);
+  if (!fs::exists(st)) {
+    if (merging) {
+      throw Error("out", sweep.out.string(),
+                  "the folder this sweep ran into (it does not exist; run the sweep first)");
+    }
+    fs::path parent = sweep.out.parent_path();
+    while (!parent.empty() && !fs::exists(parent, ec)) parent = parent.parent_path();
+    if (::access(parent.empty() ? "." : parent.c_str(), W_OK) != 0) {
+      throw Error("out", sweep.out.string(),
+                  fmt::format("a folder that can be created ({} is not writable)",
+                              parent.empty() ? std::string(".") : parent.string()));
+    }
+    return;
+  }
+  if (fs::is_directory(st) && ::access(sweep.out.c_str(), W_OK) != 0) {
+    throw Error("out", sweep.out.string(), "a writable folder");
+  }
+  if (!fs::is_directory(st)) {
+    throw Error("out", sweep.out.string(), "a folder for the sweep's files (this is a file)");
+  }
+  // A sweep folder holds only what a sweep writes: results.md beside no sweep.json, or any
+  // foreign entry, is the user's, and the merge would overwrite it.
+  static const std::set<std::string> known{"sweep.json", "cells", "results.csv", "results.md",
+                                           "plots"};
+  bool any = false;
+  for (const auto& e : fs::directory_iterator(sweep.out, ec)) {
+    any = true;
+    const std::string name = e.path().filename().string();
+    if (!known.count(name)) {
+      throw Error("out", sweep.out.string(),
+                  fmt::format("a new folder, or one holding only a sweep's files (sweep.json, "
+                              "cells/, results.csv, results.md, plots/); it holds '{}'",
+                              name));
+    }
+    const fs::file_status es = e.symlink_status(ec);
+    const bool folder = name == "cells" || name == "plots";
+    if (folder ? !fs::is_directory(es) : !fs::is_regular_file(es)) {
+      throw Error("out", sweep.out.string(),
+                  fmt::format("a sweep folder whose '{}' is a {}", name,
+                              folder ? "folder" : "regular file"));
+    }
+  }
+  if (ec) throw Error("out", sweep.out.string(), "a readable folder (" + ec.message() + ")");
+  if (any && !fs::exists(manifest, ec)) {
+    throw Error("out", sweep.out.string(),
+                "a new folder, or one a sweep wrote (it holds files but no sweep.json)");
+  }
+  if (merging && !any) {
+    throw Error("out", sweep.out.string(),
+                "the folder this sweep ran into (it is empty; run the sweep first)");
+  }
+  if (!any || force) return;
+  std::string recorded;
+  try {
+    const nlohmann::json j = read_json_file(manifest);
+    recorded = j.contains("fingerprint") && j["fingerprint"].is_string()
+                   ? j["fingerprint"].get<std::string>()
+                   : "";
+  } catch (const Error&) {
+  }
+  if (recorded != sweep.fingerprint()) {
+    throw Error("out", sweep.out.string(),
+                fmt::format("the folder of this sweep; it holds another sweep's cells ({}), "
+                            "so results would mix: use another --out, or --force to {} this "
+                            "sweep's cells beside them",
+                            manifest.string(), merging ? "merge" : "add"));
+  }
+}
+
 void prepare_sweep_folder(const Sweep& sweep, bool force) {
+  check_sweep_folder(sweep, false, force);
   ensure_directory("out", sweep.out / "cells");
   const fs::path manifest = sweep.out / "sweep.json";
   std::error_code ec;
-  if (fs::exists(manifest, ec) && !force) {
-    std::string recorded;
-    try {
-      const nlohmann::json j = read_json_file(manifest);
-      recorded = j.contains("fingerprint") && j["fingerprint"].is_string()
-                     ? j["fingerprint"].get<std::string>()
-                     : "";
-    } catch (const Error&) {
-    }
-    if (recorded != sweep.fingerprint()) {
-      throw Error("out", sweep.out.string(),
-                  fmt::format("the folder of this sweep; it holds another sweep's cells ({}), "
-                              "so results would mix: use another --out, or --force to add this "
-                              "sweep's cells beside them",
-                              manifest.string()));
-    }
-  }
   nlohmann::json j;
   j["name"] = sweep.name;
   j["file"] = sweep.file.string();

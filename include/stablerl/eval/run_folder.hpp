@@ -23,6 +23,21 @@ struct RunFolderOptions {
   std::vector<std::pair<std::string, std::string>> extras;
 };
 
+/// A folder from the text a user gave: lexically normalised, without a trailing '/' or '/.',
+/// and absolute where it has no name of its own ("." or ".."). Throws stablerl::Error naming
+/// `field` for an empty text or the root.
+std::filesystem::path folder_path(const std::filesystem::path& text, std::string_view field);
+
+/// The folder a run writes, from the text a user gave (--out): lexically normalised, without
+/// the trailing '/' or '/.' that tab completion leaves, so that the lock and the temporary
+/// folder land beside it. Throws stablerl::Error naming `field` for an empty text, the root,
+/// or a folder that holds the current directory (a run replaces its folder as a whole).
+std::filesystem::path run_folder_path(const std::filesystem::path& text, std::string_view field);
+
+/// Throws stablerl::Error naming `field` unless a run with simulation settings `c` could be
+/// plotted: gnuplot on PATH and trajectory rows to draw (every >= 1). Call it before the run.
+void check_plot_possible(const SimulationConfig& c, std::string_view field);
+
 /// Throws stablerl::Error naming `field` unless a run could later be written to `dir`: it does
 /// not exist (its parent folder is then created), or is a folder of an earlier run, or empty.
 /// Call it before a long run so that a bad --out fails fast.
@@ -44,7 +59,9 @@ class FolderLock {
   std::filesystem::path lock_;
 };
 
-/// Writes the run into `dir` as one unit; returns the paths written (inside `dir`).
+/// Writes the run into `dir` as one unit; returns the paths written (inside `dir`). When the
+/// plots fail after the run's files were written, the files are kept (without plots/) and the
+/// Error says so.
 std::vector<std::filesystem::path> write_run_folder(const std::filesystem::path& dir,
                                                     const RunResult& run,
                                                     const RunFolderOptions& options = {});

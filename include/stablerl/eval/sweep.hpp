@@ -91,8 +91,14 @@ CellOutcome run_into_folder(const RunSpec& spec, const std::filesystem::path& di
 CellOutcome run_cell(const Sweep& sweep, const SweepCell& cell, const RunControl& control,
                      int threads = 0);
 
-/// Records the sweep in OUT/sweep.json; refuses (stablerl::Error) an OUT that holds another
-/// sweep's cells unless `force`. Removes temporary folders that dead processes left.
+/// Throws stablerl::Error unless OUT is new (not when `merging`) or holds only a sweep's files
+/// (sweep.json, cells/, results.csv, results.md, plots/) recorded by this sweep (any sweep's
+/// with `force`): the sweep's results never overwrite a user's file. Reads nothing else.
+void check_sweep_folder(const Sweep& sweep, bool merging, bool force);
+
+/// check_sweep_folder, then records the sweep in OUT/sweep.json; refuses (stablerl::Error) an OUT
+/// that holds another sweep's cells unless `force`. Removes temporary folders that dead processes
+/// left.
 void prepare_sweep_folder(const Sweep& sweep, bool force);
 
 /// Cell indices to run, from a shared source (an atomic counter, or MPI across ranks).
