@@ -2,6 +2,7 @@ import math
 import json
 
 import numpy as np
+import pytest
 
 import stablerl
 
@@ -58,3 +59,21 @@ def test_control_variates_give_the_exact_average_of_a_static_priority():
     assert abs(agg.mean_reward.mean - agg.mean_reward_controlled.mean) < 5 * agg.mean_reward.se
     plain = stablerl.simulate(p, steps=2000, reps=2, every=0)
     assert math.isnan(plain.aggregate.mean_reward_controlled.mean)
+
+
+def test_initial_states_and_threads_have_the_cli_guards():
+    # One cap on initial states everywhere: 1e300 jobs used to be observed as -2**63.
+    m = stablerl.make_model("two_queue")
+    p = stablerl.make_policy(m, "longest-queue")
+    with pytest.raises(stablerl.Error) as e:
+        stablerl.simulate(p, steps=10, reps=1, init=[1e300, 0])
+    assert e.value.field == "init"
+    env = stablerl.Env("two_queue")
+    with pytest.raises(stablerl.Error):
+        env.reset(options={"init": [1e300, 0]})
+    obs, _ = env.reset(options={"init": [1e15, 0]})
+    assert obs[0] == 10**15
+    # threads=100000 crashed inside oneTBB; the CLI's 0..1024 applies here too.
+    with pytest.raises(stablerl.Error) as e:
+        stablerl.simulate(p, steps=10, reps=1, threads=100000)
+    assert e.value.field == "threads"

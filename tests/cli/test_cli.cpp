@@ -438,6 +438,106 @@ TEST(Cli, FolderNamesAreDataNeverShellCode) {
   std::filesystem::remove_all(base);
 }
 
+// Every file under `dir` whose name starts with PWNED (what an injected `touch` would leave).
+bool any_pwned(const std::filesystem::path& dir) {
+  std::error_code ec;
+  for (auto it = std::filesystem::recursive_directory_iterator(dir, ec);
+       it != std::filesystem::recursive_directory_iterator(); it.increment(ec)) {
+    if (it->path().filename().string().rfind("PWNED", 0) == 0) return true;
+  }
+  return false;
+}
+
+TEST(Cli, NamesFromARunFolderReachTheChartsAsDataNeverAsGnuplotCode) {
+  // gnuplot substitutes `command` inside double-quoted strings and expands @macros; the old
+  // scripts wrote names into the code with only '"' replaced.
+  auto base = fresh_dir("stablerl_cli_gnuplot");
+  std::filesystem::create_directories(base);
+  Outcome o = run_argv(
+      {"run", "--policy", "maxweight", "--steps", "200", "--reps", "2", "--quiet", "--out", "d"},
+      base.c_str());
+  ASSERT_EQ(o.status, 0) << o.output;
+  const std::vector<std::string> hostile{"x`touch PWNED1`y",
+                                         "\"`touch PWNED2`\"",
+                                         "'`touch PWNED3`'",
+                                         "\\\"; `touch PWNED4`; \"",
+                                         "@ARG0 @ARG1",
+                                         "$(touch PWNED5)",
+                                         "a\n!touch PWNED6\nb",
+                                         "\"\nsystem(\"touch PWNED7\")\n\"",
+                                         "{/Symbol a} ^{x} &{y} \\\\"};
+  for (const std::string& text : hostile) {
+    nlohmann::json j = read_summary(base / "d");
+    j["policy"]["name"] = text;
+    j["model"]["name"] = text;
+    std::ofstream(base / "d" / "summary.json") << j.dump();
+    std::filesystem::remove_all(base / "d" / "plots");
+    Outcome p = run_argv({"plot", "d"}, base.c_str());
+    EXPECT_EQ(p.status, 0) << text << "\n" << p.output;
+    EXPECT_TRUE(std::filesystem::exists(base / "d" / "plots" / "queues.png")) << text;
+    EXPECT_FALSE(any_pwned(base)) << text;
+    std::ifstream gp(base / "d" / "plots" / "queues.gp");
+    const std::string script(std::istreambuf_iterator<char>(gp), {});
+    EXPECT_EQ(script.find("PWNED"), std::string::npos) << script;
+  }
+  std::filesystem::remove_all(base);
+}
+
+TEST(Cli, ATrailingSlashOrDotInOutNamesTheSameFolderAndTheCurrentOneIsRefusedFirst) {
+  auto base = fresh_dir("stablerl_cli_slash");
+  std::filesystem::create_directories(base / "o");
+  for (const std::string out : {"o/x/", "o/x/.", "o/x//", "./o/x/"}) {
+    Outcome o = run_argv({"run", "--steps", "50", "--quiet", "--out", out}, base.c_str());
+    EXPECT_EQ(o.status, 0) << out << "\n" << o.output;
+    EXPECT_TRUE(std::filesystem::exists(base / "o" / "x" / "summary.json")) << out;
+    EXPECT_TRUE(std::filesystem::exists(base / "o" / "x" / "trajectory.csv")) << out;
+    EXPECT_FALSE(std::filesystem::exists(base / "o" / "x" / ".x.lock")) << out;
+  }
+  // The current directory cannot be replaced as a whole: refused before the run (a run of
+  // 1e9 steps would not end within the test's time otherwise).
+  for (const std::string out : {".", "./", "o/.."}) {
+    Outcome o = run_argv(
+        {"run", "--steps", "1e9", "--policy", "maxweight", "--quiet", "--out", out}, base.c_str());
+    EXPECT_EQ(o.status, 2) << out << "\n" << o.output;
+    EXPECT_NE(o.output.find("other than the current directory"), std::string::npos) << o.output;
+  }
+  std::filesystem::remove_all(base);
+}
+
+TEST(Cli, WhatThePlotsNeedIsCheckedBeforeTheRunAndAFailedPlotKeepsTheRun) {
+  auto base = fresh_dir("stablerl_cli_plotneeds");
+  std::filesystem::create_directories(base);
+  // --every 0 writes no trajectory rows to draw: refused up front (1e9 steps never finish).
+  Outcome e = run_argv({"run", "--steps", "1e9", "--policy", "maxweight", "--every", "0", "--plot",
+                        "--quiet", "--out", "e"},
+                       base.c_str());
+  EXPECT_EQ(e.status, 2) << e.output;
+  EXPECT_NE(e.output.find("every"), std::string::npos) << e.output;
+  // Without gnuplot on PATH, the same: refused before the run, naming --plot.
+  const std::string path = std::getenv("PATH") ? std::getenv("PATH") : "";
+  ::setenv("PATH", (base / "empty").c_str(), 1);
+  Outcome g = run_argv(
+      {"run", "--steps", "1e9", "--policy", "maxweight", "--plot", "--quiet", "--out", "g"},
+      base.c_str());
+  ::setenv("PATH", path.c_str(), 1);
+  EXPECT_EQ(g.status, 2) << g.output;
+  EXPECT_NE(g.output.find("--plot"), std::string::npos) << g.output;
+  EXPECT_NE(g.output.find("gnuplot"), std::string::npos) << g.output;
+  // A gnuplot that fails (here /bin/false under its name) after the run: the run's files stay.
+  std::filesystem::create_directories(base / "fakebin");
+  std::filesystem::create_symlink("/bin/false", base / "fakebin" / "gnuplot");
+  ::setenv("PATH", (base / "fakebin").c_str(), 1);
+  Outcome f = run_argv({"run", "--steps", "50", "--plot", "--quiet", "--out", "f"}, base.c_str());
+  ::setenv("PATH", path.c_str(), 1);
+  EXPECT_EQ(f.status, 2) << f.output;
+  EXPECT_NE(f.output.find("the run's files were written to f"), std::string::npos) << f.output;
+  EXPECT_EQ(f.output.find(".tmp."), std::string::npos) << f.output;
+  EXPECT_TRUE(std::filesystem::exists(base / "f" / "summary.json"));
+  EXPECT_TRUE(std::filesystem::exists(base / "f" / "trajectory.csv"));
+  EXPECT_FALSE(std::filesystem::exists(base / "f" / "plots"));
+  std::filesystem::remove_all(base);
+}
+
 TEST(Cli, SolveAndNetworkShowPrintWhatTheyComputed) {
   Outcome s = run("solve two_queue --cap 20 --average");
   ASSERT_EQ(s.status, 0) << s.output;

@@ -161,4 +161,98 @@ TEST(Sweep, BadFilesNameTheirLineAndAChangedSweepDoesNotReuseAFolder) {
   fs::remove_all(out);
 }
 
+// Every run setting is in the cell key: warmup and control_variates were not, so a sweep
+// edited from warmup 0 to 150 reused the old cells and warmup = [0, 5] was "the same run".
+TEST(Sweep, EveryResultChangingSettingIsInTheCellKey) {
+  const auto out = fresh_dir("stablerl_sweep_warmup");
+  const fs::path axis = write_file(
+      "warmup_axis.toml", "out = \"" + out.string() +
+                              "\"\n[base]\nsteps = 400\nreps = 2\nevery = 0\n"
+                              "[axes]\nwarmup = [0, 150]\ncontrol_variates = [false, true]\n");
+  Outcome o = run("sweep " + axis.string());
+  ASSERT_EQ(o.status, 0) << o.output;
+  EXPECT_NE(o.output.find("4 cells (0 done already)"), std::string::npos) << o.output;
+  // The same sweep with warmup moved: its cells are new ones, not "done already".
+  auto edited = [&](const std::string& warmup) {
+    return write_file("warmup_edit.toml", "out = \"" + (out / "e").string() +
+                                              "\"\n[base]\nsteps = 400\nreps = 2\nevery = 0\n"
+                                              "warmup = " +
+                                              warmup + "\n[axes]\nseed = [1, 2]\n");
+  };
+  ASSERT_EQ(run("sweep " + edited("0").string()).status, 0);
+  Outcome again = run("sweep " + edited("150").string() + " --force");
+  ASSERT_EQ(again.status, 0) << again.output;
+  EXPECT_NE(again.output.find("2 cells (0 done already)"), std::string::npos) << again.output;
+  fs::remove_all(out);
+}
+
+TEST(Sweep, ARewardGivenTwiceIsRefusedAsOnTheCommandLine) {
+  const fs::path f = write_file("twice_sweep.toml",
+                                "[base]\nsteps = 100\nmodel = \"lu_kumar\"\nreward = \"linear\"\n"
+                                "set = [\"reward=bounded\"]\n[axes]\npolicy = [\"cmu\"]\n");
+  Outcome o = run("sweep " + f.string() + " --list");
+  EXPECT_EQ(o.status, 2) << o.output;
+  EXPECT_NE(o.output.find("set once"), std::string::npos) << o.output;
+}
+
+TEST(Sweep, ABadNestedPolicySpecIsRefusedByListNamingItsParameter) {
+  const fs::path f = write_file(
+      "nested_sweep.toml",
+      "[base]\nsteps = 100\n[axes]\npolicy = [\"value-iteration(cap=5,outside=bogus)\"]\n");
+  Outcome o = run("sweep " + f.string() + " --list");
+  EXPECT_EQ(o.status, 2) << o.output;
+  EXPECT_NE(o.output.find("outside"), std::string::npos) << o.output;
+}
+
+// A sweep folder is new or holds only a sweep's files: the user's results.md is never
+// overwritten, and --merge reads the manifest before anything.
+TEST(Sweep, AFolderHoldingAUsersFilesIsRefusedAndMergeNeedsTheManifest) {
+  const auto out = fresh_dir("stablerl_sweep_foreign");
+  fs::create_directories(out);
+  std::ofstream(out / "results.md") << "my notes";
+  const fs::path f = write_file("foreign_sweep.toml", "out = \"" + out.string() +
+                                                          "\"\n[base]\nsteps = 100\n[axes]\n"
+                                                          "policy = [\"cmu\"]\n");
+  Outcome o = run("sweep " + f.string());
+  EXPECT_EQ(o.status, 2) << o.output;
+  EXPECT_NE(o.output.find("sweep.json"), std::string::npos) << o.output;
+  Outcome m = run("sweep " + f.string() + " --merge");
+  EXPECT_EQ(m.status, 2) << m.output;
+  EXPECT_EQ(slurp(out / "results.md"), "my notes");
+  std::ofstream(out / "thesis.tex") << "precious";
+  fs::remove(out / "results.md");
+  EXPECT_EQ(run("sweep " + f.string()).status, 2);
+  EXPECT_EQ(slurp(out / "thesis.tex"), "precious");
+  // An out that is a file.
+  fs::remove_all(out);
+  std::ofstream(out) << "a file";
+  EXPECT_EQ(run("sweep " + f.string()).status, 2);
+  EXPECT_EQ(slurp(out), "a file");
+  fs::remove(out);
+  // A merge of a folder no sweep ran into.
+  EXPECT_EQ(run("sweep " + f.string() + " --merge").status, 2);
+}
+
+// Series labels reach the charts as gnuplot arguments: a file name with backquotes is shown,
+// never run (the old region chart ran `touch PWNED` from a spec axis).
+TEST(Sweep, ChartLabelsFromTheAxesAreDataNeverGnuplotCode) {
+  const auto base = fresh_dir("stablerl_sweep_chart_labels");
+  fs::create_directories(base);
+  fs::copy_file(fs::path(STABLERL_SOURCE_DIR) / "networks" / "lu_kumar.toml",
+                base / "a`touch PWNED`.toml");
+  std::ofstream(base / "s.toml")
+      << "out = \"o\"\nplot = true\n[base]\nsteps = 500\nreps = 2\nevery = 0\n"
+         "reward = \"linear\"\nmodel = \"network\"\n[axes]\nspec = [\"a`touch PWNED`.toml\"]\n"
+         "policy = [\"maxweight\", \"lbfs\"]\nload = [0.5, 0.9]\n";
+  Outcome o = run_argv({"sweep", "s.toml"}, base.c_str());
+  ASSERT_EQ(o.status, 0) << o.output;
+  EXPECT_TRUE(fs::exists(base / "o" / "plots" / "region-network.png"));
+  EXPECT_TRUE(fs::exists(base / "o" / "plots" / "cost-network.png"));
+  for (const auto& e : fs::recursive_directory_iterator(base)) {
+    EXPECT_NE(e.path().filename().string(), "PWNED") << e.path();
+  }
+  EXPECT_EQ(slurp(base / "o" / "plots" / "region-network.gp").find("PWNED"), std::string::npos);
+  fs::remove_all(base);
+}
+
 }  // namespace

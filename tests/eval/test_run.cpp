@@ -10,6 +10,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "stablerl/core/error.hpp"
 #include "stablerl/eval/experiment.hpp"
@@ -105,6 +106,43 @@ TEST(Run, ErrorsNameParametersTheWayTheCallerSpellsThem) {
   s.model = "two_queue(lambda=[0.3,0.3])";
   s.model_params = {{"lambda", "0.2,0.2"}};
   EXPECT_EQ(field(s, flag_name), "--lambda");  // set twice
+}
+
+// The sweep's cell key is estimate_run's fingerprint: every run setting that can change a
+// result must move it, and the others (threads, memory) must not. The table names an
+// alternative for every setting of run_schema(), so a new setting fails here until it is
+// classified.
+TEST(Run, TheFingerprintMovesWithEverySettingThatCanChangeAResult) {
+  const std::map<std::string, std::string> alternative{
+      {"steps", "401"},  {"reps", "4"},      {"seed", "8"},     {"threads", "2"},
+      {"every", "7"},    {"warmup", "150"},  {"levels", "3,9"}, {"control_variates", "true"},
+      {"budget", "1e7"}, {"delta", "0.001"}, {"memory", "1e9"}};
+  RunSpec base = small("sparse-sampling(C=2,H=2)");
+  const std::string reference = estimate_run(base).fingerprint;
+  for (const std::string& name : run_schema().names()) {
+    ASSERT_TRUE(alternative.count(name)) << "no alternative value for run setting " << name;
+    // run_param_texts is apply_run_params' inverse: the base's settings with one changed.
+    ParamMap texts = run_param_texts(base);
+    texts[name] = alternative.at(name);
+    RunSpec changed = base;
+    apply_run_params(changed, texts);
+    const std::string fingerprint = estimate_run(changed).fingerprint;
+    if (run_setting_changes_results(name)) {
+      EXPECT_NE(fingerprint, reference) << name << " changes results but not the key";
+    } else {
+      EXPECT_EQ(fingerprint, reference) << name << " does not change results";
+    }
+  }
+  EXPECT_EQ(alternative.size(), run_schema().names().size());
+  // And a setting that does change results does change them: warmup moves the means.
+  ParamMap texts = run_param_texts(base);
+  RunSpec same = base;
+  apply_run_params(same, texts);
+  EXPECT_EQ(estimate_run(same).fingerprint, reference);
+  texts["warmup"] = "150";
+  RunSpec warm = base;
+  apply_run_params(warm, texts);
+  EXPECT_NE(run(warm).aggregate.time_avg_l1.mean, run(base).aggregate.time_avg_l1.mean);
 }
 
 TEST(Run, ValidateRunBuildsNothing) {
@@ -270,6 +308,52 @@ TEST(Experiment, EveryRunIsValidatedBeforeTheFirstStarts) {
   for (const char* bad : {".", "..", "summary.md", "a/b"}) {
     std::ofstream(file) << "[[run]]\nname = \"" << bad << "\"\n";
     EXPECT_THROW(load_experiment(file), Error) << bad;
+  }
+  fs::remove(file);
+}
+
+// An experiment checks every run's folder before the first run starts: a foreign file in
+// the last run's folder, or a "folder" that is a regular file, costs no simulation.
+TEST(Experiment, EveryRunFolderIsCheckedBeforeTheFirstRunStarts) {
+  const fs::path dir = fs::temp_directory_path() / "stablerl_experiment_targets";
+  fs::remove_all(dir);
+  const fs::path file = fs::temp_directory_path() / "stablerl_experiment_targets.toml";
+  write_experiment(file, dir,
+                   "[defaults]\nsteps = 100\n"
+                   "[[run]]\nname = \"a\"\npolicy = \"cmu\"\n"
+                   "[[run]]\nname = \"b\"\npolicy = \"maxweight\"\n");
+  const Experiment ex = load_experiment(file);
+  fs::create_directories(dir / "b");
+  std::ofstream(dir / "b" / "notes.txt") << "mine";
+  EXPECT_THROW(run_experiment(ex, {}), Error);
+  EXPECT_FALSE(fs::exists(dir / "a"));
+  fs::remove_all(dir / "b");
+  std::ofstream(dir / "b") << "a file";
+  EXPECT_THROW(run_experiment(ex, {}), Error);
+  EXPECT_FALSE(fs::exists(dir / "a"));
+  fs::remove(dir / "b");
+  run_experiment(ex, {});
+  EXPECT_TRUE(fs::exists(dir / "a" / "summary.json"));
+  EXPECT_TRUE(fs::exists(dir / "b" / "summary.json"));
+  fs::remove_all(dir);
+  fs::remove(file);
+}
+
+// One rule for every front end: a model parameter written as its own key and inside `set`
+// is refused (the command line refuses --reward with --set reward=...), never silently won.
+TEST(Experiment, AModelParameterSetTwiceIsRefusedNamingBothLines) {
+  const fs::path dir = fs::temp_directory_path() / "stablerl_experiment_twice";
+  const fs::path file = fs::temp_directory_path() / "stablerl_experiment_twice.toml";
+  write_experiment(file, dir,
+                   "[[run]]\nname = \"a\"\nmodel = \"lu_kumar\"\npolicy = \"cmu\"\n"
+                   "reward = \"linear\"\nset = [\"reward=bounded\"]\n");
+  try {
+    load_experiment(file);
+    FAIL() << "accepted reward twice";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("reward"), std::string::npos) << what;
+    EXPECT_NE(what.find("set once"), std::string::npos) << what;
   }
   fs::remove(file);
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "stablerl/core/error.hpp"
+#include "stablerl/eval/env.hpp"
 #include "stablerl/eval/simulate.hpp"
 #include "stablerl/models/queueing.hpp"
 #include "stablerl/models/registry.hpp"
@@ -232,6 +233,27 @@ TEST(Simulate, BadConfigurationNamesTheField) {
   c = config(1);
   c.levels = {std::nan("")};
   EXPECT_EQ(field_of(c), "levels");
+  // One cap on initial states everywhere: beyond 1e15 a double no longer counts jobs by ones.
+  c = config(1);
+  c.initial_state = {1e300, 0};
+  EXPECT_EQ(field_of(c), "init");
+  c.initial_state = {1e15, 0};
+  c.steps = 3;
+  EXPECT_EQ(field_of(c), "no error");
+  // The CLI's 0..1024 threads in every front end (oneTBB crashed from about 70,000).
+  c = config(1);
+  c.threads = 100000;
+  EXPECT_EQ(field_of(c), "threads");
+}
+
+TEST(Env, AnInitialStateBeyondTheCapIsRefused) {
+  auto m = builtin_models().create("two_queue");
+  Env env(*m, 1);
+  const std::vector<double> huge{1e300, 0};
+  EXPECT_THROW(env.reset(std::nullopt, huge), Error);
+  const std::vector<double> ok{3, 0};
+  env.reset(std::nullopt, ok);
+  EXPECT_EQ(env.state()[0], 3);
 }
 
 }  // namespace

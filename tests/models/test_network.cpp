@@ -64,6 +64,33 @@ TEST(Network, SpecRoundTripsThroughToml) {
   }
 }
 
+// Rates, costs and initial states are refused where a derived figure would stop being a
+// number: two rates of 1e308 overflowed the uniformization constant to inf, every event
+// probability read 0, and an overloaded network looked empty and stable.
+TEST(Network, RatesCostsAndInitialStatesWhoseFiguresOverflowAreRefused) {
+  auto field_of = [](const std::string& toml) {
+    try {
+      Network net(parse_network_toml(toml, "edge.toml"), "edge", {}, 0);
+    } catch (const Error& e) {
+      return e.has_field() ? e.field() : std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string head = "time = \"uniformized\"\n";
+  EXPECT_EQ(field_of(head + "[[class]]\nlambda = 1e308\n[[class]]\nlambda = 1e308\n"
+                            "[[server]]\nmu = [1, 1]\n"),
+            "rates");
+  EXPECT_EQ(field_of(head + "[[class]]\nlambda = 1e300\n[[server]]\nmu = [1e300]\n"), "no error");
+  EXPECT_EQ(field_of("[[class]]\nlambda = 0.1\ninit = 1e300\n[[server]]\nmu = [0.5]\n"),
+            "class 1 (k1) init");
+  EXPECT_EQ(field_of("[[class]]\nlambda = 0.1\ninit = 1e15\n[[server]]\nmu = [0.5]\n"), "no error");
+  EXPECT_EQ(field_of("[[class]]\nlambda = 0.1\ncost = 1e300\n[[server]]\nmu = [0.5]\n"),
+            "class 1 (k1) cost");
+  EXPECT_EQ(field_of(head + "uniformization = inf\n[[class]]\nlambda = 1\n[[server]]\n"
+                            "mu = [1]\n"),
+            "edge.toml:2: 'uniformization' must be finite");
+}
+
 TEST(Network, NamesWithEscapesRoundTrip) {
   // Found by the fuzzer: names with backslashes, quotes and control characters must be escaped.
   NetworkSpec spec = parse_network_toml(

@@ -115,6 +115,35 @@ TEST(PolicyRegistry, SpecParametersAndExtraParametersMergeAndClashesAreErrors) {
   EXPECT_THROW(builtin_policies().create(*m, "priority"), Error);  // the order is required
 }
 
+// A parameter that names a policy is a nested spec, resolved with the rest: a bad one is
+// refused by resolve (what sweep --list and validate_run call), naming the parameter.
+TEST(PolicyRegistry, NestedPolicySpecsAreResolvedWithTheRestNamingTheirParameter) {
+  auto m = builtin_models().create("two_queue");
+  auto field_of = [&](const std::string& spec) {
+    try {
+      builtin_policies().resolve(*m, parse_component_spec(spec, "policy"));
+    } catch (const Error& e) {
+      return std::string(e.field()) + " | " + e.what();
+    }
+    return std::string("no error");
+  };
+  const std::string bogus = field_of("value-iteration(cap=5,outside=bogus)");
+  EXPECT_EQ(bogus.rfind("policy value-iteration: outside", 0), 0u) << bogus;
+  EXPECT_NE(bogus.find("bogus"), std::string::npos) << bogus;
+  EXPECT_NE(field_of("value-iteration(cap=5,outside=\"lbfs(ties=nope)\")").find("outside"),
+            std::string::npos);
+  EXPECT_NE(field_of("value-iteration(cap=5,outside=\"value-iteration(cap=3)\")").find("itself"),
+            std::string::npos);
+  EXPECT_EQ(field_of("value-iteration(cap=5,outside=nearest)"), "no error");
+  EXPECT_EQ(field_of("value-iteration(cap=5,outside=maxweight)"), "no error");
+  // A rollout's base policy must not plan.
+  const std::string planning = field_of(
+      "sparse-sampling(C=2,H=2,leaf=rollout,rollout_policy=\"grid-sparse-sampling(C=2,H=2)\")");
+  EXPECT_NE(planning.find("rollout_policy"), std::string::npos) << planning;
+  EXPECT_NE(planning.find("does not plan"), std::string::npos) << planning;
+  EXPECT_EQ(field_of("sparse-sampling(C=2,H=2,leaf=rollout,rollout_policy=cmu)"), "no error");
+}
+
 TEST(OracleRegistry, CreatesBothOraclesByNameWithTypedParameters) {
   auto m = builtin_models().create("two_queue");
   EXPECT_EQ(builtin_oracles().names(), (std::vector<std::string>{"vanilla", "grid"}));
