@@ -106,9 +106,10 @@ stablerl_library(stablerl_planning planning
   src/planning/box_sweep.cpp src/planning/anderson.cpp src/planning/q_learning.cpp
   src/planning/tabular_registry.cpp src/planning/work_conserving.cpp src/planning/leaf_value.cpp
   src/planning/rollout_policy.cpp src/planning/rollout_registry.cpp
-  src/planning/quadratic_policy.cpp src/planning/policy_search.cpp src/planning/quadratic_registry.cpp)
+  src/planning/quadratic_policy.cpp src/planning/server_greedy.cpp src/planning/policy_search.cpp
+  src/planning/quadratic_registry.cpp src/planning/quadratic_file.cpp)
 target_link_libraries(stablerl_planning PUBLIC stablerl_models PRIVATE fmt::fmt
-                      absl::flat_hash_set TBB::tbb)
+                      absl::flat_hash_set TBB::tbb tomlplusplus::tomlplusplus)
 
 stablerl_library(stablerl_eval eval
   src/eval/simulate.cpp src/eval/aggregate.cpp src/eval/report.cpp src/eval/stability.cpp

@@ -10,7 +10,7 @@ add_executable(stablerl_tests
   planning/test_baselines.cpp planning/test_value_iteration.cpp planning/test_grid_oracle.cpp planning/test_adaptive.cpp
   planning/test_policy_registry.cpp planning/test_box_solver.cpp
   planning/test_value_iteration_policy.cpp planning/test_q_learning.cpp
-  planning/test_work_conserving.cpp planning/test_quadratic_policy.cpp planning/test_temperature.cpp planning/test_leaf_value.cpp
+  planning/test_work_conserving.cpp planning/test_quadratic_policy.cpp planning/test_server_greedy.cpp planning/test_temperature.cpp planning/test_leaf_value.cpp
   planning/test_lookahead.cpp planning/test_parallel_oracle.cpp planning/test_multinomial.cpp planning/test_outcome_counts.cpp
   core/test_shadow_average.cpp core/test_inverse_cdf.cpp core/test_value_memo.cpp
   eval/test_simulate.cpp eval/test_report.cpp eval/test_stability.cpp eval/test_run.cpp)

@@ -2,10 +2,14 @@
 
 #include <unistd.h>
 
+#include <fmt/format.h>
+
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <csignal>
 #include <cstdio>
+#include <memory>
 #include <mutex>
 #include <thread>
 
@@ -126,6 +130,38 @@ ProgressBar::~ProgressBar() {
   impl_->cv.notify_all();
   impl_->worker.join();
   delete impl_;
+}
+
+stablerl::TrainingCallback training_printer() {
+  using Clock = std::chrono::steady_clock;
+  const bool terminal = ::isatty(STDERR_FILENO);
+  struct State {
+    Clock::time_point start = Clock::now(), last{};
+  };
+  auto state = std::make_shared<State>();
+  return [terminal, state](const stablerl::TrainingProgress& p) {
+    const auto now = Clock::now();
+    const bool last = p.fraction >= 1;
+    if (!terminal && !last && now - state->last < std::chrono::seconds(10)) return;
+    state->last = now;
+    const double elapsed = std::chrono::duration<double>(now - state->start).count();
+    std::string left = "?";
+    if (p.fraction > 0) {
+      const auto s = static_cast<long>(elapsed * (1 - p.fraction) / p.fraction);
+      left = s >= 3600 ? fmt::format("{}h{:02}m", s / 3600, s / 60 % 60)
+             : s >= 60 ? fmt::format("{}m{:02}s", s / 60, s % 60)
+                       : fmt::format("{}s", s);
+    }
+    const std::string best =
+        std::isnan(p.best) ? std::string() : fmt::format(", best reward {:.4g} per step", p.best);
+    std::fprintf(stderr, "%straining  %s: %.0f%% done%s, %s%s", terminal ? "\r" : "",
+                 p.stage.c_str(), 100 * p.fraction, best.c_str(),
+                 last       ? fmt::format("{:.1f} s in all", elapsed).c_str()
+                 : terminal ? ("about " + left + " left   ").c_str()
+                            : ("about " + left + " left").c_str(),
+                 terminal && !last ? "" : "\n");
+    std::fflush(stderr);
+  };
 }
 
 }  // namespace stablerl::cli

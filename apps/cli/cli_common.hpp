@@ -10,6 +10,7 @@
 
 #include "stablerl/core/param_spec.hpp"
 #include "stablerl/core/params.hpp"
+#include "stablerl/planning/policy.hpp"
 
 namespace stablerl::cli {
 
@@ -52,6 +53,11 @@ class ProgressBar {
   struct Impl;
   Impl* impl_;
 };
+
+// Training progress on stderr: "training  restart 1/2, round 3/12: 25% done, best reward
+// -13.2 per step, about 1m20s left", redrawn in place on a terminal, else one line at most
+// every 10 seconds (and the last).
+stablerl::TrainingCallback training_printer();
 
 // Subcommands: each registers its options on `app` and returns the function that runs it.
 using Runner = std::function<int()>;

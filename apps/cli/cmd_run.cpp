@@ -11,10 +11,12 @@
 
 #include "cli_common.hpp"
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/interrupted.hpp"
 #include "stablerl/eval/report.hpp"
 #include "stablerl/eval/run.hpp"
 #include "stablerl/eval/run_folder.hpp"
 #include "stablerl/models/registry.hpp"
+#include "stablerl/planning/quadratic_file.hpp"
 
 namespace stablerl::cli {
 namespace {
@@ -24,6 +26,7 @@ struct RunArgs {
   std::string policy = "sparse-sampling";
   std::vector<std::string> set;
   std::string out = "out/run";
+  std::string save_policy;
   bool quiet = false;
   bool plot = false;
   /// Every registry parameter by name; only the options given on the command line count.
@@ -85,14 +88,40 @@ int execute(const RunArgs& a, const std::string& command) {
       a.out.empty() ? std::filesystem::path() : run_folder_path(a.out, "--out");
   if (!out.empty()) check_run_folder(out, "--out");
   if (a.plot) check_plot_possible(spec.simulation, "--plot");
-  RunResult result = prepare_run(spec, namer);
+  if (!a.save_policy.empty()) {
+    // Checked before the training: the policy's kind and the file's folder.
+    const std::string kind = parse_component_spec(a.policy, "--policy").name;
+    if (kind != "quadratic" && kind != "policy-search" && kind != "planner") {
+      throw Error("--save-policy", a.save_policy,
+                  "a file for a quadratic, policy-search or planner policy (not " + kind + ")");
+    }
+    const std::filesystem::path parent = std::filesystem::path(a.save_policy).parent_path();
+    if (!parent.empty() && !std::filesystem::is_directory(parent)) {
+      throw Error("--save-policy", a.save_policy, "a file in an existing folder");
+    }
+  }
+  // Ctrl-C while a policy trains (policy-search, planner) stops the training at once.
+  install_stop_handlers();
+  RunResult result;
+  try {
+    result = prepare_run(spec, namer, &g_stop_requested,
+                         a.quiet ? TrainingCallback{} : training_printer());
+  } catch (const Interrupted&) {
+    std::cerr << "\ninterrupted while the policy trained: nothing was simulated or written\n";
+    return 128 + stop_signal();
+  }
+  if (!a.save_policy.empty()) {
+    save_quadratic_policy(a.save_policy,
+                          quadratic_policy_file(*result.model, *result.policy, "--save-policy"),
+                          "--save-policy");
+    if (!a.quiet) std::cout << "saved    " << a.save_policy << "\n";
+  }
   std::optional<FolderLock> lock;
   if (!out.empty()) {
     check_run_folder(out, "--out");
     lock.emplace(out, "--out");  // a second run into the same folder is refused while we run
   }
 
-  install_stop_handlers();
   std::atomic<std::uint64_t> progress{0};
   {
     ProgressBar bar(progress, spec.simulation.steps * spec.simulation.reps);
@@ -180,6 +209,9 @@ Runner add_run_command(CLI::App& app, const std::string& command) {
   cmd->add_option("--out", args->out, "output folder ('' writes nothing)")->capture_default_str();
   cmd->add_flag("--quiet", args->quiet, "print nothing on success");
   cmd->add_flag("--plot", args->plot, "render PNG plots into OUT/plots at the end (gnuplot)");
+  cmd->add_option("--save-policy", args->save_policy,
+                  "write the trained policy (quadratic, policy-search, planner) to this file "
+                  "before the simulation; run it again with --policy 'quadratic(file=FILE)'");
   cmd->footer("`stablerl list models` and `stablerl list policies` show every parameter.");
   return [args, command] { return execute(*args, command); };
 }

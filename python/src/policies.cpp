@@ -13,6 +13,7 @@
 #include "stablerl/models/registry.hpp"
 #include "stablerl/planning/oracle_registry.hpp"
 #include "stablerl/planning/policy_registry.hpp"
+#include "stablerl/planning/quadratic_file.hpp"
 #include "stablerl/planning/value_iteration.hpp"
 
 namespace stablerl::py {
@@ -111,8 +112,28 @@ void bind_policies(pyb::module_& m) {
           pyb::arg("step") = 0,
           "(action, info) at `state`, drawing from the streams (seed, replication, step) that "
           "`stablerl run` uses at that step.")
+      .def(
+          "save",
+          [](const PolicyHandle& h, const std::string& path) {
+            save_quadratic_policy(path, quadratic_policy_file(*h.model, *h.policy, "policy"),
+                                  "path");
+          },
+          pyb::arg("path"),
+          "Writes a quadratic, policy-search or planner policy to `path` (what `stablerl run "
+          "--save-policy` writes); stablerl.load_policy(model, path) runs it again.")
       .def("__repr__",
            [](const PolicyHandle& h) { return "<stablerl.Policy " + h.policy->name() + ">"; });
+
+  m.def(
+      "load_policy",
+      [](const pyb::object& model_or_name, const std::string& path) {
+        const ModelPtr model = as_model(model_or_name);
+        auto policy = builtin_policies().create(*model, "quadratic", {{"file", path}});
+        return PolicyHandle{model, std::shared_ptr<Policy>(std::move(policy))};
+      },
+      pyb::arg("model"), pyb::arg("path"),
+      "The policy a file from Policy.save or `stablerl run --save-policy` holds, on `model` "
+      "(refused for another model, naming both).");
 
   m.def(
       "make_policy",

@@ -31,6 +31,7 @@ from ._core import (  # noqa: F401
     __version__,
     describe,
     load_network,
+    load_policy,
     make_model,
     make_oracle,
     make_policy,
@@ -48,7 +49,7 @@ from ._spaces import Box, Discrete  # noqa: F401
 __all__ = [
     "Aggregate", "Box", "Discrete", "DriftBin", "Env", "Envelope", "Error", "Growth", "MeanSe",
     "Model", "Oracle", "Policy", "ReturnTimes", "Rng", "Simulation", "StabilityReport",
-    "TailPoint", "VectorEnv", "describe", "load_network", "make_model", "make_oracle",
+    "TailPoint", "VectorEnv", "describe", "load_network", "load_policy", "make_model", "make_oracle",
     "make_policy", "model_names", "network_names", "oracle_names", "policy_names", "run",
     "simulate", "solve",
 ]

@@ -84,3 +84,21 @@ def test_a_python_callable_is_a_policy_and_gets_the_diagnostics():
     bad = stablerl.make_policy(m, lambda q: 99)
     with pytest.raises(stablerl.Error):
         stablerl.simulate(bad, steps=10, reps=1)
+
+
+def test_a_saved_policy_loads_back_and_acts_the_same(tmp_path):
+    m = stablerl.make_model("criss_cross_bh")
+    p = stablerl.make_policy(m, "planner", params={
+        "rounds": 2, "population": 6, "train_steps": 2000, "restarts": 1,
+        "validation_steps": 4000})
+    path = str(tmp_path / "trained.toml")
+    p.save(path)
+    q = stablerl.load_policy(m, path)
+    a = stablerl.simulate(p, steps=500, reps=2, seed=3)
+    b = stablerl.simulate(q, steps=500, reps=2, seed=3)
+    np.testing.assert_array_equal(a.states, b.states)
+    with pytest.raises(stablerl.Error) as e:
+        stablerl.load_policy("criss_cross_bl", path)
+    assert "trained for criss_cross_bh" in e.value.allowed
+    with pytest.raises(stablerl.Error):
+        stablerl.make_policy(m, "maxweight").save(path)

@@ -163,6 +163,7 @@ nlohmann::json summary_json(const RunResult& run) {
   res["states_per_decision"] = agg.states_per_decision;
   res["decisions_per_second"] = agg.decisions_per_second;
   res["wall_seconds"] = result.wall_seconds;
+  res["build_seconds"] = run.build_seconds;  // the policy's training, before the simulation
   if (run.stability) {
     res["verdict"] = run.stability->verdict;
     res["verdict_reason"] = run.stability->reason;

@@ -5,6 +5,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <thread>
@@ -256,9 +257,12 @@ RunEstimate estimate_run(const RunSpec& spec, const FieldNamer& namer) {
   return e;
 }
 
-RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer, const std::atomic<bool>* stop) {
+RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer, const std::atomic<bool>* stop,
+                      const TrainingCallback& training) {
   Parts parts = resolve_parts(spec, namer);
   parts.context.stop = stop;
+  parts.context.progress = training;
+  const auto began = std::chrono::steady_clock::now();
   RunResult r;
   r.spec = spec;
   // Built inside an arena of the run's threads: a policy that trains before the run
@@ -270,6 +274,7 @@ RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer, const std::a
     r.policy = renaming(parts.policy.entry->params, namer,
                         [&] { return parts.policy.build(*parts.model, parts.context); });
   });
+  r.build_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count();
   r.theory = theory_figures(*parts.model, *r.policy, parts.policy, spec.delta);
   r.theory.memory_bytes = parts.memory_bytes;
   r.theory.memory_limit = parts.memory_limit;

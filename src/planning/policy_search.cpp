@@ -29,8 +29,8 @@ struct Score {
 Score simulate(const Model& model, const std::shared_ptr<const WorkConservingModel>& view,
                const QuadraticValue& h, const std::optional<OutsideValue>& outside,
                std::uint64_t steps, Rng rng, double limit, const std::atomic<bool>* stop,
-               bool shadow) {
-  QuadraticPolicy policy(model, h, "quadratic", {}, view, outside);
+               bool shadow, GreedyMethod method) {
+  QuadraticPolicy policy(model, h, "quadratic", {}, view, outside, method);
   const std::size_t d = model.dim();
   std::vector<double> s = model.initial_state(), next(d);
   double reward = 0;
@@ -146,7 +146,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   PolicySearchResult result;
   const Score base =
       simulate(model, view, start, std::nullopt, validation_steps, Rng(config.seed, 0, 0, kSearch),
-               INFINITY, config.stop, config.shadow);
+               INFINITY, config.stop, config.shadow, config.method);
   result.start_reward = base.reward;
   result.evaluations = 1;
   // A candidate whose queues pass 20 times the start's mean level (and at least 1000 jobs) is
@@ -179,6 +179,25 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
     sd[i] = config.spread * std::max(std::fabs(start_c[i]), diag);
   }
 
+  // Progress: the rounds of every restart, then the validation runs as one more share of the
+  // work (their steps against the rounds').
+  double best_so_far = -INFINITY;
+  std::int64_t rounds_done = 0;
+  const double round_work =
+      static_cast<double>(config.population) * static_cast<double>(config.train_steps);
+  const double total_rounds = static_cast<double>(config.restarts * config.rounds);
+  const double validation_work = static_cast<double>(validation_steps) *
+                                 static_cast<double>(1 + 2 * config.restarts) *
+                                 static_cast<double>(1 + config.validation_reruns);
+  const double all_work = total_rounds * round_work + validation_work;
+  auto report = [&](const std::string& stage, std::int64_t rounds) {
+    if (!config.progress) return;
+    TrainingProgress p;
+    p.fraction = std::min(1.0, static_cast<double>(rounds) * round_work / all_work);
+    p.stage = stage;
+    p.best = std::isfinite(best_so_far) ? best_so_far : NAN;
+    config.progress(p);
+  };
   auto run_rounds = [&](std::uint64_t seed) {
     std::vector<double> mean = start_c;
     const auto pop = static_cast<std::size_t>(config.population);
@@ -217,7 +236,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
               }
               scores[i] = simulate(model, view, QuadraticValue::from_coefficients(d, members[i]),
                                    result.outside, config.train_steps, Rng(seed, r, 0, kSearch),
-                                   limit, config.stop, config.shadow)
+                                   limit, config.stop, config.shadow, config.method)
                               .reward;
             }
           });
@@ -227,6 +246,10 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
       std::stable_sort(order.begin(), order.end(),
                        [&](std::size_t a, std::size_t b) { return scores[a] > scores[b]; });
       result.round_best.push_back(scores[order[0]]);
+      best_so_far = std::max(best_so_far, scores[order[0]]);
+      report(fmt::format("restart {}/{}, round {}/{}", seed - config.seed + 1, config.restarts,
+                         round + 1, config.rounds),
+             ++rounds_done);
       result.round_median.push_back(scores[order[pop / 2]]);
       if (!std::isfinite(scores[order[elite - 1]])) {  // too few survivors to refit
         result.round_spread.push_back(last_spread);
@@ -282,7 +305,7 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   auto validate = [&](std::size_t c, std::uint64_t stream) {
     return simulate(model, view, value_of(c), c == 0 ? none : result.outside, validation_steps,
                     Rng(config.seed, 0, stream, kSearch), c == 0 ? INFINITY : limit, config.stop,
-                    config.shadow)
+                    config.shadow, config.method)
         .reward;
   };
   std::vector<double> reading(runnable.size(), -INFINITY);
@@ -317,6 +340,13 @@ PolicySearchResult search_quadratic(const Model& model, const QuadraticValue& st
   }
   result.final_reward = reading[best];
   result.value = value_of(best);
+  if (config.progress) {
+    TrainingProgress p;
+    p.fraction = 1;
+    p.stage = "finalists validated";
+    p.best = result.final_reward;
+    config.progress(p);
+  }
   return result;
 }
 

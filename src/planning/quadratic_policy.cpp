@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "server_greedy.hpp"
 #include "stablerl/core/error.hpp"
 
 namespace stablerl {
@@ -71,13 +72,25 @@ void check_shape(const QuadraticValue& h, const Model& model, const char* field)
 
 QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::string name,
                                  ParamMap params, std::shared_ptr<const WorkConservingModel> view,
-                                 std::optional<OutsideValue> outside)
+                                 std::optional<OutsideValue> outside, GreedyMethod method)
     : model_(model),
       view_(std::move(view)),
       h_(std::move(h)),
       outside_(std::move(outside)),
       name_(std::move(name)),
-      params_(std::move(params)) {
+      params_(std::move(params)),
+      method_(method) {
+  if (method_ != GreedyMethod::kOutcomes) {
+    if (auto g = ServerGreedy::make(model_)) closed_form_ = std::make_unique<ServerGreedy>(*g);
+  }
+  if (method_ == GreedyMethod::kClosedForm && !closed_form_) {
+    throw Error("greedy", "closed-form",
+                "auto or outcomes on " + model_.name() +
+                    " (the closed form needs one event per step, no buffer cap and one server "
+                    "per class)");
+  }
+  // What was used, recorded resolved (auto is never what ran).
+  if (params_.count("greedy")) params_["greedy"] = closed_form_ ? "closed-form" : "outcomes";
   if (!model_.has_transitions()) {
     throw Error("model", model_.name(),
                 "a model with explicit transitions (for the exact "
@@ -95,10 +108,16 @@ QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::stri
   }
 }
 
+QuadraticPolicy::~QuadraticPolicy() = default;
+
 std::size_t QuadraticPolicy::act(State s) {
   const std::size_t d = model_.dim();
   seen_.clear();
   chosen_.clear();
+  if (closed_form_) {
+    const QuadraticValue& h = outside_ && l1_norm(s) > outside_->level ? outside_->h : h_;
+    return closed_form_->act(h, s, view_.get());
+  }
   // The view's mapping of every action at s at once, where it has one.
   const std::span<const std::uint32_t> row =
       view_ ? view_->effective_actions(s) : std::span<const std::uint32_t>();
@@ -143,7 +162,21 @@ Decision QuadraticPolicy::decide(State s, Rng&, Rng&) {
 }
 
 std::unique_ptr<Policy> QuadraticPolicy::clone() const {
-  return std::make_unique<QuadraticPolicy>(model_, h_, name_, params_, view_, outside_);
+  return std::make_unique<QuadraticPolicy>(model_, h_, name_, params_, view_, outside_, method_);
+}
+
+double quadratic_decision_cost(const Model& model, GreedyMethod method) {
+  if (method != GreedyMethod::kOutcomes) {
+    if (auto g = ServerGreedy::make(model)) return g->cost_per_decision();
+  }
+  std::vector<double> s(model.dim(), 1.0);
+  if (!model.valid_state(s)) s = model.initial_state();
+  Transitions t;
+  double n = 0;
+  for (std::size_t a = 0; a < model.num_actions(); ++a) {
+    if (model.transitions(s, a, t)) n += static_cast<double>(t.size());
+  }
+  return std::max(1.0, n);
 }
 
 }  // namespace stablerl

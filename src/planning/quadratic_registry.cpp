@@ -4,12 +4,14 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <optional>
 
 #include "registry_parts.hpp"
 #include "stablerl/core/error.hpp"
 #include "stablerl/models/queueing.hpp"
+#include "stablerl/planning/quadratic_file.hpp"
 #include "stablerl/planning/quadratic_policy.hpp"
 
 namespace stablerl::detail {
@@ -81,17 +83,23 @@ std::optional<OutsideValue> given_outside(const Model& m, const Params& p) {
       p.real("outside_level")};
 }
 
-// Outcomes one decision evaluates: the explicit transitions of every action at the state with
-// one job in each coordinate (as many as anywhere, on the built-in models).
-double outcomes_per_decision(const Model& m) {
-  std::vector<double> s(m.dim(), 1.0);
-  if (!m.valid_state(s)) s = m.initial_state();
-  Transitions t;
-  double n = 0;
-  for (std::size_t a = 0; a < m.num_actions(); ++a) {
-    if (m.transitions(s, a, t)) n += static_cast<double>(t.size());
-  }
-  return std::max(1.0, n);
+ParamDef greedy_param() {
+  return ParamDef("greedy", ParamType::kChoice)
+      .choices({"auto", "closed-form", "outcomes"})
+      .def(std::string("auto"))
+      .doc(
+          "how actions are valued: auto in closed form from h's gradient where that is exact "
+          "(uniformized networks whose classes have one server each: each server's own "
+          "argmin, O(d^2) a decision), else from every action's explicit transitions; "
+          "closed-form: the closed form, refused where it is not exact; outcomes: from the "
+          "transitions everywhere (the same decisions up to ties in value)");
+}
+
+GreedyMethod greedy_method(const Params& p) {
+  const std::string& g = p.text("greedy");
+  return g == "outcomes"      ? GreedyMethod::kOutcomes
+         : g == "closed-form" ? GreedyMethod::kClosedForm
+                              : GreedyMethod::kAuto;
 }
 
 // The search's simulated steps (every candidate of every restart, then the start's and two
@@ -124,6 +132,7 @@ PolicySearchConfig search_config(const Params& p) {
   c.restarts = p.integer("restarts");
   c.validation_steps = p.count("validation_steps");
   c.validation_reruns = p.integer("validation_reruns");
+  c.method = greedy_method(p);
   return c;
 }
 
@@ -135,9 +144,14 @@ constexpr double kSearchWorkLimit = 1e11;
 // Checked when the spec is resolved (validate_run, sweeps, experiments), before anything runs:
 // the coefficients, one decision against the run's budget and the search against its limit.
 double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, bool search) {
+  // A policy from a file trains nothing: the file is read (and checked) when it is resolved.
+  if (const char* key = search ? "load" : "file"; p.has(key)) {
+    (void)load_quadratic_policy(p.text(key), m, key);
+    return 0;
+  }
   (void)given_or_default(m, p);
   if (!search) (void)given_outside(m, p);
-  const double per_decision = outcomes_per_decision(m);
+  const double per_decision = quadratic_decision_cost(m, greedy_method(p));
   if (per_decision > c.budget) {
     throw Error("budget", format_double(c.budget),
                 fmt::format("at least the {} outcomes of the explicit transitions that one "
@@ -161,23 +175,52 @@ double check_quadratic(const Model& m, const Params& p, const PolicyContext& c, 
   return 0;  // no generative-model samples: the expectation is exact
 }
 
+// A policy read from a file --save-policy wrote (`key`: file or load), as it was trained.
+std::unique_ptr<Policy> make_loaded(const std::string& name, const std::string& key, const Model& m,
+                                    const Params& p) {
+  for (const char* other : {"coefficients", "outside", "outside_level"}) {
+    if (p.has(other)) {
+      throw Error(other, p.texts().at(other),
+                  fmt::format("no {} with {} (the file holds the policy's h)", other, key));
+    }
+  }
+  QuadraticPolicyFile f = load_quadratic_policy(p.text(key), m, key);
+  ParamMap recorded = p.texts();
+  recorded["coefficients"] = format_double_list(f.h.coefficients());
+  recorded["work_conserving"] = f.work_conserving ? "on" : "off";
+  recorded["trained_by"] = f.trained_by;
+  if (f.outside) {
+    recorded["outside"] = format_double_list(f.outside->h.coefficients());
+    recorded["outside_level"] = format_double(f.outside->level);
+  }
+  auto view = f.work_conserving ? std::make_shared<const WorkConservingModel>(m) : nullptr;
+  return std::make_unique<QuadraticPolicy>(m, std::move(f.h), name, std::move(recorded),
+                                           std::move(view), std::move(f.outside), f.method);
+}
+
 std::unique_ptr<Policy> make_quadratic(const Model& m, const Params& p, const PolicyContext&) {
+  if (p.has("file")) return make_loaded("quadratic", "file", m, p);
   QuadraticValue h = given_or_default(m, p);
   auto view = work_conserving_view(m, p);
   ParamMap recorded = p.texts();
   recorded["coefficients"] = format_double_list(h.coefficients());
   recorded["work_conserving"] = view ? "on" : "off";
   return std::make_unique<QuadraticPolicy>(m, std::move(h), "quadratic", std::move(recorded),
-                                           std::move(view), given_outside(m, p));
+                                           std::move(view), given_outside(m, p), greedy_method(p));
 }
 
 std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, const Params& p,
                                     const PolicyContext& context) {
+  if (p.has("load")) return make_loaded(name, "load", m, p);
   PolicySearchConfig c = search_config(p);
   c.stop = context.stop;
+  c.progress = context.progress;
   const QuadraticValue start = given_or_default(m, p);
   auto view = work_conserving_view(m, p);
+  const auto began = std::chrono::steady_clock::now();
   PolicySearchResult r = search_quadratic(m, start, c, view);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - began).count();
   ParamMap recorded = p.texts();
   recorded["coefficients"] = format_double_list(start.coefficients());
   recorded["work_conserving"] = view ? "on" : "off";
@@ -185,6 +228,7 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
   recorded["train_start_reward"] = format_double(r.start_reward);
   recorded["train_final_reward"] = format_double(r.final_reward);
   recorded["train_evaluations"] = std::to_string(r.evaluations);
+  recorded["train_seconds"] = fmt::format("{:.3f}", seconds);
   recorded["train_refits"] = std::to_string(r.refits);
   recorded["train_round_best"] = format_double_list(r.round_best);
   recorded["train_round_median"] = format_double_list(r.round_median);
@@ -199,7 +243,7 @@ std::unique_ptr<Policy> make_search(const std::string& name, const Model& m, con
     recorded["outside_level"] = format_double(r.outside->level);
   }
   return std::make_unique<QuadraticPolicy>(m, std::move(r.value), name, std::move(recorded),
-                                           std::move(view), std::move(r.outside));
+                                           std::move(view), std::move(r.outside), c.method);
 }
 
 }  // namespace
@@ -219,7 +263,12 @@ void add_quadratic_policies(PolicyRegistry& r) {
                          .derived()
                          .range(0, 1e300)
                          .doc("quadratic: the ||s||_1 beyond which the outside h acts"),
-                     work_conserving_param()},
+                     work_conserving_param(), greedy_param(),
+                     ParamDef("file", ParamType::kString)
+                         .derived()
+                         .doc("quadratic: a policy file written by --save-policy (its h, outside "
+                              "h, work conservation and greedy method; refused for another "
+                              "model)")},
          "", needs_transitions,
          [](const Model& m, const Params& p, const PolicyContext& c) {
            return check_quadratic(m, p, c, false);
@@ -230,6 +279,11 @@ void add_quadratic_policies(PolicyRegistry& r) {
     return ParamSchema{
         coefficients_param("policy-search: the start of the search"),
         work_conserving_param(),
+        greedy_param(),
+        ParamDef("load", ParamType::kString)
+            .derived()
+            .doc("policy-search: run the policy a --save-policy file holds instead of training "
+                 "(refused for another model)"),
         ParamDef("rounds", ParamType::kInt)
             .def(d.rounds)
             .range(1, 1000)

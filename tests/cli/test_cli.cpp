@@ -57,6 +57,66 @@ TEST(Cli, PlannerReportsItsSearchAndItsCoefficientsReproduceIt) {
   std::filesystem::remove_all(dir);
 }
 
+// A trained policy saved by --save-policy runs again without training, as quadratic(file=)
+// and as planner(load=): the same trajectory byte for byte. A file for another model is
+// refused naming both; training reports its progress on stderr and its time in summary.json.
+TEST(Cli, ASavedPolicyRunsAgainWithoutTrainingAndTheSameTrajectory) {
+  auto dir = fresh_dir("stablerl_cli_saved");
+  std::filesystem::create_directories(dir);
+  const std::string file = (dir / "trained.toml").string();
+  const std::string common =
+      "run --model criss_cross_bh --steps 400 --reps 2 --every 1 --quiet --out ";
+  Outcome o = run("run --model criss_cross_bh --steps 400 --reps 2 --every 1 --out " +
+                  (dir / "a").string() +
+                  " --policy planner(rounds=2,population=6,train_steps=2000,restarts=1,"
+                  "validation_steps=4000) --save-policy " +
+                  file);
+  ASSERT_EQ(o.status, 0) << o.output;
+  EXPECT_NE(o.output.find("training  restart 1/1, round 1/2"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("finalists validated"), std::string::npos) << o.output;
+  EXPECT_NE(o.output.find("saved    " + file), std::string::npos) << o.output;
+  const nlohmann::json a = read_summary(dir / "a");
+  EXPECT_GT(a["results"]["build_seconds"].get<double>(), 0.0);
+  auto read = [](const std::filesystem::path& f) {
+    std::ifstream s(f);
+    return std::string(std::istreambuf_iterator<char>(s), {});
+  };
+  for (const std::string policy : {"quadratic(file=" + file + ")", "planner(load=" + file + ")"}) {
+    const auto out = dir / (policy.substr(0, 7));
+    Outcome q = run(common + out.string() + " --policy " + policy);
+    ASSERT_EQ(q.status, 0) << policy << "\n" << q.output;
+    EXPECT_EQ(read(dir / "a" / "trajectory.csv"), read(out / "trajectory.csv")) << policy;
+    EXPECT_EQ(q.output.find("training"), std::string::npos) << q.output;
+  }
+  Outcome other = run("run --model criss_cross_bl --steps 10 --quiet --out " +
+                      (dir / "x").string() + " --policy quadratic(file=" + file + ")");
+  EXPECT_EQ(other.status, 2) << other.output;
+  EXPECT_NE(other.output.find("trained for criss_cross_bh"), std::string::npos) << other.output;
+  EXPECT_NE(other.output.find("criss_cross_bl"), std::string::npos) << other.output;
+  // Not a policy file, and a policy that has no h to save.
+  std::ofstream(dir / "junk.toml") << "format = \"something else\"\n";
+  EXPECT_EQ(run(common + (dir / "y").string() +
+                " --policy quadratic(file=" + (dir / "junk.toml").string() + ")")
+                .status,
+            2);
+  EXPECT_EQ(run(common + (dir / "z").string() + " --policy maxweight --save-policy " + file).status,
+            2);
+  std::filesystem::remove_all(dir);
+}
+
+// Ctrl-C while the planner trains stops it at once: exit 130, a message, nothing written.
+TEST(Cli, AnInterruptDuringTrainingStopsAtOnce) {
+  auto dir = fresh_dir("stablerl_cli_train_stop");
+  Background b =
+      start("run --model dg_reentrant_6 --policy planner --steps 1000 --out " + dir.string());
+  ::usleep(1500000);
+  ::kill(b.pid, SIGINT);
+  const std::string out = b.read_all();
+  EXPECT_EQ(b.wait(), 130) << out;
+  EXPECT_NE(out.find("interrupted while the policy trained"), std::string::npos) << out;
+  EXPECT_FALSE(std::filesystem::exists(dir));
+}
+
 TEST(Cli, RunWritesSummaryAndTrajectory) {
   auto dir = fresh_dir("stablerl_cli_run");
   Outcome o =

@@ -183,7 +183,10 @@ TEST(QuadraticPolicy, KeepsTheTransitionsOfTheChosenAction) {
     const std::size_t d = m->dim();
     std::vector<double> c(QuadraticValue::num_coefficients(d));
     for (std::size_t i = 0; i < c.size(); ++i) c[i] = 1.0 + 0.3 * double(i % 4);
-    QuadraticPolicy p(*m, QuadraticValue::from_coefficients(d, c), "quadratic", {}, view);
+    // The outcomes path keeps them (the closed form values no outcomes: the search then asks
+    // the model).
+    QuadraticPolicy p(*m, QuadraticValue::from_coefficients(d, c), "quadratic", {}, view,
+                      std::nullopt, GreedyMethod::kOutcomes);
     std::vector<double> s(d, 0.0);
     Transitions expected;
     std::size_t not_last = 0;

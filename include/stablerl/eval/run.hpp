@@ -90,6 +90,9 @@ struct RunResult {
   Aggregate aggregate;
   /// Diagnostics (tails, return times, drift, growth, verdict); nullopt with fewer than 4 steps.
   std::optional<StabilityReport> stability;
+  /// Seconds spent building the policy (a training policy's training), beside the simulation's
+  /// wall_seconds.
+  double build_seconds = 0;
 };
 
 /// Long runs poll `stop` every step and count finished steps in `progress`.
@@ -103,8 +106,10 @@ struct RunControl {
 /// stablerl::Error naming the field (by namer) for any bad input.
 /// `stop`, when given, is lent to the policy (PolicyContext::stop): one that trains before the
 /// run throws stablerl::Interrupted once it is set.
+/// `training`, when given, receives the progress of a policy that trains before the run.
 RunResult prepare_run(const RunSpec& spec, const FieldNamer& namer = {},
-                      const std::atomic<bool>* stop = nullptr);
+                      const std::atomic<bool>* stop = nullptr,
+                      const TrainingCallback& training = {});
 /// The checks of prepare_run without building the policy (value iteration, say, would solve
 /// its box): what an experiment runs on every spec before the first run starts.
 void validate_run(const RunSpec& spec, const FieldNamer& namer = {});

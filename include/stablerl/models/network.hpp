@@ -93,6 +93,10 @@ class Network final : public Model, public QueueingModel {
   std::unique_ptr<Model> truncated(std::int64_t cap) const override;
   /// Uniformized: the event rate B (steps per unit time); slotted: 1.
   double time_scale() const override;
+  /// Uniformized time without a buffer cap.
+  bool one_event_per_step() const override {
+    return spec_.time == TimeModel::kUniformized && cap_ == 0;
+  }
 
   const NetworkSpec& spec() const { return spec_; }
   /// The class server s works on under action a, or -1 when it idles.

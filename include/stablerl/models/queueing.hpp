@@ -48,6 +48,14 @@ class QueueingModel {
   /// Steps per unit of the time in which service_rate and arrival_rate are given: 1 where they
   /// are probabilities per step, the uniformization rate B for a uniformized network.
   virtual double time_scale() const { return 1.0; }
+  /// Whether each step is exactly one event of a continuous-time system uniformized at rate
+  /// time_scale(), with no buffer caps: an arrival to class k with probability
+  /// arrival_rate(k) / time_scale(), or a service token of (s, k) with probability
+  /// service_rate(s, k) / time_scale() that moves one class-k job to class j with probability
+  /// routing(k, j) (else out) when s serves k and k holds more jobs than the servers before s
+  /// that also serve k, or nothing. Policies may then value actions from the rates in closed
+  /// form, without the model's transitions.
+  virtual bool one_event_per_step() const { return false; }
 };
 
 /// The queueing structure of `model`; throws stablerl::Error naming `who` (the policy or

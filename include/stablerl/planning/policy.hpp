@@ -7,7 +7,9 @@
 
 #include <array>
 #include <atomic>
+#include <cmath>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <utility>
@@ -18,6 +20,15 @@
 namespace stablerl {
 
 /// The action taken at one step and what choosing it cost.
+/// How far a policy that trains before the run has got, for a progress line.
+struct TrainingProgress {
+  double fraction = 0;  ///< of the training's work done, in [0, 1]
+  std::string stage;    ///< what it is doing, in words ("restart 1/2, round 3/12")
+  double best = NAN;    ///< the best score so far (reward per step), NaN before the first
+};
+/// Called by a training policy after each unit of its work, on the thread that builds it.
+using TrainingCallback = std::function<void(const TrainingProgress&)>;
+
 struct Decision {
   /// At most this many per-step columns (Policy::step_columns).
   static constexpr std::size_t kMaxColumns = 8;

@@ -33,6 +33,8 @@ struct PolicyContext {
   /// The run's stop flag (SIGINT in sweeps and experiments): policies that train before the
   /// run (policy-search) poll it and throw stablerl::Interrupted once it is set.
   const std::atomic<bool>* stop = nullptr;
+  /// Where a policy that trains before the run reports its progress; empty: nowhere.
+  TrainingCallback progress;
 };
 
 /// What a policy will hold: `shared` once (a value-iteration table its clones share) and

@@ -71,14 +71,29 @@ struct OutsideValue {
   double level = INFINITY;
 };
 
-/// Acts by argmin_a E[h(s') | s, a] over the model's explicit transitions (ties: the lowest
-/// action), by the outside h where ||s||_1 passes its level. `model` (and `view`, when given:
-/// the policy acts through it) must outlive it and must have transitions.
+class ServerGreedy;
+
+/// How a quadratic policy values actions.
+enum class GreedyMethod {
+  /// In closed form where that is exact (one event per step and one server per class: each
+  /// server's own argmin from h's gradient, O(d^2) a decision), else as kOutcomes.
+  kAuto,
+  /// Every action's explicit transitions (the outcomes enumerated), everywhere.
+  kOutcomes,
+  /// In closed form; the policy refuses (stablerl::Error) a model where that is not exact.
+  kClosedForm,
+};
+
+/// Acts by argmin_a E[h(s') | s, a] (ties: the lowest action), by the outside h where ||s||_1
+/// passes its level. `model` (and `view`, when given: the policy acts through it) must outlive
+/// it and must have transitions.
 class QuadraticPolicy final : public Policy {
  public:
   QuadraticPolicy(const Model& model, QuadraticValue h, std::string name, ParamMap params,
                   std::shared_ptr<const WorkConservingModel> view = nullptr,
-                  std::optional<OutsideValue> outside = std::nullopt);
+                  std::optional<OutsideValue> outside = std::nullopt,
+                  GreedyMethod method = GreedyMethod::kAuto);
+  ~QuadraticPolicy() override;
   std::string name() const override { return name_; }
   ParamMap params() const override { return params_; }
   Decision decide(State s, Rng& plan_rng, Rng& action_rng) override;
@@ -86,7 +101,7 @@ class QuadraticPolicy final : public Policy {
   /// The action at s (what decide returns), for callers without streams.
   std::size_t act(State s);
   /// The explicit distribution of the next state under the action the last act() returned
-  /// (empty where no action valued below infinity).
+  /// (empty where no action valued below infinity, or where it was valued in closed form).
   const Transitions& chosen_transitions() const { return chosen_; }
   const QuadraticValue& value() const { return h_; }
   const std::optional<OutsideValue>& outside() const { return outside_; }
@@ -98,9 +113,16 @@ class QuadraticPolicy final : public Policy {
   std::optional<OutsideValue> outside_;
   std::string name_;
   ParamMap params_;
+  GreedyMethod method_;
+  std::unique_ptr<ServerGreedy> closed_form_;  // where kAuto finds it exact
   Transitions scratch_, chosen_;
   std::vector<std::size_t> seen_;
 };
+
+/// Outcome evaluations (each about one evaluation of h) one decision of a quadratic policy
+/// costs on `model` with `method`: the closed form's terms where it applies, else the explicit
+/// transitions of every action at the state with one job in each coordinate.
+double quadratic_decision_cost(const Model& model, GreedyMethod method);
 
 /// How policy-search trains.
 struct PolicySearchConfig {
@@ -143,11 +165,15 @@ struct PolicySearchConfig {
   /// gaps between finalists (on dg_reentrant_6 by 0.64 over 2,000,000 steps, README).
   std::int64_t validation_reruns = 0;
   static constexpr std::int64_t kMaxValidationReruns = 64;
+  /// How the candidates (and the result) value actions.
+  GreedyMethod method = GreedyMethod::kAuto;
   /// Throws stablerl::Error naming the first setting out of its range.
   void validate() const;
   /// Polled every 1024 steps of every simulation: once set, the search throws
   /// stablerl::Interrupted.
   const std::atomic<bool>* stop = nullptr;
+  /// Called after every round of every restart and after the validation runs.
+  TrainingCallback progress;
 };
 
 /// The recommended `planner`: policy-search with four times its candidates per round (200),
