@@ -12,6 +12,7 @@ endif()
 # Tests, benchmarks and examples are for people working on stablerl itself: off by default when
 # another project pulls it in with add_subdirectory or FetchContent.
 option(STABLERL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(STABLERL_TSAN "Build the libraries and the parallel tests only, with ThreadSanitizer" OFF)
 option(STABLERL_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(STABLERL_BUILD_BENCH "Build the Google Benchmark programs in bench/" ${PROJECT_IS_TOP_LEVEL})
 option(STABLERL_BUILD_EXAMPLES "Build the programs in examples/" ${PROJECT_IS_TOP_LEVEL})
@@ -61,6 +62,10 @@ endfunction()
 if(STABLERL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(STABLERL_TSAN)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 # One library per layer, so that the link graph enforces DESIGN.md's "arrows point down".

@@ -1,6 +1,26 @@
 find_package(GTest CONFIG REQUIRED)
 include(GoogleTest)
 
+# ThreadSanitizer: the tests whose work runs on several threads (the parallel oracles and the
+# split grid level, replications across threads, the search's candidates as parallel tasks),
+# nothing else: the race detector slows code by 5 to 15 times.
+if(STABLERL_TSAN)
+  add_executable(stablerl_parallel_tests planning/test_parallel_oracle.cpp
+                 planning/test_grid_oracle.cpp eval/test_simulate.cpp
+                 planning/test_quadratic_policy.cpp)
+  target_link_libraries(stablerl_parallel_tests PRIVATE stablerl_eval GTest::gtest
+                        GTest::gtest_main TBB::tbb)
+  target_include_directories(stablerl_parallel_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}
+                             ${PROJECT_SOURCE_DIR}/src)
+  target_include_directories(stablerl_parallel_tests SYSTEM PRIVATE ${PCG_INCLUDE_DIR})
+  target_compile_definitions(stablerl_parallel_tests PRIVATE
+                             STABLERL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  gtest_discover_tests(stablerl_parallel_tests DISCOVERY_TIMEOUT 120
+                       TEST_FILTER "ParallelOracle.*:GridOracle.*Split*:Simulate.*Threads*:PolicySearch.IsTheSameOnAnyThreadCount"
+                       PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1 second_deadlock_stack=1 suppressions=${PROJECT_SOURCE_DIR}/tests/tsan.supp")
+  return()
+endif()
+
 add_executable(stablerl_tests
   core/test_params.cpp core/test_param_spec.cpp core/test_rng.cpp core/test_theory.cpp
   core/test_atomic_file.cpp core/test_cholesky.cpp

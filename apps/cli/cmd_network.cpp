@@ -152,7 +152,9 @@ int solve(const SolveArgs& a) {
     config.cap = cap;
     config.lost_jobs = lost_jobs;
     config.tolerance = parse_double("--tolerance", a.tolerance);
-    require_in("--tolerance", config.tolerance, 0.0, 1.0, false, false);
+    // Below 1e-12 the certified interval's width is the rounding of doubles: no number of
+    // sweeps reaches it (1e-16 ran 1e7 sweeps and then suggested a multichain box).
+    require_in("--tolerance", config.tolerance, 1e-12, 1.0, false, false);
     // Smaller caps to solve first, ascending, each warm-starting the next: the last one is
     // the cap-convergence check.
     std::vector<std::int64_t> checks = a.check_cap.empty()

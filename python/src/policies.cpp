@@ -146,6 +146,8 @@ void bind_policies(pyb::module_& m) {
                                        : std::string("python");
           return PolicyHandle{model, std::make_shared<CallablePolicy>(*model, spec, name)};
         }
+        // NaN would switch the cost guard off (every comparison with it is false).
+        if (!(budget > 0)) throw Error("budget", format_double(budget), "a number > 0");
         PolicyContext context;
         context.budget = budget;
         context.memory = default_memory_limit();
@@ -186,13 +188,17 @@ void bind_policies(pyb::module_& m) {
           "distinct_states, nodes}.");
   m.def(
       "make_oracle",
-      [](const pyb::object& model_or_name, const std::string& spec, const pyb::object& params) {
+      [](const pyb::object& model_or_name, const std::string& spec, const pyb::object& params,
+         double budget) {
         const ModelPtr model = as_model(model_or_name);
         ComponentSpec c = parse_component_spec(spec, "oracle");
         for (const auto& [k, v] : to_param_map(params, "params")) c.params[k] = v;
-        return OracleHandle{model, std::shared_ptr<Oracle>(builtin_oracles().create(*model, c))};
+        // The run's guards: samples per call and memory, before anything is allocated.
+        return OracleHandle{model, std::shared_ptr<Oracle>(builtin_oracles().create(
+                                       *model, c, {}, budget, default_memory_limit()))};
       },
       pyb::arg("model"), pyb::arg("spec"), pyb::arg("params") = pyb::none(),
+      pyb::arg("budget") = 1e8,
       "An oracle by name: 'vanilla' (Section 3.1) or 'grid' (Section 3.2).");
 
   m.def(

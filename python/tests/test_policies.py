@@ -102,3 +102,17 @@ def test_a_saved_policy_loads_back_and_acts_the_same(tmp_path):
     assert "trained for criss_cross_bh" in e.value.allowed
     with pytest.raises(stablerl.Error):
         stablerl.make_policy(m, "maxweight").save(path)
+
+
+def test_the_cost_guard_holds_in_python_too():
+    m = stablerl.make_model("two_queue")
+    # NaN switched the guard off; C=1000, H=10 asked 1e33 samples of one call.
+    with pytest.raises(stablerl.Error) as e:
+        stablerl.make_policy(m, "sparse-sampling", budget=float("nan"))
+    assert e.value.field == "budget"
+    with pytest.raises(stablerl.Error) as e:
+        stablerl.make_oracle(m, "vanilla", params={"C": 1000, "H": 10})
+    assert e.value.field == "budget"
+    with pytest.raises(stablerl.Error):
+        stablerl.make_oracle(m, "vanilla", params={"C": 1e9, "H": 1e9})
+    assert stablerl.make_oracle(m, "vanilla", params={"C": 2, "H": 2}).q_values([1, 1])["samples"] > 0

@@ -17,6 +17,13 @@ namespace {
 void check(const AverageConfig& c) {
   require_in("aperiodicity", c.aperiodicity, 0.0, 1.0, true, false);
   require_in("tolerance", c.tolerance, 0.0, INFINITY, true, true);
+  // The interval's ends are sums over the box in doubles (about 16 digits): a narrower
+  // relative tolerance is rounding, which no number of sweeps certifies.
+  if (c.tolerance < 1e-12) {
+    throw Error("tolerance", format_double(c.tolerance),
+                "a relative tolerance >= 1e-12 (below it the certified interval's width is the "
+                "rounding of doubles)");
+  }
   if (c.max_iterations < 1) throw Error("max_iterations", std::to_string(c.max_iterations), ">= 1");
   if (c.acceleration_depth < 0 || c.acceleration_depth > 50) {
     throw Error("acceleration_depth", std::to_string(c.acceleration_depth), "0 to 50");

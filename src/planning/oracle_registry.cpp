@@ -1,6 +1,10 @@
 #include "stablerl/planning/oracle_registry.hpp"
 
+#include <fmt/format.h>
+
+#include <cmath>
 #include "stablerl/core/error.hpp"
+#include "stablerl/core/memory.hpp"
 #include "stablerl/planning/grid_oracle.hpp"
 #include "stablerl/planning/sparse_sampling.hpp"
 
@@ -72,12 +76,30 @@ double leaf_samples(const Params& p) {
 }  // namespace
 
 std::unique_ptr<Oracle> OracleRegistry::create(const Model& model, const ComponentSpec& spec,
-                                               const FieldNamer& namer) const {
+                                               const FieldNamer& namer, double budget,
+                                               double memory) const {
   if (!spec.positional.empty()) {
     throw Error("oracle", spec.name + ":" + spec.positional, "an oracle name or name(key=value)");
   }
+  if (!(budget > 0)) throw Error("budget", format_double(budget), "a number of samples > 0");
+  if (!(memory > 0)) throw Error("memory", format_double(memory), "a number of bytes > 0");
   const OracleEntry& e = entry(spec.name);
-  return e.make(model, e.params.resolve(spec.params, "oracle " + spec.name, namer));
+  const Params p = e.params.resolve(spec.params, "oracle " + spec.name, namer);
+  // The guards read the parameters alone, so a huge tree is refused before it is allocated.
+  if (e.cost) {
+    const double samples = e.cost(model, p);
+    if (samples > budget) {
+      throw Error("budget", format_double(budget),
+                  fmt::format("at least the {:.3g} samples one call of oracle {} on {} would "
+                              "draw; lower C or H, or raise the budget",
+                              samples, spec.name, model.name()));
+    }
+  }
+  if (e.memory) check_memory("memory", e.memory(model, p), memory, "oracle " + spec.name);
+  auto oracle = e.make(model, p);
+  if (std::isfinite(budget)) oracle->set_sample_limit(budget);
+  if (std::isfinite(memory)) oracle->set_memory_limit(memory);
+  return oracle;
 }
 
 void register_builtin_oracles(OracleRegistry& registry) {

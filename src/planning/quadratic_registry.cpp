@@ -136,9 +136,10 @@ PolicySearchConfig search_config(const Params& p) {
   return c;
 }
 
-// Above this a search runs for more than about 10 minutes on one core of this machine (planner
-// on dg_reentrant_6, 6.9e10, trains and runs 8,800,000 steps in 391 s); refused before it
-// starts, naming the sum (a longer search can be run as several, on other train_seeds).
+// Above this a search runs for hours even where decisions are in closed form (each simulated
+// step then costs a few evaluations of h besides the step itself); refused before it starts,
+// naming the sum and train_steps (a longer search can be run as several, on other
+// train_seeds).
 constexpr double kSearchWorkLimit = 1e11;
 
 // Checked when the spec is resolved (validate_run, sweeps, experiments), before anything runs:

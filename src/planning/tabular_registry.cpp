@@ -23,6 +23,7 @@ ParamSchema tabular_params() {
           .doc("discount factor in (0, 1)"),
       ParamDef("train_steps", ParamType::kUInt)
           .def(std::to_string(d.train_steps))
+          .range(1, 1e10)  // 1e19 was accepted: centuries of training, no guard
           .doc("steps of the training trajectory (on the model truncated at cap)"),
       ParamDef("epsilon", ParamType::kDouble)
           .def(d.epsilon)

@@ -623,6 +623,14 @@ TEST(Cli, SolveAndNetworkShowPrintWhatTheyComputed) {
             std::string::npos)
       << tq.output;
   EXPECT_EQ(run("solve two_queue --cap 3 --simulate -1").status, 2);
+  // A tolerance below what doubles certify is refused up front (1e-16 ran 1e7 sweeps).
+  for (const char* tolerance : {"1e-16", "1e-300", "0"}) {
+    Outcome t =
+        run(std::string("solve criss_cross_il --cap 10 --average --tolerance ") + tolerance);
+    EXPECT_EQ(t.status, 2) << t.output;
+    EXPECT_NE(t.output.find("--tolerance"), std::string::npos) << t.output;
+  }
+  EXPECT_EQ(run("run --policy q-learning(cap=3,train_steps=1e19) --steps 10").status, 2);
   Outcome series = run("solve two_queue --cap 20 --average --check-cap 5,10");
   ASSERT_EQ(series.status, 0) << series.output;
   EXPECT_NE(series.output.find("cap 5 "), std::string::npos) << series.output;

@@ -5,6 +5,7 @@
 // before anything is allocated.
 
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 
@@ -31,8 +32,13 @@ class OracleRegistry {
   OracleRegistry() : table_("oracle") {}
   void add(OracleEntry entry) { table_.add(std::move(entry)); }
   /// Builds the oracle `spec` (e.g. "grid(C=50,H=30)") for `model`, which must outlive it.
+  /// Before anything is built, refuses (stablerl::Error) an oracle whose samples per call
+  /// exceed `budget` (naming budget) or whose bytes exceed `memory` (naming memory); the built
+  /// oracle stops a call at `budget` samples as well.
   std::unique_ptr<Oracle> create(const Model& model, const ComponentSpec& spec,
-                                 const FieldNamer& namer = {}) const;
+                                 const FieldNamer& namer = {},
+                                 double budget = std::numeric_limits<double>::infinity(),
+                                 double memory = std::numeric_limits<double>::infinity()) const;
   const OracleEntry& entry(const std::string& name) const { return table_.entry(name); }
   std::vector<std::string> names() const { return table_.names(); }
   const std::vector<OracleEntry>& entries() const { return table_.entries(); }
