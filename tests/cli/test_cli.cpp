@@ -109,7 +109,8 @@ TEST(Cli, AnInterruptDuringTrainingStopsAtOnce) {
   auto dir = fresh_dir("stablerl_cli_train_stop");
   Background b =
       start("run --model dg_reentrant_6 --policy planner --steps 1000 --out " + dir.string());
-  ::usleep(1500000);
+  // Well inside the first round (about 8 s of training), also under the sanitizers.
+  ::usleep(3000000);
   ::kill(b.pid, SIGINT);
   const std::string out = b.read_all();
   EXPECT_EQ(b.wait(), 130) << out;
