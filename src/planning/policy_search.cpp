@@ -88,7 +88,7 @@ bool all_finite(const std::vector<double>& c) {
 // Restart k runs its rounds with seed + k in place of seed and is validated on Rng(seed, 0);
 // validation rerun j (1-based) of the start and of every finalist is Rng(seed, 0, j), a key no
 // round uses.
-constexpr Task kSearch = Task::kTraining;
+constexpr Task kSearch = Task::kTest;
 
 }  // namespace
 

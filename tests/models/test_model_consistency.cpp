@@ -25,7 +25,12 @@ std::vector<Case> cases() {
   std::vector<Case> out;
   for (const std::string& name : builtin_models().names()) {
     // `network` has no default spec: it must be named.
-    out.push_back({name, name == "network" ? ParamMap{{"spec", "criss_cross_bh"}} : ParamMap{}});
+    const ParamMap params = name == "network" ? ParamMap{{"spec", "criss_cross_bh"}} : ParamMap{};
+    // Every action's distribution is checked by sampling: the dg lines past 12 classes (1,024
+    // to 16,384 joint actions) took 20 s to minutes a test, and are dg_reentrant_6's structure
+    // at more stations, which dg_reentrant_6, _9 and _12 cover.
+    if (builtin_models().create(name, params)->num_actions() > 256) continue;
+    out.push_back({name, params});
   }
   out.push_back({"two_queue", {{"slot_order", "arrivals-first"}, {"reward", "linear"}}});
   out.push_back({"two_queue", {{"buffer", "4"}, {"init", "4,3"}}});

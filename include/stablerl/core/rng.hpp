@@ -22,7 +22,6 @@ enum class Task : std::uint64_t {
   kEnvironment = 1,  ///< the real system's transition at a step
   kPlanning = 2,     ///< the oracle's generative-model samples at a step
   kAction = 3,       ///< sampling the action from the policy's distribution
-  kTraining = 4,     ///< a policy's training before the run (policy-search's simulations)
   kTest = 100,       ///< free for tests and benchmarks
 };
 
