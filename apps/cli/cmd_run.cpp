@@ -91,7 +91,7 @@ int execute(const RunArgs& a, const std::string& command) {
   if (!a.save_policy.empty()) {
     // Checked before the training: the policy's kind and the file's folder.
     const std::string kind = parse_component_spec(a.policy, "--policy").name;
-    if (kind != "quadratic" && kind != "policy-search" && kind != "planner") {
+    if (!saves_quadratic_policy(kind)) {
       throw Error("--save-policy", a.save_policy,
                   "a file for a quadratic, policy-search or planner policy (not " + kind + ")");
     }

@@ -17,6 +17,18 @@ namespace stablerl {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+// Control characters (newlines, escapes, NUL) become '?'; with keep_tabs, tabs stay.
+void replace_controls(std::string& s, bool keep_tabs) {
+  for (char& c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if ((u < 0x20 && !(keep_tabs && c == '\t')) || u == 0x7F) c = '?';
+  }
+}
+
+}  // namespace
+
 std::string plot_label(std::string_view text, std::size_t max_bytes) {
   std::size_t keep = std::min(text.size(), max_bytes);
   // A cut just before a continuation byte (10xxxxxx) split a UTF-8 character: drop all of it.
@@ -25,10 +37,7 @@ std::string plot_label(std::string_view text, std::size_t max_bytes) {
     --keep;
   }
   std::string s(text.substr(0, keep));
-  for (char& c : s) {
-    const auto u = static_cast<unsigned char>(c);
-    if (u < 0x20 || u == 0x7F) c = '?';
-  }
+  replace_controls(s, false);
   return s;
 }
 
@@ -77,10 +86,7 @@ void render_gnuplot(const fs::path& folder, const std::string& file_name,
   std::vector<std::string> words = {"gnuplot", "-c", file_name};
   for (std::string a : script.args) {
     // argv ends at NUL; tabs stay (they separate label(s, i)'s labels), other controls go.
-    for (char& c : a) {
-      const auto u = static_cast<unsigned char>(c);
-      if ((u < 0x20 && c != '\t') || u == 0x7F) c = '?';
-    }
+    replace_controls(a, true);
     // Linux caps one argv string at 128 KiB.
     if (a.size() > 100000) {
       throw Error(fmt::format("plot: {} passes {} bytes of labels; at most 100000 fit", file_name,

@@ -55,35 +55,21 @@ const std::string& text_of(const ParamMap& p, const char* key, const std::string
   return it->second;
 }
 
-std::optional<GreedyMethod> method_of(const std::string& word) {
-  if (word == "auto") return GreedyMethod::kAuto;
-  if (word == "closed-form") return GreedyMethod::kClosedForm;
-  if (word == "outcomes") return GreedyMethod::kOutcomes;
-  return std::nullopt;
-}
-
-const char* method_name(GreedyMethod m) {
-  switch (m) {
-    case GreedyMethod::kOutcomes:
-      return "outcomes";
-    case GreedyMethod::kClosedForm:
-      return "closed-form";
-    case GreedyMethod::kAuto:
-      break;
-  }
-  return "auto";
-}
-
 }  // namespace
+
+bool saves_quadratic_policy(std::string_view policy_name) {
+  return policy_name == "quadratic" || policy_name == "policy-search" || policy_name == "planner";
+}
 
 QuadraticPolicyFile quadratic_policy_file(const Model& model, const Policy& policy,
                                           const std::string& field) {
   const ParamMap p = policy.params();
   const std::string name = policy.name();
-  const bool trained = p.count("trained_coefficients") > 0;
-  if (!trained && name != "quadratic") {
+  if (!saves_quadratic_policy(name)) {
     throw Error(field, name, "a quadratic, policy-search or planner policy (others have no h)");
   }
+  // A trained policy records its h as trained_coefficients; one given or loaded as coefficients.
+  const bool trained = p.count("trained_coefficients") > 0;
   QuadraticPolicyFile f;
   f.model = format_component_spec(model.name(), model.params());
   f.trained_by = format_component_spec(name, p);
@@ -97,7 +83,7 @@ QuadraticPolicyFile quadratic_policy_file(const Model& model, const Policy& poli
   }
   f.work_conserving = text_of(p, "work_conserving", field, name) == "on";
   const std::string greedy = p.count("greedy") ? p.at("greedy") : "auto";
-  f.method = method_of(greedy).value_or(GreedyMethod::kAuto);
+  f.method = parse_greedy_method(greedy).value_or(GreedyMethod::kAuto);
   return f;
 }
 
@@ -108,7 +94,7 @@ void save_quadratic_policy(const std::filesystem::path& path, const QuadraticPol
       "format = {}\nversion = {}\nmodel = {}\ntrained_by = {}\nwork_conserving = {}\n"
       "greedy = {}\ncoefficients = {}\n",
       toml_string(kFormat), kVersion, toml_string(f.model), toml_string(f.trained_by),
-      f.work_conserving ? "true" : "false", toml_string(method_name(f.method)),
+      f.work_conserving ? "true" : "false", toml_string(greedy_method_name(f.method)),
       array(f.h.coefficients()));
   if (f.outside) {
     out += fmt::format(
@@ -166,7 +152,7 @@ QuadraticPolicyFile load_quadratic_policy(const std::filesystem::path& path, con
   if (!wc) throw bad("work_conserving is not true or false");
   f.work_conserving = *wc;
   const std::string greedy = doc["greedy"].value<std::string>().value_or("auto");
-  const auto method = method_of(greedy);
+  const auto method = parse_greedy_method(greedy);
   if (!method) throw bad("greedy is not auto, closed-form or outcomes");
   f.method = *method;
   auto numbers = [&](const char* key) {

@@ -90,7 +90,10 @@ QuadraticPolicy::QuadraticPolicy(const Model& model, QuadraticValue h, std::stri
                     "per class)");
   }
   // What was used, recorded resolved (auto is never what ran).
-  if (params_.count("greedy")) params_["greedy"] = closed_form_ ? "closed-form" : "outcomes";
+  if (params_.count("greedy")) {
+    params_["greedy"] =
+        greedy_method_name(closed_form_ ? GreedyMethod::kClosedForm : GreedyMethod::kOutcomes);
+  }
   if (!model_.has_transitions()) {
     throw Error("model", model_.name(),
                 "a model with explicit transitions (for the exact "
@@ -114,10 +117,8 @@ std::size_t QuadraticPolicy::act(State s) {
   const std::size_t d = model_.dim();
   seen_.clear();
   chosen_.clear();
-  if (closed_form_) {
-    const QuadraticValue& h = outside_ && l1_norm(s) > outside_->level ? outside_->h : h_;
-    return closed_form_->act(h, s, view_.get());
-  }
+  const QuadraticValue& h = outside_ && l1_norm(s) > outside_->level ? outside_->h : h_;
+  if (closed_form_) return closed_form_->act(h, s, view_.get());
   // The view's mapping of every action at s at once, where it has one.
   const std::span<const std::uint32_t> row =
       view_ ? view_->effective_actions(s) : std::span<const std::uint32_t>();
@@ -127,7 +128,6 @@ std::size_t QuadraticPolicy::act(State s) {
   };
   std::size_t best = carried_of(0);  // where no value is below infinity
   double best_value = INFINITY;
-  const QuadraticValue& h = outside_ && l1_norm(s) > outside_->level ? outside_->h : h_;
   const double h_at_s = h(s);
   for (std::size_t a = 0; a < model_.num_actions(); ++a) {
     // On the work-conserving view, actions carried out alike are one action: value it once,
@@ -163,6 +163,25 @@ Decision QuadraticPolicy::decide(State s, Rng&, Rng&) {
 
 std::unique_ptr<Policy> QuadraticPolicy::clone() const {
   return std::make_unique<QuadraticPolicy>(model_, h_, name_, params_, view_, outside_, method_);
+}
+
+std::optional<GreedyMethod> parse_greedy_method(std::string_view word) {
+  if (word == "auto") return GreedyMethod::kAuto;
+  if (word == "closed-form") return GreedyMethod::kClosedForm;
+  if (word == "outcomes") return GreedyMethod::kOutcomes;
+  return std::nullopt;
+}
+
+const char* greedy_method_name(GreedyMethod method) {
+  switch (method) {
+    case GreedyMethod::kOutcomes:
+      return "outcomes";
+    case GreedyMethod::kClosedForm:
+      return "closed-form";
+    case GreedyMethod::kAuto:
+      break;
+  }
+  return "auto";
 }
 
 double quadratic_decision_cost(const Model& model, GreedyMethod method) {

@@ -95,11 +95,9 @@ ParamDef greedy_param() {
           "transitions everywhere (the same decisions up to ties in value)");
 }
 
+// The schema's choices are parse_greedy_method's words.
 GreedyMethod greedy_method(const Params& p) {
-  const std::string& g = p.text("greedy");
-  return g == "outcomes"      ? GreedyMethod::kOutcomes
-         : g == "closed-form" ? GreedyMethod::kClosedForm
-                              : GreedyMethod::kAuto;
+  return parse_greedy_method(p.text("greedy")).value_or(GreedyMethod::kAuto);
 }
 
 // The search's simulated steps (every candidate of every restart, then the start's and two

@@ -88,6 +88,16 @@ TEST(Cli, ASavedPolicyRunsAgainWithoutTrainingAndTheSameTrajectory) {
     EXPECT_EQ(read(dir / "a" / "trajectory.csv"), read(out / "trajectory.csv")) << policy;
     EXPECT_EQ(q.output.find("training"), std::string::npos) << q.output;
   }
+  // A loaded policy saves again to the same h.
+  Outcome again = run(common + (dir / "again").string() + " --policy planner(load=" + file +
+                      ") --save-policy " + (dir / "again.toml").string());
+  ASSERT_EQ(again.status, 0) << again.output;
+  auto coefficients = [&](const std::filesystem::path& f) {
+    const std::string text = read(f);
+    const auto at = text.find("\ncoefficients = ");
+    return text.substr(at, text.find('\n', at + 1) - at);
+  };
+  EXPECT_EQ(coefficients(file), coefficients(dir / "again.toml"));
   Outcome other = run("run --model criss_cross_bl --steps 10 --quiet --out " +
                       (dir / "x").string() + " --policy quadratic(file=" + file + ")");
   EXPECT_EQ(other.status, 2) << other.output;

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "stablerl/core/model.hpp"
 #include "stablerl/planning/policy.hpp"
@@ -23,6 +24,9 @@ struct QuadraticPolicyFile {
   bool work_conserving = false;
   GreedyMethod method = GreedyMethod::kAuto;
 };
+
+/// Whether a policy of this registry name has an h to save (quadratic, policy-search, planner).
+bool saves_quadratic_policy(std::string_view policy_name);
 
 /// The file of `policy` (a quadratic, policy-search or planner policy) acting on `model`;
 /// throws stablerl::Error naming `field` for any other policy.

@@ -39,6 +39,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "stablerl/planning/policy.hpp"
@@ -83,6 +84,11 @@ enum class GreedyMethod {
   /// In closed form; the policy refuses (stablerl::Error) a model where that is not exact.
   kClosedForm,
 };
+
+/// The method a word names (auto, closed-form, outcomes: the greedy parameter), or nullopt.
+std::optional<GreedyMethod> parse_greedy_method(std::string_view word);
+/// The word for a method, which parse_greedy_method reads back.
+const char* greedy_method_name(GreedyMethod method);
 
 /// Acts by argmin_a E[h(s') | s, a] (ties: the lowest action), by the outside h where ||s||_1
 /// passes its level. `model` (and `view`, when given: the policy acts through it) must outlive
